@@ -1,0 +1,356 @@
+"""Problem file -> validated specification (format 1 of shared/problem-format.md).
+
+The schema (pydantic, `extra="forbid"`, strict types) catches misspelt keys and bad
+types; `check_semantics` catches what a schema cannot: undeclared names, clashes,
+inconsistent bounds, and expressions outside the grammar. Every failure is an
+`InputError` naming the file and the YAML path.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import casadi as cs
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
+
+from .errors import InputError
+from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
+from .yamlfile import read_yaml
+
+IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
+MAX_IDENTIFIER = 64
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"expected a number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise ValueError("expected a finite number")
+    return float(value)
+
+
+def _expression(value: Any) -> str | float:
+    if isinstance(value, str):
+        return value
+    try:
+        return _number(value)
+    except ValueError:
+        raise ValueError(f"expected an expression or a number, got {type(value).__name__}") \
+            from None
+
+
+def _guess(value: Any) -> float | tuple[float, float]:
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2:
+            raise ValueError("expected a number or a pair [start, end]")
+        return (_number(value[0]), _number(value[1]))
+    try:
+        return _number(value)
+    except ValueError:
+        raise ValueError("expected a number or a pair [start, end]") from None
+
+
+def _range(value: Any) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValueError("expected a pair [low, high]")
+    return (_number(value[0]), _number(value[1]))
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+Range = Annotated[Any, BeforeValidator(_range)]
+Expression = Annotated[Any, BeforeValidator(_expression)]
+Guess = Annotated[Any, BeforeValidator(_guess)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+class TimeSpec(_Strict):
+    initial: Number = 0.0
+    final: Number
+
+
+class StateSpec(_Strict):
+    initial: Number | None = None
+    final: Number | None = None
+    lower: Number | None = None
+    upper: Number | None = None
+    guess: Guess | None = None
+
+
+class ControlSpec(_Strict):
+    lower: Number | None = None
+    upper: Number | None = None
+    guess: Guess | None = None
+
+
+class ParameterSpec(_Strict):
+    nominal: Number
+    range: Range | None = None
+    std: Number | None = None
+
+
+class CostSpec(_Strict):
+    terminal: Expression = 0.0
+    running: Expression = 0.0
+
+
+class ConstraintsSpec(_Strict):
+    terminal: list[str] = Field(default_factory=list)
+    path: list[str] = Field(default_factory=list)
+
+
+class DesensitizeSpec(_Strict):
+    weights: dict[str, Expression] = Field(default_factory=dict)
+    alpha: list[Number] = Field(default_factory=lambda: [0.0], min_length=1, max_length=1000)
+
+    @field_validator("alpha")
+    @classmethod
+    def _non_negative(cls, alpha: list[float]) -> list[float]:
+        for value in alpha:
+            if value < 0:
+                raise ValueError(f"alpha must be >= 0, got {value}")
+        return alpha
+
+
+class MonteCarloSpec(_Strict):
+    samples: int = Field(default=100, ge=1, le=10_000_000)
+    distribution: Literal["uniform", "normal"] = "uniform"
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+
+
+class TranscriptionSpec(_Strict):
+    method: Literal["radau"] = "radau"
+    segments: int = Field(default=20, ge=1, le=5000)
+    degree: int = Field(default=4, ge=1, le=40)
+
+
+def _ipopt_value(value: Any) -> str | int | float:
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise ValueError("expected a string or a number")
+    return value
+
+
+IpoptValue = Annotated[Any, BeforeValidator(_ipopt_value)]
+
+
+class SolverSpec(_Strict):
+    tol: Number = 1e-8
+    max_iter: int = Field(default=3000, ge=1, le=1_000_000)
+    ipopt: dict[str, IpoptValue] = Field(default_factory=dict)
+
+    @field_validator("tol")
+    @classmethod
+    def _positive(cls, tol: float) -> float:
+        if tol <= 0:
+            raise ValueError("tol must be > 0")
+        return tol
+
+
+class ProblemSpec(_Strict):
+    format: Literal[1] = 1
+    name: str = Field(pattern=NAME_PATTERN, max_length=64)
+    title: str | None = Field(default=None, max_length=200)
+    time: TimeSpec
+    states: dict[str, StateSpec] = Field(min_length=1)
+    controls: dict[str, ControlSpec] = Field(min_length=1)
+    parameters: dict[str, ParameterSpec] = Field(min_length=1)
+    constants: dict[str, Number] = Field(default_factory=dict)
+    dynamics: dict[str, Expression]
+    cost: CostSpec = Field(default_factory=CostSpec)
+    constraints: ConstraintsSpec = Field(default_factory=ConstraintsSpec)
+    desensitize: DesensitizeSpec = Field(default_factory=DesensitizeSpec)
+    montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec)
+    transcription: TranscriptionSpec = Field(default_factory=TranscriptionSpec)
+    solver: SolverSpec = Field(default_factory=SolverSpec)
+
+    @property
+    def display_title(self) -> str:
+        return self.title or self.name
+
+    @property
+    def alphas(self) -> list[float]:
+        return list(self.desensitize.alpha)
+
+    def weight(self, parameter: str):
+        return self.desensitize.weights.get(parameter, 0.0)
+
+
+def _path(location: tuple) -> str:
+    return ".".join(str(part) for part in location)
+
+
+def _message(error: dict) -> str:
+    message = error["msg"]
+    for prefix in ("Value error, ", "Assertion failed, "):
+        if message.startswith(prefix):
+            message = message[len(prefix):]
+    if error["type"] == "extra_forbidden":
+        return "unknown key (misspelt?)"
+    if error["type"] == "missing":
+        return "required key is missing"
+    if error["type"] == "string_pattern_mismatch":
+        return f"must match {NAME_PATTERN}"
+    return message[0].lower() + message[1:] if message else message
+
+
+def parse_spec(data: dict, source: str) -> ProblemSpec:
+    """Validate raw YAML data into a ProblemSpec, raising InputError on the first problem."""
+    try:
+        spec = ProblemSpec.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        raise InputError(source, _path(first["loc"]), _message(first)) from None
+    check_semantics(spec, source)
+    return spec
+
+
+def load_spec(path: str | Path) -> ProblemSpec:
+    """Read and validate a problem file."""
+    return parse_spec(read_yaml(path), str(path))
+
+
+def check_semantics(spec: ProblemSpec, source: str) -> None:
+    """Everything the schema cannot see. Raises InputError with the YAML path."""
+
+    def fail(path: str, message: str):
+        raise InputError(source, path, message)
+
+    if spec.time.final <= spec.time.initial:
+        fail("time.final", f"must be greater than time.initial ({spec.time.initial})")
+
+    seen: dict[str, str] = {}
+    for group in ("states", "controls", "parameters", "constants"):
+        for name in getattr(spec, group):
+            path = f"{group}.{name}"
+            if not IDENTIFIER.match(name) or len(name) > MAX_IDENTIFIER:
+                fail(path, "a name must be an identifier (letters, digits, _; at most "
+                     f"{MAX_IDENTIFIER} characters)")
+            if keyword.iskeyword(name):
+                fail(path, f"'{name}' is a Python keyword and cannot be a name")
+            if name in RESERVED:
+                fail(path, f"'{name}' is reserved (t, pi and function names)")
+            if name in seen:
+                fail(path, f"'{name}' is already declared under {seen[name]}")
+            seen[name] = group
+
+    for name, state in spec.states.items():
+        _check_bounds(fail, f"states.{name}", state.lower, state.upper)
+        for key in ("initial", "final"):
+            value = getattr(state, key)
+            if value is not None and not _within(value, state.lower, state.upper):
+                fail(f"states.{name}.{key}", f"{value} lies outside the bounds "
+                     f"[{state.lower}, {state.upper}]")
+    for name, control in spec.controls.items():
+        _check_bounds(fail, f"controls.{name}", control.lower, control.upper)
+
+    for name, parameter in spec.parameters.items():
+        path = f"parameters.{name}"
+        if parameter.range is not None:
+            low, high = parameter.range
+            if not low <= parameter.nominal <= high:
+                fail(f"{path}.range", f"must satisfy low <= nominal <= high, got [{low}, "
+                     f"{high}] with nominal {parameter.nominal}")
+        if parameter.std is not None and parameter.std < 0:
+            fail(f"{path}.std", "must be >= 0")
+        if spec.montecarlo.distribution == "uniform" and parameter.range is None:
+            fail(f"{path}.range", "required key is missing (montecarlo.distribution is "
+                 "uniform)")
+        if spec.montecarlo.distribution == "normal" and parameter.std is None:
+            fail(f"{path}.std", "required key is missing (montecarlo.distribution is normal)")
+
+    for name in spec.dynamics:
+        if name not in spec.states:
+            fail(f"dynamics.{name}", f"'{name}' is not a declared state")
+    for name in spec.states:
+        if name not in spec.dynamics:
+            fail(f"dynamics.{name}", "required key is missing (every state needs dynamics)")
+    for name in spec.desensitize.weights:
+        if name not in spec.parameters:
+            fail(f"desensitize.weights.{name}", f"'{name}' is not a declared parameter")
+
+    _check_expressions(spec, fail)
+    _check_columns(spec, fail)
+
+
+def _within(value, lower, upper) -> bool:
+    return (lower is None or value >= lower) and (upper is None or value <= upper)
+
+
+def _check_bounds(fail, path, lower, upper):
+    if lower is not None and upper is not None and lower > upper:
+        fail(f"{path}.lower", f"lower bound {lower} exceeds upper bound {upper}")
+
+
+def _symbols(names) -> dict[str, cs.SX]:
+    return {name: cs.SX.sym(name) for name in names}
+
+
+def _check_expressions(spec: ProblemSpec, fail) -> None:
+    """Parse every expression against the names its position allows."""
+    constants = list(spec.constants)
+    everything = _symbols([*spec.states, *spec.controls, *spec.parameters, *constants, "t"])
+    terminal = _symbols([*spec.states, *spec.parameters, *constants, "t"])
+    weights = _symbols([*constants, "t"])
+
+    def parse(path, text, symbols, where=""):
+        try:
+            return parse_with_names(text, symbols)
+        except ExpressionError as error:
+            message = str(error)
+            if "undeclared name" in message and where:
+                message += f" ({where})"
+            fail(path, message)
+
+    for name, text in spec.dynamics.items():
+        parse(f"dynamics.{name}", text, everything)
+    parse("cost.running", spec.cost.running, everything)
+    parse("cost.terminal", spec.cost.terminal, terminal,
+          "the terminal cost may use states, parameters, constants and t")
+    for name, text in spec.desensitize.weights.items():
+        parse(f"desensitize.weights.{name}", text, weights,
+                        "a weight may use t and constants only")
+    for index, text in enumerate(spec.constraints.terminal):
+        path = f"constraints.terminal[{index}]"
+        try:
+            left, _, right = split_relation(text, ("==",))
+        except ExpressionError as error:
+            fail(path, str(error))
+        parse(path, left, terminal, "terminal constraints may use states, parameters, "
+              "constants and t")
+        parse(path, right, terminal, "terminal constraints may use states, parameters, "
+              "constants and t")
+    for index, text in enumerate(spec.constraints.path):
+        path = f"constraints.path[{index}]"
+        try:
+            left, _, right = split_relation(text, ("<=", ">="))
+        except ExpressionError as error:
+            fail(path, str(error))
+        parse(path, left, everything)
+        parse(path, right, everything)
+
+
+def _check_columns(spec: ProblemSpec, fail) -> None:
+    """Output columns must be unique: a state called `J` would shadow the cost column."""
+    taken = {"alpha", "t", "sample", "status", "J", "J_s", "sensitivity", "solve_s",
+             "iterations", "samples"}
+    generated = ([f"lambda_{s}" for s in spec.states] + [f"mu_{q}" for q in spec.parameters]
+                 + [f"mu0_{q}" for q in spec.parameters] + [f"{s}_final" for s in spec.states])
+    for group in ("states", "controls", "parameters"):
+        for name in getattr(spec, group):
+            if name in taken or name in generated:
+                fail(f"{group}.{name}", f"'{name}' clashes with an output column of the same "
+                     "name; choose another name")

@@ -1,0 +1,249 @@
+"""Augmented problem + hp Radau mesh -> one IPOPT NLP, solved for any alpha.
+
+The NLP is built once per (problem, mesh) with alpha and the nominal parameters as NLP
+parameters, so a sweep re-solves the same object. Unknowns: the augmented states
+z = [x, lambda, mu] at the N d + 1 state nodes and the controls at the N d Radau points.
+Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0), x(tf) where fixed,
+lambda(tf) = dphi/dx, mu(tf) = dphi/dp, terminal equalities, path inequalities.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from .collocation import Mesh
+from .desensitize import Augmented
+
+IPOPT_STATUS = {
+    "Solve_Succeeded": "solved",
+    "Solved_To_Acceptable_Level": "acceptable",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Maximum_Iterations_Exceeded": "max_iter",
+    "Restoration_Failed": "restoration_failed",
+    "Invalid_Number_Detected": "nan_or_inf",
+    "Error_In_Step_Computation": "step_failed",
+    "Search_Direction_Becomes_Too_Small": "search_direction_too_small",
+    "Diverging_Iterates": "diverging",
+    "Maximum_CpuTime_Exceeded": "time_limit",
+    "Maximum_WallTime_Exceeded": "time_limit",
+    "User_Requested_Stop": "interrupted",
+    "Not_Enough_Degrees_Of_Freedom": "too_few_degrees_of_freedom",
+    "Invalid_Option": "invalid_ipopt_option",
+}
+
+
+@dataclass
+class Solution:
+    """One solved alpha: node values and what the sweep table reports."""
+
+    alpha: float
+    status: str
+    Z: np.ndarray  # (2n + l, N d + 1) augmented states [x, lambda, mu] at the state nodes
+    U: np.ndarray  # (m, N d) controls at the Radau points
+    J: float
+    J_s: float
+    sensitivity: float
+    iterations: int
+    solve_s: float
+    return_status: str = ""
+    warm: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+
+class Transcription:
+    """The collocation NLP of one augmented problem on one mesh."""
+
+    def __init__(self, augmented: Augmented, segments: int | None = None,
+                 degree: int | None = None):
+        model = augmented.model
+        spec = model.spec
+        self.augmented = augmented
+        self.model = model
+        self.mesh = Mesh(model.t0, model.tf, segments or spec.transcription.segments,
+                         degree or spec.transcription.degree)
+        self.nz = augmented.z.numel()
+        self._build()
+        self._bounds()
+
+    # -- construction -------------------------------------------------------------------
+
+    def _build(self) -> None:
+        aug, model, mesh = self.augmented, self.model, self.mesh
+        n, l, nz, m = model.n, model.l, self.nz, model.m
+        nodes, points = mesh.node_count, mesh.collocation_count
+        Z = cs.SX.sym("Z", nz, nodes)
+        U = cs.SX.sym("U", m, points)
+        alpha = cs.SX.sym("alpha")
+        P = cs.SX.sym("P", l)
+        times = cs.DM(mesh.collocation_times).T
+        dynamics = aug.dynamics_function().map(points)
+        z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
+        h = cs.DM(np.repeat(mesh.h, mesh.degree)).T
+        D = cs.DM(cs.Sparsity.dense(points, nodes), mesh.differentiation().ravel(order="F"))
+        D = cs.sparsify(D)
+        defects = cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1)
+
+        weights = cs.DM(mesh.quadrature)
+        cost_running = cs.mtimes(running, weights)
+        sensitivity = cs.mtimes(penalty, weights)
+        z_final = Z[:, -1]
+        x_final = z_final[:n]
+        terminal = cs.Function("terminal", [model.x, model.p],
+                               [cs.substitute(model.terminal, model.t, model.tf),
+                                cs.substitute(aug.lam_final, model.t, model.tf),
+                                cs.substitute(aug.mu_final, model.t, model.tf)])
+        phi, lam_final, mu_final = terminal(x_final, P)
+        cost = phi + cost_running
+        objective = cost + alpha * sensitivity
+
+        constraints = [cs.vec(defects), z_final[n:2 * n] - lam_final, z_final[2 * n:] - mu_final]
+        lower = [np.zeros(defects.numel() + n + l)]
+        upper = [np.zeros(defects.numel() + n + l)]
+        for psi in model.terminal_constraints:
+            psi_function = cs.Function("psi", [model.x, model.p, model.t], [psi])
+            constraints.append(psi_function(x_final, P, model.tf))
+            lower.append(np.zeros(1))
+            upper.append(np.zeros(1))
+        x_nodes = Z[:n, 1:]
+        for g, low, high in model.path_constraints:
+            g_function = cs.Function("g", [model.x, model.u, model.p, model.t], [g]).map(points)
+            constraints.append(cs.vec(g_function(x_nodes, U, cs.repmat(P, 1, points), times)))
+            lower.append(np.full(points, low))
+            upper.append(np.full(points, high))
+
+        w = cs.veccat(Z, U)
+        parameters = cs.vertcat(alpha, P)
+        self._split = cs.Function("split", [w], [Z, U])
+        self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
+        self._constraint_function = cs.Function("g", [w, parameters], [cs.vertcat(*constraints)])
+        self.lbg = np.concatenate(lower)
+        self.ubg = np.concatenate(upper)
+        self.variable_count = w.numel()
+        self.constraint_count = self.lbg.size
+        spec = model.spec.solver
+        options = {
+            "ipopt.tol": spec.tol,
+            "ipopt.max_iter": spec.max_iter,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "error_on_fail": False,
+        }
+        options.update({f"ipopt.{key}": value for key, value in spec.ipopt.items()})
+        nlp = {"x": w, "p": parameters, "f": objective, "g": cs.vertcat(*constraints)}
+        self.solver = cs.nlpsol("cdoc", "ipopt", nlp, options)
+
+    def _bounds(self) -> None:
+        model, mesh, spec = self.model, self.mesh, self.model.spec
+        lbz = np.full((self.nz, mesh.node_count), -np.inf)
+        ubz = np.full((self.nz, mesh.node_count), np.inf)
+        for i, name in enumerate(model.states):
+            state = spec.states[name]
+            if state.lower is not None:
+                lbz[i, :] = state.lower
+            if state.upper is not None:
+                ubz[i, :] = state.upper
+            if state.initial is not None:
+                lbz[i, 0] = ubz[i, 0] = state.initial
+            if state.final is not None:
+                lbz[i, -1] = ubz[i, -1] = state.final
+        lbu = np.full((model.m, mesh.collocation_count), -np.inf)
+        ubu = np.full((model.m, mesh.collocation_count), np.inf)
+        for i, name in enumerate(model.controls):
+            control = spec.controls[name]
+            if control.lower is not None:
+                lbu[i, :] = control.lower
+            if control.upper is not None:
+                ubu[i, :] = control.upper
+        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F")])
+        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F")])
+
+    # -- guesses and solving ------------------------------------------------------------
+
+    def initial_guess(self) -> np.ndarray:
+        """The user's guesses: linear in time for pairs, co-states zero."""
+        model, mesh, spec = self.model, self.mesh, self.model.spec
+        Z = np.zeros((self.nz, mesh.node_count))
+        fraction = (mesh.node_times - mesh.t0) / (mesh.tf - mesh.t0)
+        for i, name in enumerate(model.states):
+            Z[i] = _profile(_state_guess(spec.states[name]), fraction)
+        U = np.zeros((model.m, mesh.collocation_count))
+        fraction_u = (mesh.collocation_times - mesh.t0) / (mesh.tf - mesh.t0)
+        for i, name in enumerate(model.controls):
+            control = spec.controls[name]
+            guess = control.guess if control.guess is not None else 0.0
+            U[i] = np.clip(_profile(guess, fraction_u), _or(control.lower, -np.inf),
+                           _or(control.upper, np.inf))
+        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
+
+    def solve(self, alpha: float, warm: Solution | None = None,
+              parameters: np.ndarray | None = None) -> Solution:
+        """Solve at one alpha, from the user's guess or warm-started from `warm`."""
+        p0 = self.model.p0 if parameters is None else np.asarray(parameters, dtype=float)
+        par = np.concatenate([[alpha], p0])
+        arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
+        if warm is not None and warm.warm:
+            arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
+                             lam_g0=warm.warm["lam_g"])
+        else:
+            arguments["x0"] = self.initial_guess()
+        start = time.perf_counter()
+        result = self.solver(**arguments)
+        elapsed = time.perf_counter() - start
+        stats = self.solver.stats()
+        w = np.asarray(result["x"]).ravel()
+        return_status = str(stats.get("return_status", "unknown"))
+        status = IPOPT_STATUS.get(return_status, return_status.lower())
+        cost, objective, sensitivity = (float(v) for v in self._report(w, par))
+        if status == "solved" and not np.all(np.isfinite(w)):
+            status = "nan_or_inf"
+        Z, U = (np.asarray(v) for v in self._split(w))
+        return Solution(alpha=float(alpha), status=status, Z=Z, U=U, J=cost, J_s=objective,
+                        sensitivity=sensitivity, iterations=int(stats.get("iter_count", 0)),
+                        solve_s=elapsed, return_status=return_status,
+                        warm={"x": w, "lam_x": np.asarray(result["lam_x"]).ravel(),
+                              "lam_g": np.asarray(result["lam_g"]).ravel()})
+
+    # -- reading solutions back ---------------------------------------------------------
+
+    def mu0(self, solution: Solution) -> np.ndarray:
+        """mu(t0): the sensitivity dJ/dp of the cost to a constant change of p."""
+        n = self.model.n
+        return solution.Z[2 * n:, 0]
+
+    def states_at(self, solution: Solution, t) -> np.ndarray:
+        """Augmented states [x, lambda, mu] at times t through the collocation polynomials."""
+        return self.mesh.state_values(solution.Z, t)
+
+    def controls_at(self, solution: Solution, t) -> np.ndarray:
+        """Controls at times t through the segments' control polynomials."""
+        return self.mesh.control_values(solution.U, t)
+
+
+def _or(value, default):
+    return default if value is None else value
+
+
+def _state_guess(state) -> float | tuple[float, float]:
+    if state.guess is not None:
+        return state.guess
+    if state.initial is not None and state.final is not None:
+        return (state.initial, state.final)
+    if state.initial is not None:
+        return state.initial
+    if state.final is not None:
+        return state.final
+    return 0.0
+
+
+def _profile(guess, fraction: np.ndarray) -> np.ndarray:
+    if isinstance(guess, tuple):
+        return guess[0] + (guess[1] - guess[0]) * fraction
+    return np.full(fraction.shape, float(guess))
