@@ -63,7 +63,6 @@ _BINARY = {
     ast.Mult: lambda a, b: a * b,
     ast.Div: lambda a, b: a / b,
     ast.Pow: lambda a, b: a**b,
-    ast.BitXor: lambda a, b: a**b,  # `^` is a synonym of `**`
 }
 
 _COMPARISONS = {ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "=="}
@@ -76,7 +75,9 @@ def _parse(text: str) -> ast.expr:
     if not text.strip():
         raise ExpressionError("expression is empty")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        # `^` is a synonym of `**` with its precedence; strings are not in the grammar,
+        # so a textual replacement cannot change the meaning of anything else.
+        tree = ast.parse(text.strip().replace("^", "**"), mode="eval")
     except SyntaxError as error:
         raise ExpressionError(f"not a valid expression: {text!r} ({error.msg})") from None
     except (RecursionError, MemoryError):

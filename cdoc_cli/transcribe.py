@@ -135,6 +135,7 @@ class Transcription:
             "ipopt.sb": "yes",
             "print_time": False,
             "error_on_fail": False,
+            "show_eval_warnings": False,
         }
         options.update({f"ipopt.{key}": value for key, value in spec.ipopt.items()})
         nlp = {"x": w, "p": parameters, "f": objective, "g": cs.vertcat(*constraints)}

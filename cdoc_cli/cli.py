@@ -1,0 +1,266 @@
+"""The `cdoc` command line: each command loads, calls the library, writes, and says where.
+
+Bad input of any kind ends in one line on stderr naming the file (or option) and the
+YAML path, with exit code 2 and nothing written. Failed solves are recorded and end in
+exit code 1 after the rest of the study has run.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import typer
+
+from . import __version__
+from .errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  pretty_exceptions_enable=False,
+                  help="Co-state desensitized optimal control (C-DOC): solve, sweep alpha, "
+                       "Monte-Carlo, batch studies.")
+
+ProblemArg = typer.Argument(..., help="Problem file (YAML, format 1).", show_default=False)
+OutOpt = typer.Option(None, "--out", help="Output folder [default: results/<name>].")
+SegmentsOpt = typer.Option(None, "--segments", help="Mesh intervals (overrides the file).")
+DegreeOpt = typer.Option(None, "--degree", help="Collocation points per interval.")
+JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo replays.")
+ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
+
+
+def _fail(message: str, code: int = 2):
+    typer.echo(f"cdoc: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"cdoc {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")):
+    """cdoc: batch studies of co-state desensitized optimal control."""
+
+
+class _RichReporter:
+    """Progress bars on stderr (rich), notes as plain lines."""
+
+    def __init__(self):
+        from rich.console import Console
+
+        self.console = Console(stderr=True)
+        # Tables are results: stdout, wide enough for full numbers even in a log file.
+        self.tables = Console(width=None if sys.stdout.isatty() else 160)
+
+    @contextmanager
+    def progress(self, description: str, total: int):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+
+        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn())
+        with Progress(*columns, console=self.console, transient=False) as bar:
+            task = bar.add_task(description, total=total)
+            yield lambda advance=1: bar.advance(task, advance)
+
+    def note(self, message: str) -> None:
+        self.console.print(message, markup=False, highlight=False)
+
+
+def _alphas(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    values = []
+    for part in text.split(","):
+        try:
+            value = float(part)
+        except ValueError:
+            raise InputError("command line", "--alpha",
+                             f"expected numbers separated by commas, got {part.strip()!r}") \
+                from None
+        if not math.isfinite(value):
+            raise InputError("command line", "--alpha", "alpha must be finite")
+        values.append(value)
+    return values
+
+
+def _check_jobs(jobs: int) -> int:
+    if not 1 <= jobs <= 256:
+        raise InputError("command line", "--jobs", f"must be between 1 and 256, got {jobs}")
+    return jobs
+
+
+def _load(problem: Path, **overrides):
+    from .runs import Overrides, resolve
+    from .spec import load_spec
+
+    spec = load_spec(problem)
+    return resolve(spec, Overrides(**overrides), str(problem))
+
+
+def _options(out, jobs=1, force=False, plots=True):
+    from .runs import RunOptions
+
+    return RunOptions(out=out, jobs=_check_jobs(jobs), force=force, plots=plots)
+
+
+def _finish(outcome, reporter) -> None:
+    """Say where the results are; exit 1 when any alpha failed."""
+    folder = outcome.folder.folder
+    reporter.note(f"wrote {len(outcome.written)} files to {folder}/")
+    failed = outcome.failed
+    if failed:
+        listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
+        _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
+
+
+def _print_sweep(outcome, console) -> None:
+    from rich.table import Table
+
+    study = outcome.study
+    table = Table(title=f"{study.spec.name}: sweep", title_justify="left")
+    parameters = study.model.parameters
+    for column in ["alpha", "status", "J", "J_s", "sensitivity",
+                   *[f"mu0_{q}" for q in parameters], "iter", "solve_s"]:
+        table.add_column(column, justify="right")
+    for solution in outcome.solutions:
+        mu0 = study.transcription.mu0(solution)
+        table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
+                      f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
+                      *[f"{v:.6g}" for v in mu0], str(solution.iterations),
+                      f"{solution.solve_s:.3f}")
+    console.print(table)
+
+
+def _print_montecarlo(summary, console) -> None:
+    from rich.table import Table
+
+    table = Table(title="Monte-Carlo", title_justify="left")
+    columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear", "J_min",
+               "J_max"]
+    for column in columns:
+        table.add_column(column, justify="right")
+    for row in summary.itertuples(index=False):
+        values = [getattr(row, c) for c in columns]
+        table.add_row(*[f"{v:.6g}" if isinstance(v, float) else str(v) for v in values])
+    console.print(table)
+
+
+@app.command()
+def show(problem: Path = ProblemArg):
+    """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
+    from .describe import describe
+    from .desensitize import augment
+    from .model import build_model
+
+    spec = _load(problem)
+    typer.echo(describe(augment(build_model(spec))))
+
+
+@app.command()
+def solve(problem: Path = ProblemArg,
+          alpha: float = typer.Option(None, "--alpha", help="Weight [default: first in file]."),
+          out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          force: bool = ForceOpt,
+          plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures.")):
+    """Solve one alpha; write sweep.csv (one row) and trajectory.csv."""
+    from .runs import run_sweep
+    from .spec import load_spec
+
+    if alpha is not None and not math.isfinite(alpha):
+        raise InputError("command line", "--alpha", "alpha must be finite")
+    first = [alpha] if alpha is not None else load_spec(problem).alphas[:1]
+    spec = _load(problem, alpha=first, segments=segments, degree=degree)
+    reporter = _RichReporter()
+    outcome = run_sweep(spec, _options(out, force=force, plots=plots), reporter,
+                        command="solve")
+    solution = outcome.solutions[0]
+    mu0 = outcome.study.transcription.mu0(solution)
+    mu_text = ", ".join(f"mu_{q}(t0) = {v:.10g}"
+                        for q, v in zip(outcome.study.model.parameters, mu0))
+    typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
+    typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
+               f"sensitivity = {solution.sensitivity:.6g}")
+    typer.echo(f"  {mu_text}")
+    typer.echo(f"  iterations: {solution.iterations}   solve time: {solution.solve_s:.3f} s")
+    _finish(outcome, reporter)
+
+
+@app.command()
+def sweep(problem: Path = ProblemArg,
+          alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights, e.g. "
+                                    "0,10,100 [default: the file's]."),
+          jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
+          degree: int = DegreeOpt, force: bool = ForceOpt,
+          plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures.")):
+    """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
+    from .runs import run_sweep
+
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    reporter = _RichReporter()
+    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter, command="sweep")
+    _print_sweep(outcome, reporter.tables)
+    _finish(outcome, reporter)
+
+
+@app.command()
+def montecarlo(problem: Path = ProblemArg,
+               alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights."),
+               samples: int = typer.Option(None, "--samples", help="Draws per alpha."),
+               seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
+               jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
+               degree: int = DegreeOpt, force: bool = ForceOpt,
+               plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures.")):
+    """Sweep, then replay each open-loop control on perturbed models; write the spread."""
+    from .runs import run_sweep
+
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 samples=samples, seed=seed)
+    reporter = _RichReporter()
+    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter,
+                        command="montecarlo", with_montecarlo=True)
+    _print_sweep(outcome, reporter.tables)
+    _print_montecarlo(outcome.summary, reporter.tables)
+    _finish(outcome, reporter)
+
+
+def _is_usage_error(error: Exception) -> bool:
+    """Click's usage errors (typer vendors click, so match by shape, not by class)."""
+    return hasattr(error, "format_message") and getattr(error, "exit_code", None) == 2
+
+
+def main() -> None:
+    """Entry point: one-line errors with exit code 2, never a traceback for bad input."""
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(args=sys.argv[1:], prog_name="cdoc", standalone_mode=False)
+    except InputError as error:
+        typer.echo(f"cdoc: {error}", err=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        _interrupted()
+    except Exception as error:
+        if type(error).__name__ == "Abort":
+            _interrupted()
+        if not _is_usage_error(error):
+            raise
+        message = " ".join(error.format_message().split())
+        typer.echo(f"cdoc: {message} (see cdoc --help)", err=True)
+        sys.exit(2)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _interrupted():
+    typer.echo("cdoc: interrupted; the alphas solved so far are kept and a re-run resumes",
+               err=True)
+    sys.exit(130)

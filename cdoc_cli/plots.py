@@ -1,0 +1,189 @@
+"""Figures (matplotlib, Agg, PNG) readable without the code: one colour and legend entry
+per alpha, titled with the problem's title, axes labelled."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .store import write_atomic  # noqa: E402
+
+DPI = 110
+
+
+def _alpha_label(alpha: float) -> str:
+    return f"α = {alpha:g}"
+
+
+def _colours(alphas) -> dict[float, tuple]:
+    cmap = plt.get_cmap("viridis")
+    count = max(len(alphas) - 1, 1)
+    return {alpha: cmap(0.9 * i / count) for i, alpha in enumerate(alphas)}
+
+
+def _save(figure, path: Path) -> None:
+    figure.tight_layout()
+    write_atomic(path, lambda p: figure.savefig(p, dpi=DPI, format="png"))
+    plt.close(figure)
+
+
+def _by_alpha(trajectory: pd.DataFrame):
+    for alpha, frame in trajectory.groupby("alpha", sort=True):
+        yield float(alpha), frame
+
+
+def _draw_states(ax, trajectory, states, colours):
+    """Path in the plane for two states (as the paper's Zermelo figure), else x(t)."""
+    if len(states) == 2:
+        for alpha, frame in _by_alpha(trajectory):
+            ax.plot(frame[states[0]], frame[states[1]], color=colours[alpha],
+                    label=_alpha_label(alpha))
+        ax.set_xlabel(states[0])
+        ax.set_ylabel(states[1])
+        ax.set_title("Optimal trajectories")
+    else:
+        for alpha, frame in _by_alpha(trajectory):
+            for index, state in enumerate(states):
+                ax.plot(frame["t"], frame[state], color=colours[alpha],
+                        linestyle=["-", "--", ":", "-."][index % 4],
+                        label=_alpha_label(alpha) if index == 0 else None)
+        ax.set_xlabel("t")
+        ax.set_ylabel(", ".join(states) if len(states) < 4 else "states")
+        ax.set_title("Optimal state trajectories")
+
+
+def _draw_mu2(ax, trajectory, parameters, colours):
+    for alpha, frame in _by_alpha(trajectory):
+        total = sum(frame[f"mu_{q}"] ** 2 for q in parameters)
+        ax.plot(frame["t"], total, color=colours[alpha], label=_alpha_label(alpha))
+    ax.set_xlabel("t")
+    label = " + ".join(f"μ_{q}²" for q in parameters) if len(parameters) < 4 else "Σ μ_q²"
+    ax.set_ylabel(f"{label}(t)")
+    ax.set_title("Sensitivity of the cost-to-go, μ²(t)")
+
+
+def _draw_controls(ax, trajectory, controls, colours):
+    for alpha, frame in _by_alpha(trajectory):
+        for index, control in enumerate(controls):
+            ax.plot(frame["t"], frame[control], color=colours[alpha],
+                    linestyle=["-", "--", ":", "-."][index % 4],
+                    label=_alpha_label(alpha) if index == 0 else None)
+    ax.set_xlabel("t")
+    ax.set_ylabel(", ".join(controls))
+    ax.set_title("Optimal control u*(t)")
+
+
+def _draw_spread(ax, samples, colours):
+    alphas = sorted(colours)
+    data = [samples.loc[samples["alpha"] == a, "J"].to_numpy() for a in alphas]
+    positions = np.arange(len(alphas))
+    parts = ax.boxplot(data, positions=positions, widths=0.6, patch_artist=True,
+                       showfliers=False)
+    for patch, alpha in zip(parts["boxes"], alphas):
+        patch.set_facecolor(colours[alpha])
+        patch.set_alpha(0.5)
+    rng = np.random.default_rng(20261212)  # jitter only, apart from any draw seed
+    for position, alpha, costs in zip(positions, alphas, data):
+        jitter = rng.uniform(-0.15, 0.15, costs.size)
+        ax.scatter(position + jitter, costs, s=6, color=colours[alpha],
+                   label=_alpha_label(alpha))
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+    ax.set_ylabel("J on the perturbed models")
+    ax.set_title("Monte-Carlo spread of the cost")
+
+
+def _legend(ax):
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize="small", title="weight", title_fontsize="small")
+
+
+def plot_study(folder: Path, title: str, states, controls, parameters,
+               trajectory: pd.DataFrame, samples: pd.DataFrame | None = None,
+               summary: pd.DataFrame | None = None) -> list[Path]:
+    """Write the study's figures into `folder`; returns their paths."""
+    folder = Path(folder)
+    written = []
+    if trajectory.empty:
+        return written
+    colours = _colours(sorted(trajectory["alpha"].unique()))
+
+    def single(name, draw, *args):
+        figure, ax = plt.subplots(figsize=(6.4, 4.4))
+        draw(ax, *args)
+        ax.grid(alpha=0.3)
+        _legend(ax)
+        figure.suptitle(title, fontsize="medium")
+        _save(figure, folder / name)
+        written.append(folder / name)
+
+    single("trajectories.png", _draw_states, trajectory, states, colours)
+    single("mu2.png", _draw_mu2, trajectory, parameters, colours)
+    single("controls.png", _draw_controls, trajectory, controls, colours)
+    if samples is not None and not samples.empty:
+        single("montecarlo.png", _draw_spread, samples, colours)
+
+    figure, axes = plt.subplots(2, 2, figsize=(11, 8))
+    _draw_states(axes[0, 0], trajectory, states, colours)
+    _draw_mu2(axes[0, 1], trajectory, parameters, colours)
+    if samples is not None and not samples.empty:
+        _draw_spread(axes[1, 0], samples, colours)
+    else:
+        axes[1, 0].set_axis_off()
+    _draw_controls(axes[1, 1], trajectory, controls, colours)
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    _legend(axes[0, 0])
+    figure.suptitle(f"{title}: results for different levels of desensitization")
+    _save(figure, folder / "summary.png")
+    written.append(folder / "summary.png")
+
+    if summary is not None and summary["J_std"].notna().any():
+        written += _plot_cost(folder, title, summary, colours)
+    return written
+
+
+def _plot_cost(folder: Path, title: str, summary: pd.DataFrame, colours) -> list[Path]:
+    summary = summary[summary["J_std"].notna()].sort_values("alpha")
+    alphas = summary["alpha"].to_list()
+    positions = np.arange(len(alphas))
+
+    figure, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.bar(positions, summary["J_nominal"], width=0.5, color="0.75",
+           label="nominal cost (p = p0)")
+    below = summary["J_mean"] - summary["J_min"]
+    above = summary["J_max"] - summary["J_mean"]
+    for position, alpha, mean, low, high in zip(positions, alphas, summary["J_mean"], below,
+                                                above):
+        ax.errorbar(position, mean, yerr=[[low], [high]], fmt="o", capsize=6,
+                    color=colours.get(alpha, "k"), label=f"{_alpha_label(alpha)}: mean, "
+                    "min-max")
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+    ax.set_ylabel("cost J")
+    ax.set_title("Cost per α: Monte-Carlo min-max, nominal in grey")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize="small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, folder / "cost.png")
+
+    figure, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(summary["J_std"], summary["J_nominal"], "-", color="0.6", zorder=1)
+    for alpha, std, cost in zip(alphas, summary["J_std"], summary["J_nominal"]):
+        ax.scatter(std, cost, color=colours.get(alpha, "k"), zorder=2,
+                   label=_alpha_label(alpha))
+    ax.set_xlabel("Monte-Carlo standard deviation of J")
+    ax.set_ylabel("nominal cost J (p = p0)")
+    ax.set_title("Trade-off: nominal cost against dispersion")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, folder / "tradeoff.png")
+    return [folder / "cost.png", folder / "tradeoff.png"]

@@ -1,0 +1,209 @@
+"""Whole runs as the commands perform them: resolve options, claim the results folder,
+solve, replay, write tables, figures and `run.yaml`. Nothing here prints: progress and
+notes go through a `Reporter` that the command line supplies."""
+
+from __future__ import annotations
+
+import platform
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from . import __version__
+from .errors import InputError
+from .spec import ProblemSpec, _message, check_semantics
+from .store import RUN_FILE, ResultsFolder, run_key, write_text
+from .study import Study, draw_parameters, montecarlo
+from .transcribe import Solution
+
+
+class Reporter:
+    """Receives progress and notes; the default one is silent."""
+
+    @contextmanager
+    def progress(self, description: str, total: int):
+        yield lambda advance=1: None
+
+    def note(self, message: str) -> None:
+        pass
+
+
+@dataclass
+class Overrides:
+    """Command-line changes to the problem file; None keeps the file's value."""
+
+    alpha: list[float] | None = None
+    segments: int | None = None
+    degree: int | None = None
+    samples: int | None = None
+    seed: int | None = None
+
+    def changes(self) -> dict:
+        return {key: value for key, value in self.__dict__.items() if value is not None}
+
+
+_OVERRIDE_PATHS = {
+    "alpha": ("desensitize", "alpha"), "segments": ("transcription", "segments"),
+    "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
+    "seed": ("montecarlo", "seed"),
+}
+
+
+def resolve(spec: ProblemSpec, overrides: Overrides, source: str) -> ProblemSpec:
+    """The problem with the command line's overrides applied and validated again."""
+    data = spec.model_dump(mode="python")
+    for key, value in overrides.changes().items():
+        section, name = _OVERRIDE_PATHS[key]
+        data[section][name] = value
+    try:
+        resolved = ProblemSpec.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        location = tuple(first["loc"])
+        option = next((f"--{key}" for key, path in _OVERRIDE_PATHS.items()
+                       if location[:2] == path), ".".join(map(str, location)))
+        raise InputError("command line", option, _message(first)) from None
+    check_semantics(resolved, source)
+    return resolved
+
+
+@dataclass
+class RunOptions:
+    out: Path | None = None
+    jobs: int = 1
+    force: bool = False
+    plots: bool = True
+    results_root: Path = Path("results")
+
+
+@dataclass
+class Outcome:
+    """What a run produced, for the command line to summarise."""
+
+    study: Study
+    folder: ResultsFolder
+    solutions: list[Solution]
+    written: list[Path] = field(default_factory=list)
+    summary: object = None  # Monte-Carlo summary frame, when there is one
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def failed(self) -> list[Solution]:
+        return [s for s in self.solutions if not s.solved]
+
+
+def solution_key(spec: ProblemSpec) -> str:
+    """What a cached solution depends on: all but title, Monte-Carlo and the name."""
+    data = spec.model_dump(mode="json", exclude={"title", "montecarlo", "name"})
+    return run_key({"problem": data, "cdoc": __version__})
+
+
+def folder_key(spec: ProblemSpec) -> str:
+    return run_key({"problem": spec.model_dump(mode="json"), "cdoc": __version__})
+
+
+def open_folder(spec: ProblemSpec, options: RunOptions) -> ResultsFolder:
+    out = options.out if options.out is not None else options.results_root / spec.name
+    folder = ResultsFolder(Path(out), folder_key(spec), solution_key(spec), options.force)
+    folder.claim()
+    return folder
+
+
+def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
+              command: str = "sweep", with_montecarlo: bool = False) -> Outcome:
+    """Solve every alpha of the resolved problem (and replay it when asked); write all."""
+    from .tables import (
+        montecarlo_frame,
+        montecarlo_summary,
+        sweep_frame,
+        trajectory_frame,
+        write_csv,
+    )
+
+    reporter = reporter or Reporter()
+    started = datetime.now(timezone.utc)
+    timings = {}
+    clock = time.perf_counter()
+    study = Study(spec)
+    timings["build_s"] = time.perf_counter() - clock
+    folder = open_folder(spec, options)
+    if folder.archived_to is not None:
+        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
+    write_run_file(folder, spec, command, options, started, timings, finished=False)
+
+    clock = time.perf_counter()
+    solutions: list[Solution] = []
+    alphas = sorted(set(spec.alphas))
+    with reporter.progress(f"{spec.name}: solving {len(alphas)} alpha", len(alphas)) as advance:
+        def solved_one(done: list[Solution]) -> None:
+            # Rewrite the table after every alpha: a killed sweep keeps its rows.
+            write_csv(sweep_frame(study, done), folder.path("sweep.csv"))
+            advance(1)
+
+        solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
+    timings["solve_s"] = time.perf_counter() - clock
+    outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
+    write_csv(sweep_frame(study, solutions), folder.path("sweep.csv"))
+    trajectory = trajectory_frame(study, solutions)
+    write_csv(trajectory, folder.path("trajectory.csv"))
+    outcome.written += [folder.path("sweep.csv"), folder.path("trajectory.csv")]
+
+    samples_frame = None
+    if with_montecarlo:
+        clock = time.perf_counter()
+        mc = spec.montecarlo
+        draws = draw_parameters(spec, mc.samples, mc.seed)
+        solved = [s for s in solutions if s.solved]
+        total = len(solved) * (mc.samples + 1)
+        with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
+                               f"{len(solved)} alpha", total) as advance:
+            result = montecarlo(study, solutions, draws, options.jobs, advance)
+        samples_frame = montecarlo_frame(study, result)
+        outcome.summary = montecarlo_summary(study, solutions, result)
+        write_csv(samples_frame, folder.path("montecarlo.csv"))
+        write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
+        outcome.written += [folder.path("montecarlo.csv"), folder.path("montecarlo_summary.csv")]
+        timings["montecarlo_s"] = time.perf_counter() - clock
+
+    if options.plots:
+        clock = time.perf_counter()
+        from .plots import plot_study
+
+        m = study.model
+        outcome.written += plot_study(folder.folder, spec.display_title, m.states, m.controls,
+                                      m.parameters, trajectory, samples_frame, outcome.summary)
+        timings["plots_s"] = time.perf_counter() - clock
+    write_run_file(folder, spec, command, options, started, timings, finished=True)
+    outcome.written.append(folder.path(RUN_FILE))
+    return outcome
+
+
+def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
+                   options: RunOptions, started: datetime, timings: dict,
+                   finished: bool) -> None:
+    """run.yaml: everything needed to reproduce the results beside it."""
+    import casadi
+    import numpy
+    import pandas
+
+    record = {
+        "key": folder.key,
+        "solution_key": folder.solution_key,
+        "command": command,
+        "complete": finished,
+        "options": {"jobs": options.jobs, "force": options.force, "plots": options.plots},
+        "started": started.isoformat(timespec="seconds"),
+        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds") if finished
+        else None,
+        "timings_s": {k: round(v, 4) for k, v in timings.items()},
+        "versions": {"cdoc": __version__, "python": platform.python_version(),
+                     "casadi": casadi.__version__, "numpy": numpy.__version__,
+                     "pandas": pandas.__version__},
+        "problem": spec.model_dump(mode="json"),
+    }
+    write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))

@@ -1,0 +1,88 @@
+"""Replay an open-loop control on (perturbed) models with an accurate adaptive integrator.
+
+The control is the collocation polynomial itself: on each segment the degree d - 1
+Lagrange polynomial through its Radau-point values, with jumps allowed between segments.
+The integrator is restarted at every segment boundary, so it never steps across a jump.
+Many draws are integrated together as one stacked system (one CasADi call per stage
+evaluates the dynamics of every draw).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .collocation import Mesh
+from .model import Model
+
+RTOL = 1e-11
+ATOL = 1e-12
+
+
+@dataclass
+class Replay:
+    """Outcome of replaying one control on S models: finals and costs per draw."""
+
+    x_final: np.ndarray  # (n, S)
+    running: np.ndarray  # (S,) integral of L from the start time to tf
+    J: np.ndarray  # (S,) phi(x(tf), p) + running
+
+
+class Replayer:
+    """Integrates x' = f(x, u(t), p, t) and the running cost under a fixed control."""
+
+    def __init__(self, model: Model, mesh: Mesh, rtol: float = RTOL, atol: float = ATOL):
+        self.model = model
+        self.mesh = mesh
+        self.rtol, self.atol = rtol, atol
+        self.ode = model.ode_function()
+        self.phi = model.terminal_function()
+
+    def run(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None,
+            t_start: float | None = None) -> Replay:
+        """Replay the control with Radau values U (m, N d) for parameter columns P (l, S).
+
+        Starts from x_start (n,) or (n, S) at t_start (default: x(t0) at t0), so a
+        replay from time t gives the cost-to-go from t.
+        """
+        model, mesh = self.model, self.mesh
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        if P.shape[0] != model.l:
+            P = P.reshape(model.l, -1)
+        samples = P.shape[1]
+        t_start = mesh.t0 if t_start is None else float(t_start)
+        x = model.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        x = np.broadcast_to(x.reshape(model.n, -1), (model.n, samples)).copy()
+        y = np.vstack([x, np.zeros((1, samples))])
+        first = int(mesh.segment_of(np.array([t_start]))[0])
+        d = mesh.degree
+        for k in range(first, mesh.segments):
+            a, b = max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1]
+            if b - a <= 0:
+                continue
+            values = U[:, k * d:(k + 1) * d]
+            y = self._segment(y, values, k, a, b, P)
+        x_final, running = y[:-1], y[-1]
+        phi = np.asarray(self.phi(x_final, P)).reshape(-1)
+        return Replay(x_final=x_final, running=running, J=phi + running)
+
+    def _segment(self, y, values, k, a, b, P):
+        mesh, ode = self.mesh, self.ode
+        shape = y.shape
+        start, width = mesh.boundaries[k], mesh.h[k]
+        basis = mesh.basis
+
+        def rhs(t, flat):
+            state = flat.reshape(shape)
+            s = (t - start) / width
+            u = values @ basis.control_at(np.array([s]))[0]
+            xdot, running = ode(state[:-1], u, P, t)
+            return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
+
+        result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
+                           atol=self.atol)
+        if not result.success:
+            raise FloatingPointError(f"replay failed on segment {k}: {result.message}")
+        return result.y[:, -1].reshape(shape)

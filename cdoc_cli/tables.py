@@ -1,0 +1,100 @@
+"""Result tables (pandas) with the column names fixed by the format document."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .store import write_atomic
+from .study import MonteCarlo, Study
+from .transcribe import Solution
+
+
+def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
+    """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations."""
+    parameters = study.model.parameters
+    rows = []
+    for solution in solutions:
+        row = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
+               "J_s": solution.J_s, "sensitivity": solution.sensitivity}
+        mu0 = study.transcription.mu0(solution)
+        row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
+        row.update({"solve_s": solution.solve_s, "iterations": solution.iterations})
+        rows.append(row)
+    columns = ["alpha", "status", "J", "J_s", "sensitivity",
+               *[f"mu0_{q}" for q in parameters], "solve_s", "iterations"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def trajectory_frame(study: Study, solutions: list[Solution],
+                     per_segment: int = 10) -> pd.DataFrame:
+    """Long format on a fine grid through the collocation polynomials, solved alphas only."""
+    model, transcription = study.model, study.transcription
+    t = transcription.mesh.fine_times(per_segment)
+    columns = ["alpha", "t", *model.states, *model.controls,
+               *study.augmented.costate_names]
+    frames = []
+    for solution in solutions:
+        if not solution.solved:
+            continue
+        z = transcription.states_at(solution, t)
+        u = transcription.controls_at(solution, t)
+        data = np.vstack([np.full(t.size, solution.alpha), t, z[:model.n], u, z[model.n:]])
+        frames.append(pd.DataFrame(data.T, columns=columns))
+    if not frames:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(frames, ignore_index=True)
+
+
+def montecarlo_frame(study: Study, result: MonteCarlo) -> pd.DataFrame:
+    """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final."""
+    model = study.model
+    samples = result.draws.shape[1]
+    frames = []
+    for alpha in result.alphas:
+        data = {"alpha": np.full(samples, alpha), "sample": np.arange(samples)}
+        data.update({q: result.draws[i] for i, q in enumerate(model.parameters)})
+        data["J"] = result.J[alpha]
+        data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(model.states)})
+        frames.append(pd.DataFrame(data))
+    columns = ["alpha", "sample", *model.parameters, "J", *[f"{s}_final" for s in model.states]]
+    if not frames:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(frames, ignore_index=True)[columns]
+
+
+def montecarlo_summary(study: Study, solutions: list[Solution],
+                       result: MonteCarlo) -> pd.DataFrame:
+    """One row per alpha with the spread of J, and the first-order prediction from mu(t0).
+
+    J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
+    (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
+    """
+    variance = np.var(result.draws, axis=1, ddof=1) if result.draws.shape[1] > 1 else \
+        np.zeros(result.draws.shape[0])
+    rows = []
+    for solution in solutions:
+        row = {"alpha": solution.alpha, "samples": result.draws.shape[1],
+               "J_nominal": solution.J}
+        costs = result.J.get(solution.alpha)
+        if costs is not None:
+            row.update(J_mean=float(np.mean(costs)),
+                       J_std=float(np.std(costs, ddof=1)) if costs.size > 1 else 0.0,
+                       J_min=float(np.min(costs)), J_max=float(np.max(costs)),
+                       J_p05=float(np.percentile(costs, 5)),
+                       J_p95=float(np.percentile(costs, 95)))
+            mu0 = study.transcription.mu0(solution)
+            row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
+            row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
+        row["status"] = solution.status
+        rows.append(row)
+    columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
+               "J_p95", "J_std_linear", "J_replay_nominal", "status"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def write_csv(frame: pd.DataFrame, path: Path) -> None:
+    """Write a table atomically, full precision."""
+    write_atomic(path, lambda p: frame.to_csv(p, index=False, float_format="%.15g"))
