@@ -126,6 +126,8 @@ class _Converter:
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
             left = self.convert(node.left, depth + 1)
             right = self.convert(node.right, depth + 1)
+            if isinstance(node.op, ast.Div) and isinstance(right, float) and right == 0.0:
+                raise self.fail(node, "division by zero")
             try:
                 result = _BINARY[type(node.op)](left, right)
             except (OverflowError, ZeroDivisionError, ValueError):

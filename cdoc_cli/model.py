@@ -39,7 +39,7 @@ class Model:
         return len(self.controls)
 
     @property
-    def l(self) -> int:  # noqa: E743 - the paper's name for the parameter count
+    def l(self) -> int:  # noqa: E743 - the paper's parameter count
         return len(self.parameters)
 
     @property

@@ -63,6 +63,8 @@ def read_yaml(path: str | Path, kind: str = "problem file"):
         raise InputError(source, "", f"invalid YAML: {_yaml_message(error)}") from None
     except RecursionError:
         raise InputError(source, "", "invalid YAML: nested too deeply") from None
+    if data is None:
+        raise InputError(source, "", f"is empty (only comments), expected a {kind}")
     if not isinstance(data, dict):
         raise InputError(source, "", f"expected a mapping of keys at the top of the {kind}, "
                          f"got {type(data).__name__}")

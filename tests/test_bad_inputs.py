@@ -1,0 +1,77 @@
+"""Every file of the bad-input corpus: exit code 2, one line naming the file and the YAML
+path, no traceback, nothing created under the output folder."""
+
+from pathlib import Path
+
+import pytest
+
+CORPUS = sorted((Path(__file__).parent / "bad_inputs").glob("*.yaml"))
+SPECIAL = {"empty.yaml": "is empty"}
+
+
+def expectation(path: Path) -> str:
+    if path.name in SPECIAL:
+        return SPECIAL[path.name]
+    first = path.read_bytes().split(b"\n", 1)[0].decode("ascii")
+    assert first.startswith("# expect: "), path
+    return first[len("# expect: "):]
+
+
+def test_corpus_is_large():
+    assert len(CORPUS) >= 40
+
+
+@pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("command", ["solve", "sweep", "montecarlo", "show"])
+def test_bad_file_is_refused(cli, tmp_path, path, command):
+    out = tmp_path / "out"
+    args = [command, path] + ([] if command == "show" else ["--out", out])
+    code, stdout, stderr = cli(*args)
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert str(path) in lines[0]
+    assert expectation(path) in lines[0]
+    assert "Traceback" not in stderr + stdout
+    assert not out.exists()
+    assert not (tmp_path / "results").exists()
+
+
+def test_missing_file_and_folder(cli, tmp_path):
+    code, _, err = cli("solve", tmp_path / "nope.yaml")
+    assert code == 2 and "no such problem file" in err and len(err.strip().splitlines()) == 1
+    code, _, err = cli("solve", tmp_path)
+    assert code == 2 and "is a folder" in err
+
+
+@pytest.mark.parametrize("options, option", [
+    (["--segments", "0"], "--segments"),
+    (["--degree", "99"], "--degree"),
+    (["--alpha", "-1"], "--alpha"),
+    (["--alpha", "1,x"], "--alpha"),
+    (["--alpha", "inf"], "--alpha"),
+    (["--jobs", "0"], "--jobs"),
+    (["--samples", "0"], "--samples"),
+    (["--segments", "many"], "--segments"),
+    (["--no-such-option"], "--no-such-option"),
+])
+def test_bad_options_are_refused(cli, tmp_path, options, option):
+    problem = Path(__file__).parent.parent / "problems" / "zermelo.yaml"
+    code, _, err = cli("montecarlo", problem, "--out", tmp_path / "out", *options)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+    assert option in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_subprocess_shows_no_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    bad = Path(__file__).parent / "bad_inputs" / "expr_attribute.yaml"
+    result = subprocess.run([sys.executable, "-m", "cdoc_cli", "solve", str(bad), "--out",
+                             str(tmp_path / "o")], capture_output=True, text=True,
+                            cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "dynamics.x1" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,63 @@
+"""The command line as a user meets it: outputs, columns and numbers."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+from conftest import PROBLEMS
+
+ZERMELO = PROBLEMS / "zermelo.yaml"
+
+
+def test_version(cli):
+    from cdoc_cli import __version__
+
+    code, out, _ = cli("--version")
+    assert code == 0 and out.strip() == f"cdoc {__version__}"
+
+
+def test_python_dash_m(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "cdoc_cli", "--help"], capture_output=True,
+                            text=True, cwd=tmp_path)
+    assert result.returncode == 0
+    for command in ("solve", "sweep", "montecarlo", "show"):
+        assert command in result.stdout
+
+
+def test_show_prints_the_paper_equations(cli):
+    code, out, _ = cli("show", ZERMELO)
+    assert code == 0
+    assert "lambda_x1' = 0" in out
+    assert "lambda_x2' = -(p*lambda_x1)" in out
+    assert "mu_p' = -(x2*lambda_x1)" in out
+    assert "mu_p(tf) = 0" in out and "lambda_x1(tf) = -1" in out
+    assert "2(n + l) = 2(2 + 1) = 6" in out
+
+
+def test_solve_writes_the_contract_tables(cli, tmp_path):
+    code, out, err = cli("solve", ZERMELO)
+    assert code == 0, err
+    assert "status: solved" in out and "J = -2.78075359" in out and "mu_p(t0)" in out
+    folder = tmp_path / "results" / "zermelo"
+    sweep = pd.read_csv(folder / "sweep.csv")
+    assert list(sweep.columns) == ["alpha", "status", "J", "J_s", "sensitivity", "mu0_p",
+                                   "solve_s", "iterations"]
+    assert len(sweep) == 1 and sweep.alpha[0] == 0 and sweep.status[0] == "solved"
+    assert sweep.J[0] == pytest.approx(-2.7807536, abs=1e-6)
+    trajectory = pd.read_csv(folder / "trajectory.csv")
+    assert list(trajectory.columns) == ["alpha", "t", "x1", "x2", "u", "lambda_x1",
+                                        "lambda_x2", "mu_p"]
+    assert trajectory.t.iloc[0] == 0 and trajectory.t.iloc[-1] == 1
+    assert trajectory.mu_p.iloc[0] == pytest.approx(sweep.mu0_p[0], rel=1e-12)
+    assert (folder / "run.yaml").exists()
+
+
+def test_solve_options_override_the_file(cli, tmp_path):
+    code, out, err = cli("solve", ZERMELO, "--alpha", "100", "--segments", "10", "--degree",
+                         "6", "--out", tmp_path / "o")
+    assert code == 0, err
+    sweep = pd.read_csv(tmp_path / "o" / "sweep.csv")
+    assert sweep.alpha.tolist() == [100]
+    trajectory = pd.read_csv(tmp_path / "o" / "trajectory.csv")
+    assert len(trajectory) == 10 * 10 + 1  # ten fine points per segment and tf

@@ -1,0 +1,43 @@
+"""Spectral convergence in the degree at a fixed number of segments (alpha = 0)."""
+
+import numpy as np
+from conftest import riccati_cost, study
+from test_optima import zermelo_analytic_x1
+
+
+def errors(name, segments, degrees, exact):
+    result = []
+    for degree in degrees:
+        solution = study(name, segments, degree).transcription.solve(0.0)
+        assert solution.solved
+        result.append(abs(solution.J - exact))
+    return np.array(result)
+
+
+def test_lqr_error_falls_geometrically_with_degree():
+    exact = riccati_cost(-1.0, 1.0)
+    e = errors("lqr_a_stable", 4, [3, 5, 7, 9, 11], exact)
+    # Each step of two degrees gains more than a factor 10 until the solver floor.
+    for before, after in zip(e[:-1], e[1:]):
+        assert after < before / 10 or after < 1e-10
+    assert e[0] > 1e-4 and e[-1] < 1e-8
+
+
+def test_zermelo_error_falls_geometrically_with_degree():
+    exact = -zermelo_analytic_x1()
+    e = errors("zermelo", 4, [2, 4, 6, 8], exact)
+    for before, after in zip(e[:-1], e[1:]):
+        assert after < before / 30
+    assert e[0] > 1e-4 and e[-1] < 1e-9
+
+
+def test_single_segment_converges_spectrally_not_algebraically():
+    exact = -zermelo_analytic_x1()
+    degrees = np.array([4, 8, 12, 16, 20])
+    e = errors("zermelo", 1, [int(d) for d in degrees], exact)
+    assert np.all(e[1:] < e[:-1] / 7)
+    # Algebraic convergence e ~ d^-k would need k > 6 to fall this far: log e is close
+    # to linear in d (geometric), not in log d.
+    slope_linear = np.polyfit(degrees, np.log(e), 1, full=True)[1][0]
+    slope_loglog = np.polyfit(np.log(degrees), np.log(e), 1, full=True)[1][0]
+    assert slope_linear < slope_loglog

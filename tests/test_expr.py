@@ -1,0 +1,85 @@
+"""The expression grammar: what it accepts, how it maps to CasADi, what it refuses."""
+
+import math
+
+import casadi as cs
+import pytest
+
+from cdoc_cli.expr import ExpressionError, split_relation, to_casadi
+
+x, y, t = cs.SX.sym("x"), cs.SX.sym("y"), cs.SX.sym("t")
+SYMBOLS = {"x": x, "y": y, "t": t, "k": 3.0}
+
+
+def value(text, xv=0.7, yv=-1.3, tv=0.25):
+    f = cs.Function("f", [x, y, t], [cs.SX(to_casadi(text, SYMBOLS))])
+    return float(f(xv, yv, tv))
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("x + y * 2", 0.7 - 2.6),
+    ("x^2 + y^2", 0.49 + 1.69),  # ^ binds like **, tighter than * and +
+    ("2*x^2", 0.98),
+    ("-x**2", -0.49),
+    ("x ** -1", 1 / 0.7),
+    ("atan2(y, x)", math.atan2(-1.3, 0.7)),
+    ("min(x, y, 0)", -1.3),
+    ("max(x, y)", 0.7),
+    ("abs(y) + sqrt(4) + exp(0) + log(1)", 1.3 + 2 + 1),
+    ("sin(pi/2) + cos(0) + tan(0) + asin(1) + acos(1) + atan(0)", 2 + math.pi / 2),
+    ("sinh(0) + cosh(0) + tanh(0)", 1.0),
+    ("step(t - 0.2) + step(t - 0.5)", 1.0),
+    ("step(0)", 1.0),
+    ("k * t", 0.75),
+    ("1e-3 * x", 7e-4),
+])
+def test_accepted_expressions(text, expected):
+    assert value(text) == pytest.approx(expected, rel=1e-14, abs=1e-15)
+
+
+def test_numbers_stand_for_expressions():
+    assert to_casadi(2, SYMBOLS) == 2.0
+    assert to_casadi(0.5, SYMBOLS) == 0.5
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("z + x", "undeclared name 'z'"),
+    ("x.real", "attribute access"),
+    ("print(x)", "call of `print`"),
+    ("__import__('os').system('true')", "not allowed"),
+    ("sin(x=1)", "keyword arguments"),
+    ("(lambda: 1)()", "not allowed"),
+    ("x[0]", "indexing"),
+    ("'a'", "only numbers"),
+    ("True", "only numbers"),
+    ("sin(*x)", "starred"),
+    ("x if y else t", "IfExp"),
+    ("[x, y]", "List"),
+    ("x < y", "comparisons"),
+    ("x +", "not a valid expression"),
+    ("", "empty"),
+    ("1e999", "finite"),
+    ("10.0 ** 400", "overflows"),
+    ("1 / 0", "division by zero"),
+    ("x / (2 - 2)", "division by zero"),
+    ("0.0 ** -1", "undefined"),
+    ("sin(x, y)", "takes 1"),
+    ("min(x)", "at least 2"),
+    ("x" + "+x" * 1500, "characters long"),
+    ("sin(" * 100 + "x" + ")" * 100, "nested too deeply"),
+    ("(" * 300 + "x" + ")" * 300, "not a valid expression"),
+    ("-" * 300 + "x", "nested too deeply"),
+])
+def test_refused_expressions(text, fragment):
+    with pytest.raises(ExpressionError, match=None) as error:
+        to_casadi(text, SYMBOLS)
+    assert fragment in str(error.value)
+
+
+def test_relations():
+    assert split_relation("x + 1 <= y", ("<=", ">=")) == ("x + 1", "<=", "y")
+    assert split_relation("x == 2", ("==",)) == ("x", "==", "2")
+    with pytest.raises(ExpressionError):
+        split_relation("x <= 2", ("==",))
+    with pytest.raises(ExpressionError):
+        split_relation("0 <= x <= 2", ("<=",))
