@@ -234,6 +234,55 @@ def montecarlo(problem: Path = ProblemArg,
     _finish(outcome, reporter)
 
 
+@app.command()
+def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see configs/.",
+                                        show_default=False),
+          out: Path = typer.Option(None, "--out", help="Root folder [default: the config's]."),
+          samples: int = typer.Option(None, "--samples", help="Draws per alpha, every problem."),
+          alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights, every "
+                                    "problem."),
+          segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
+          force: bool = ForceOpt):
+    """Several problems as one study: sweep, Monte-Carlo and figures for each."""
+    from .batch import load_batch
+    from .runs import Overrides, RunOptions, run_sweep
+    from .tables import write_csv
+
+    extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
+                      degree=degree)
+    settings, specs = load_batch(config, extra)
+    root = out if out is not None else Path(settings.out)
+    workers = _check_jobs(jobs if jobs is not None else settings.jobs)
+    reporter = _RichReporter()
+    outcomes = []
+    for spec in specs:
+        options = RunOptions(out=root / spec.name, jobs=workers, force=force,
+                             plots=settings.plots)
+        outcome = run_sweep(spec, options, reporter, command="batch", with_montecarlo=True)
+        _print_sweep(outcome, reporter.tables)
+        _print_montecarlo(outcome.summary, reporter.tables)
+        outcomes.append(outcome)
+    frame = _batch_frame(outcomes)
+    write_csv(frame, root / "batch_summary.csv")
+    reporter.note(f"wrote {root}/batch_summary.csv and one folder per problem under {root}/")
+    failed = [(o.study.spec.name, s) for o in outcomes for s in o.failed]
+    if failed:
+        listing = ", ".join(f"{name} alpha={s.alpha:g}: {s.status}" for name, s in failed)
+        _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
+
+
+def _batch_frame(outcomes):
+    import pandas as pd
+
+    frames = []
+    for outcome in outcomes:
+        frame = outcome.summary.copy()
+        frame.insert(0, "problem", outcome.study.spec.name)
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True)
+
+
 def _is_usage_error(error: Exception) -> bool:
     """Click's usage errors (typer vendors click, so match by shape, not by class)."""
     return hasattr(error, "format_message") and getattr(error, "exit_code", None) == 2
