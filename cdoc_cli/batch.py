@@ -59,7 +59,7 @@ class BatchConfig(BaseModel):
 
 
 def load_batch(path: str | Path, extra: Overrides | None = None
-               ) -> tuple[BatchConfig, list[ProblemSpec]]:
+               ) -> tuple[BatchConfig, list[tuple[ProblemSpec, str]]]:
     """Read a run configuration and every problem it names, resolved; nothing is run."""
     path = Path(path)
     data = read_yaml(path, kind="run configuration")
@@ -84,5 +84,5 @@ def load_batch(path: str | Path, extra: Overrides | None = None
                              f"'{spec.name}' is already used by problems[{names[spec.name]}]; "
                              "their results would share a folder")
         names[spec.name] = index
-        specs.append(spec)
+        specs.append((spec, str(file)))
     return config, specs

@@ -119,6 +119,9 @@ def _finish(outcome, reporter) -> None:
     folder = outcome.folder.folder
     reporter.note(f"wrote {len(outcome.written)} files to {folder}/")
     failed = outcome.failed
+    for solution in failed:
+        if solution.message:
+            reporter.note(f"alpha={solution.alpha:g} {solution.status}: {solution.message}")
     if failed:
         listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
         _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
@@ -183,7 +186,7 @@ def solve(problem: Path = ProblemArg,
     spec = _load(problem, alpha=first, segments=segments, degree=degree)
     reporter = _RichReporter()
     outcome = run_sweep(spec, _options(out, force=force, plots=plots), reporter,
-                        command="solve")
+                        command="solve", source=str(problem))
     solution = outcome.solutions[0]
     mu0 = outcome.study.transcription.mu0(solution)
     mu_text = ", ".join(f"mu_{q}(t0) = {v:.10g}"
@@ -208,7 +211,8 @@ def sweep(problem: Path = ProblemArg,
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter, command="sweep")
+    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter, command="sweep",
+                        source=str(problem))
     _print_sweep(outcome, reporter.tables)
     _finish(outcome, reporter)
 
@@ -228,7 +232,7 @@ def montecarlo(problem: Path = ProblemArg,
                  samples=samples, seed=seed)
     reporter = _RichReporter()
     outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter,
-                        command="montecarlo", with_montecarlo=True)
+                        command="montecarlo", with_montecarlo=True, source=str(problem))
     _print_sweep(outcome, reporter.tables)
     _print_montecarlo(outcome.summary, reporter.tables)
     _finish(outcome, reporter)
@@ -254,12 +258,17 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     settings, specs = load_batch(config, extra)
     root = out if out is not None else Path(settings.out)
     workers = _check_jobs(jobs if jobs is not None else settings.jobs)
+    # Every problem is built and its guess checked before anything is written.
+    from .study import Study
+
+    studies = [Study(spec, source) for spec, source in specs]
     reporter = _RichReporter()
     outcomes = []
-    for spec in specs:
+    for (spec, source), study in zip(specs, studies):
         options = RunOptions(out=root / spec.name, jobs=workers, force=force,
                              plots=settings.plots)
-        outcome = run_sweep(spec, options, reporter, command="batch", with_montecarlo=True)
+        outcome = run_sweep(spec, options, reporter, command="batch", with_montecarlo=True,
+                            source=source, study=study)
         _print_sweep(outcome, reporter.tables)
         _print_montecarlo(outcome.summary, reporter.tables)
         outcomes.append(outcome)

@@ -115,7 +115,8 @@ def open_folder(spec: ProblemSpec, options: RunOptions) -> ResultsFolder:
 
 
 def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
-              command: str = "sweep", with_montecarlo: bool = False) -> Outcome:
+              command: str = "sweep", with_montecarlo: bool = False,
+              source: str | None = None, study: Study | None = None) -> Outcome:
     """Solve every alpha of the resolved problem (and replay it when asked); write all."""
     from .tables import (
         montecarlo_frame,
@@ -129,7 +130,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     started = datetime.now(timezone.utc)
     timings = {}
     clock = time.perf_counter()
-    study = Study(spec)
+    study = study if study is not None else Study(spec, source)
     timings["build_s"] = time.perf_counter() - clock
     folder = open_folder(spec, options)
     if folder.archived_to is not None:
@@ -148,6 +149,10 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
     timings["solve_s"] = time.perf_counter() - clock
     outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
+    reused = [s.alpha for s in solutions if s.from_cache]
+    if reused:
+        reporter.note(f"{spec.name}: reused {len(reused)} cached alpha, solved "
+                      f"{len(solutions) - len(reused)} (--force recomputes)")
     write_csv(sweep_frame(study, solutions), folder.path("sweep.csv"))
     trajectory = trajectory_frame(study, solutions)
     write_csv(trajectory, folder.path("trajectory.csv"))
@@ -178,14 +183,15 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         outcome.written += plot_study(folder.folder, spec.display_title, m.states, m.controls,
                                       m.parameters, trajectory, samples_frame, outcome.summary)
         timings["plots_s"] = time.perf_counter() - clock
-    write_run_file(folder, spec, command, options, started, timings, finished=True)
+    write_run_file(folder, spec, command, options, started, timings, finished=True,
+                   solutions=solutions)
     outcome.written.append(folder.path(RUN_FILE))
     return outcome
 
 
 def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    options: RunOptions, started: datetime, timings: dict,
-                   finished: bool) -> None:
+                   finished: bool, solutions: list[Solution] | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
     import casadi
     import numpy
@@ -201,6 +207,8 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "finished": datetime.now(timezone.utc).isoformat(timespec="seconds") if finished
         else None,
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
+        "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
+        "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "versions": {"cdoc": __version__, "python": platform.python_version(),
                      "casadi": casadi.__version__, "numpy": numpy.__version__,
                      "pandas": pandas.__version__},

@@ -131,7 +131,8 @@ class ResultsFolder:
                     U=data["U"], J=float(data["J"]), J_s=float(data["J_s"]),
                     sensitivity=float(data["sensitivity"]),
                     iterations=int(data["iterations"]), solve_s=float(data["solve_s"]),
-                    return_status=str(data["return_status"]),
+                    return_status=str(data["return_status"]), message=str(data["message"]),
+                    from_cache=True,
                     warm={"x": data["warm_x"], "lam_x": data["warm_lam_x"],
                           "lam_g": data["warm_lam_g"]})
         except (OSError, KeyError, ValueError):
@@ -144,6 +145,7 @@ class ResultsFolder:
                          U=solution.U, J=solution.J, J_s=solution.J_s,
                          sensitivity=solution.sensitivity, iterations=solution.iterations,
                          solve_s=solution.solve_s, return_status=solution.return_status,
+                         message=solution.message,
                          warm_x=solution.warm.get("x", np.zeros(0)),
                          warm_lam_x=solution.warm.get("lam_x", np.zeros(0)),
                          warm_lam_g=solution.warm.get("lam_g", np.zeros(0)))

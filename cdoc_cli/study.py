@@ -18,6 +18,7 @@ import numpy as np
 
 from .collocation import Mesh
 from .desensitize import augment
+from .errors import InputError
 from .model import Model, build_model
 from .simulate import Replayer
 from .spec import ProblemSpec
@@ -31,11 +32,14 @@ Progress = Callable[[int], None]
 class Study:
     """One problem on one mesh: the model, the C-DOC problem and its NLP, built once."""
 
-    def __init__(self, spec: ProblemSpec):
+    def __init__(self, spec: ProblemSpec, source: str | None = None):
         self.spec = spec
         self.model: Model = build_model(spec)
         self.augmented = augment(self.model)
         self.transcription = Transcription(self.augmented)
+        problem = self.transcription.check_guess()
+        if problem is not None:
+            raise InputError(source or spec.name, *problem)
 
     @property
     def mesh(self) -> Mesh:

@@ -21,10 +21,11 @@ def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
                "J_s": solution.J_s, "sensitivity": solution.sensitivity}
         mu0 = study.transcription.mu0(solution)
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
-        row.update({"solve_s": solution.solve_s, "iterations": solution.iterations})
+        row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
+                    "message": solution.message})
         rows.append(row)
     columns = ["alpha", "status", "J", "J_s", "sensitivity",
-               *[f"mu0_{q}" for q in parameters], "solve_s", "iterations"]
+               *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message"]
     return pd.DataFrame(rows, columns=columns)
 
 

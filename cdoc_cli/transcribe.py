@@ -50,6 +50,8 @@ class Solution:
     iterations: int
     solve_s: float
     return_status: str = ""
+    message: str = ""  # for a failed solve: where it went wrong
+    from_cache: bool = False  # read back from the results folder, not solved in this run
     warm: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -69,6 +71,7 @@ class Transcription:
         self.mesh = Mesh(model.t0, model.tf, segments or spec.transcription.segments,
                          degree or spec.transcription.degree)
         self.nz = augmented.z.numel()
+        self.augmented_names = [*model.states, *augmented.costate_names]
         self._build()
         self._bounds()
 
@@ -106,17 +109,28 @@ class Transcription:
         constraints = [cs.vec(defects), z_final[n:2 * n] - lam_final, z_final[2 * n:] - mu_final]
         lower = [np.zeros(defects.numel() + n + l)]
         upper = [np.zeros(defects.numel() + n + l)]
-        for psi in model.terminal_constraints:
+        names = self.augmented_names
+        labels = [(f"collocation of {names[i]}'", t) for t in mesh.collocation_times
+                  for i in range(nz)]
+        labels += [(f"transversality {name}(tf)", model.tf) for name in names[n:]]
+        spec_constraints = model.spec.constraints
+        for text, psi in zip(spec_constraints.terminal, model.terminal_constraints):
             psi_function = cs.Function("psi", [model.x, model.p, model.t], [psi])
             constraints.append(psi_function(x_final, P, model.tf))
             lower.append(np.zeros(1))
             upper.append(np.zeros(1))
+            labels.append((f"terminal constraint {text}", model.tf))
         x_nodes = Z[:n, 1:]
-        for g, low, high in model.path_constraints:
+        for text, (g, low, high) in zip(spec_constraints.path, model.path_constraints):
             g_function = cs.Function("g", [model.x, model.u, model.p, model.t], [g]).map(points)
             constraints.append(cs.vec(g_function(x_nodes, U, cs.repmat(P, 1, points), times)))
             lower.append(np.full(points, low))
             upper.append(np.full(points, high))
+            labels += [(f"path constraint {text}", t) for t in mesh.collocation_times]
+        self.constraint_labels = labels
+        self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(nz)]
+                                + [(c, t) for t in mesh.collocation_times
+                                   for c in model.controls])
 
         w = cs.veccat(Z, U)
         parameters = cs.vertcat(alpha, P)
@@ -201,16 +215,71 @@ class Transcription:
         stats = self.solver.stats()
         w = np.asarray(result["x"]).ravel()
         return_status = str(stats.get("return_status", "unknown"))
+        if return_status == "User_Requested_Stop":
+            raise KeyboardInterrupt  # Ctrl-C inside IPOPT: not a result to record
         status = IPOPT_STATUS.get(return_status, return_status.lower())
         cost, objective, sensitivity = (float(v) for v in self._report(w, par))
         if status == "solved" and not np.all(np.isfinite(w)):
             status = "nan_or_inf"
         Z, U = (np.asarray(v) for v in self._split(w))
+        message = "" if status == "solved" else self.diagnose(w, par)
         return Solution(alpha=float(alpha), status=status, Z=Z, U=U, J=cost, J_s=objective,
                         sensitivity=sensitivity, iterations=int(stats.get("iter_count", 0)),
-                        solve_s=elapsed, return_status=return_status,
+                        solve_s=elapsed, return_status=return_status, message=message,
                         warm={"x": w, "lam_x": np.asarray(result["lam_x"]).ravel(),
                               "lam_g": np.asarray(result["lam_g"]).ravel()})
+
+    def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:
+        """A hint for a failed solve: the worst constraint, and any runaway variable."""
+        hints = []
+        g = np.asarray(self._constraint_function(w, par)).ravel()
+        violation = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
+        violation[~np.isfinite(g)] = np.inf
+        if violation.size and violation.max() > 10 * self.model.spec.solver.tol:
+            index = int(np.argmax(violation))
+            label, t = self.constraint_labels[index]
+            hints.append(f"largest violation {violation[index]:.3g}: {label} at t = {t:.4g}")
+        magnitude = np.abs(w)
+        magnitude[~np.isfinite(w)] = np.inf
+        if magnitude.size and magnitude.max() > 1e6:
+            index = int(np.argmax(magnitude))
+            name, t = self.variable_labels[index]
+            hints.append(f"{name} reaches {w[index]:.3g} at t = {t:.4g}: check the scaling, "
+                         "bounds and guess")
+        return "; ".join(hints)
+
+    def check_guess(self) -> tuple[str, str] | None:
+        """(YAML path, message) of the first expression that is not finite at the guess."""
+        model, mesh = self.model, self.mesh
+        guess = self.initial_guess()
+        Z, U = (np.asarray(v) for v in self._split(guess))
+        X, times = Z[:model.n, 1:], mesh.collocation_times
+        P = np.tile(model.p0[:, None], (1, times.size))
+        arguments = [model.x, model.u, model.p, model.t]
+        checks = [(f"dynamics.{s}", model.f[i]) for i, s in enumerate(model.states)]
+        checks.append(("cost.running", model.running))
+        checks += [(f"desensitize.weights.{q}", model.weights[i])
+                   for i, q in enumerate(model.parameters)]
+        checks += [(f"constraints.path[{i}]", g) for i, (g, _, _) in
+                   enumerate(model.path_constraints)]
+        for path, expression in checks:
+            function = cs.Function("check", arguments, [expression]).map(times.size)
+            values = np.asarray(function(X, U, P, times)).ravel()
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                j = int(bad[0])
+                where = ", ".join([f"t = {times[j]:.4g}"]
+                                  + [f"{s} = {X[i, j]:.4g}" for i, s in enumerate(model.states)]
+                                  + [f"{c} = {U[i, j]:.4g}" for i, c in
+                                     enumerate(model.controls)])
+                return path, f"evaluates to {values[j]} at the initial guess ({where}); " \
+                    "change the guess or the expression"
+        terminal = cs.Function("phi", [model.x, model.p], [cs.substitute(model.terminal, model.t,
+                                                                          model.tf)])
+        value = float(terminal(Z[:model.n, -1], model.p0))
+        if not np.isfinite(value):
+            return "cost.terminal", f"evaluates to {value} at the initial guess"
+        return None
 
     # -- reading solutions back ---------------------------------------------------------
 

@@ -41,8 +41,8 @@ def test_solve_writes_the_contract_tables(cli, tmp_path):
     assert "status: solved" in out and "J = -2.78075359" in out and "mu_p(t0)" in out
     folder = tmp_path / "results" / "zermelo"
     sweep = pd.read_csv(folder / "sweep.csv")
-    assert list(sweep.columns) == ["alpha", "status", "J", "J_s", "sensitivity", "mu0_p",
-                                   "solve_s", "iterations"]
+    assert list(sweep.columns[:8]) == ["alpha", "status", "J", "J_s", "sensitivity", "mu0_p",
+                                       "solve_s", "iterations"]
     assert len(sweep) == 1 and sweep.alpha[0] == 0 and sweep.status[0] == "solved"
     assert sweep.J[0] == pytest.approx(-2.7807536, abs=1e-6)
     trajectory = pd.read_csv(folder / "trajectory.csv")

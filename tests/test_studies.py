@@ -92,7 +92,8 @@ def test_smoke_batch_outputs(cli, tmp_path):
         assert list(mc.columns[:9]) == ["alpha", "samples", "J_nominal", "J_mean", "J_std",
                                         "J_min", "J_max", "J_p05", "J_p95"]
         assert len(mc) == alphas and (mc.samples == 40).all()
-        for frame in (sweep_table, samples, mc):
+        assert sweep_table.message.isna().all()  # no failure to explain
+        for frame in (sweep_table.drop(columns="message"), samples, mc):
             numbers = frame.select_dtypes("number").to_numpy()
             assert np.isfinite(numbers).all()
         for png in ["summary.png", "trajectories.png", "mu2.png", "controls.png",
