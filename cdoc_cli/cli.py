@@ -239,6 +239,68 @@ def montecarlo(problem: Path = ProblemArg,
 
 
 @app.command()
+def check(problem: Path = ProblemArg,
+          alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights "
+                                    "[default: the file's]."),
+          times: int = typer.Option(5, "--times", help="Check times spread over [t0, tf)."),
+          tol: float = typer.Option(1e-3, "--tol", help="Largest relative error accepted."),
+          out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          force: bool = ForceOpt):
+    """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
+    import pandas as pd
+
+    from .runs import run_sweep
+    from .tables import write_csv
+    from .verify import check_costates, check_times
+
+    if not 1 <= times <= 1000:
+        raise InputError("command line", "--times", f"must be between 1 and 1000, got {times}")
+    if not (math.isfinite(tol) and tol > 0):
+        raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    reporter = _RichReporter()
+    outcome = run_sweep(spec, _options(out, force=force, plots=False), reporter,
+                        command="check", source=str(problem))
+    study = outcome.study
+    rows = []
+    solved = [s for s in outcome.solutions if s.solved]
+    with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
+        for solution in solved:
+            rows += check_costates(study, solution, check_times(study, times))
+            advance(1)
+    columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
+               "costate_name"]
+    frame = pd.DataFrame(rows, columns=columns)
+    frame["passed"] = frame["rel_error"] <= tol
+    write_csv(frame, outcome.folder.path("check.csv"))
+    _print_check(frame, tol, reporter.tables)
+    reporter.note(f"wrote {outcome.folder.path('check.csv')}")
+    worst = frame.loc[frame["rel_error"].idxmax()] if len(frame) else None
+    if worst is not None and worst["rel_error"] > tol:
+        failing = int((~frame["passed"]).sum())
+        _fail(f"{failing} co-state check(s) above tol {tol:g}; worst {worst['costate_name']} "
+              f"at alpha={worst['alpha']:g}, t={worst['t']:.4g}: rel_error "
+              f"{worst['rel_error']:.3g}", 1)
+    _finish(outcome, reporter)
+
+
+def _print_check(frame, tol, console) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"co-states against finite differences (tol {tol:g})",
+                  title_justify="left")
+    for column in ["alpha", "co-state", "worst t", "co-state value", "finite difference",
+                   "max rel_error", "ok"]:
+        table.add_column(column, justify="right")
+    for (alpha, name), group in frame.groupby(["alpha", "costate_name"], sort=False):
+        worst = group.loc[group["rel_error"].idxmax()]
+        table.add_row(f"{alpha:g}", name, f"{worst['t']:.4g}", f"{worst['costate']:.6g}",
+                      f"{worst['finite_difference']:.6g}", f"{worst['rel_error']:.2e}",
+                      "yes" if group["passed"].all() else "NO")
+    console.print(table)
+
+
+@app.command()
 def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see configs/.",
                                         show_default=False),
           out: Path = typer.Option(None, "--out", help="Root folder [default: the config's]."),

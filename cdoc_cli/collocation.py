@@ -143,15 +143,17 @@ class Mesh:
         index = np.searchsorted(self.boundaries, t, side="right") - 1
         return np.clip(index, 0, self.segments - 1)
 
-    def differentiation(self) -> np.ndarray:
-        """Block matrix D, (collocation points) x (state nodes): (Z @ D.T)[:, i] is the
-        derivative in s of the state polynomial of point i's segment, so the collocation
-        equations read Z @ D.T = h_k f(Z_i) (dz/dt = dz/ds / h_k on each segment)."""
-        d, count = self.degree, self.collocation_count
-        matrix = np.zeros((count, self.node_count))
-        for k in range(self.segments):
-            matrix[k * d:(k + 1) * d, k * d:k * d + d + 1] = self.basis.D
-        return matrix
+    def differentiation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Block matrix D, (collocation points) x (state nodes), as (rows, cols, values):
+        (Z @ D.T)[:, i] is the derivative in s of the state polynomial of point i's
+        segment, so collocation reads Z @ D.T = h_k f(Z_i) (dz/dt = dz/ds / h_k)."""
+        d = self.degree
+        block_rows, block_cols = np.meshgrid(np.arange(d), np.arange(d + 1), indexing="ij")
+        offsets = np.arange(self.segments)[:, None, None] * d
+        rows = (offsets + block_rows[None]).ravel()
+        cols = (offsets + block_cols[None]).ravel()
+        values = np.broadcast_to(self.basis.D, (self.segments, d, d + 1)).ravel()
+        return rows, cols, values
 
     def state_values(self, nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Evaluate the piecewise state polynomial with node values `nodes` (rows, N d + 1)."""

@@ -47,10 +47,17 @@ class Replayer:
         Starts from x_start (n,) or (n, S) at t_start (default: x(t0) at t0), so a
         replay from time t gives the cost-to-go from t.
         """
+        P = self._columns(P)
+        y = self.integrate(U, P, x_start, t_start, self.mesh.tf)
+        x_final, running = y[:-1], y[-1]
+        phi = np.asarray(self.phi(x_final, P)).reshape(-1)
+        return Replay(x_final=x_final, running=running, J=phi + running)
+
+    def integrate(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None,
+                  t_start: float | None, t_end: float) -> np.ndarray:
+        """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
         model, mesh = self.model, self.mesh
-        P = np.atleast_2d(np.asarray(P, dtype=float))
-        if P.shape[0] != model.l:
-            P = P.reshape(model.l, -1)
+        P = self._columns(P)
         samples = P.shape[1]
         t_start = mesh.t0 if t_start is None else float(t_start)
         x = model.x0 if x_start is None else np.asarray(x_start, dtype=float)
@@ -59,14 +66,15 @@ class Replayer:
         first = int(mesh.segment_of(np.array([t_start]))[0])
         d = mesh.degree
         for k in range(first, mesh.segments):
-            a, b = max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1]
+            a, b = max(mesh.boundaries[k], t_start), min(mesh.boundaries[k + 1], t_end)
             if b - a <= 0:
                 continue
-            values = U[:, k * d:(k + 1) * d]
-            y = self._segment(y, values, k, a, b, P)
-        x_final, running = y[:-1], y[-1]
-        phi = np.asarray(self.phi(x_final, P)).reshape(-1)
-        return Replay(x_final=x_final, running=running, J=phi + running)
+            y = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P)
+        return y
+
+    def _columns(self, P) -> np.ndarray:
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        return P if P.shape[0] == self.model.l else P.reshape(self.model.l, -1)
 
     def _segment(self, y, values, k, a, b, P):
         mesh, ode = self.mesh, self.ode

@@ -89,8 +89,8 @@ class Transcription:
         dynamics = aug.dynamics_function().map(points)
         z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
         h = cs.DM(np.repeat(mesh.h, mesh.degree)).T
-        D = cs.DM(cs.Sparsity.dense(points, nodes), mesh.differentiation().ravel(order="F"))
-        D = cs.sparsify(D)
+        rows, cols, values = mesh.differentiation()
+        D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
         defects = cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1)
 
         weights = cs.DM(mesh.quadrature)

@@ -1,0 +1,68 @@
+"""Theorem 1 on the solved control: the co-states are the gradients of the cost-to-go.
+
+For a time t_j and a parameter q, the cost-to-go from t_j is replayed with p_q changed by
++-h from t_j on (central difference); its slope must equal mu_q(t_j). Likewise a change
+of the state x_s at t_j must give lambda_s(t_j). The replays use the collocation
+polynomial of the control and an adaptive integrator, never the NLP's own states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .simulate import Replayer
+from .study import Study
+from .transcribe import Solution
+
+STEP = 1e-5
+
+
+def check_times(study: Study, count: int) -> np.ndarray:
+    """`count` times spread evenly over [t0, tf)."""
+    mesh = study.mesh
+    return mesh.t0 + (mesh.tf - mesh.t0) * np.arange(count) / count
+
+
+def relative_error(estimate: float, reference: float, floor: float) -> float:
+    return abs(estimate - reference) / max(abs(estimate), abs(reference), floor)
+
+
+def check_costates(study: Study, solution: Solution, times: np.ndarray,
+                   replayer: Replayer | None = None) -> list[dict]:
+    """Rows `alpha, t, name, costate, finite_difference, rel_error` for every t and name."""
+    model = study.model
+    replayer = replayer or Replayer(model, study.mesh)
+    n, l = model.n, model.l
+    p0 = model.p0
+    names = [*model.parameters, *model.states]
+    costate_names = [*(f"mu_{q}" for q in model.parameters),
+                     *(f"lambda_{s}" for s in model.states)]
+    # Absolute floor for co-states that vanish (mu(tf) = 0): the cost's own scale.
+    floor = 1e-6 * max(1.0, abs(solution.J))
+    rows = []
+    for t in times:
+        z = study.transcription.states_at(solution, t)[:, 0]
+        costates = np.concatenate([z[2 * n:], z[n:2 * n]])
+        x_t = replayer.integrate(solution.U, p0[:, None], None, None, t)[:n, 0]
+        columns_x, columns_p, steps = [], [], []
+        for index in range(l + n):
+            base = p0[index] if index < l else x_t[index - l]
+            step = STEP * max(1.0, abs(base))
+            steps.append(step)
+            for sign in (1.0, -1.0):
+                p, x = p0.copy(), x_t.copy()
+                if index < l:
+                    p[index] += sign * step
+                else:
+                    x[index - l] += sign * step
+                columns_p.append(p)
+                columns_x.append(x)
+        replay = replayer.run(solution.U, np.array(columns_p).T, np.array(columns_x).T, t)
+        for index, name in enumerate(names):
+            difference = (replay.J[2 * index] - replay.J[2 * index + 1]) / (2 * steps[index])
+            rows.append({"alpha": solution.alpha, "t": float(t), "name": name,
+                         "costate": float(costates[index]),
+                         "finite_difference": float(difference),
+                         "rel_error": relative_error(difference, costates[index], floor),
+                         "costate_name": costate_names[index]})
+    return rows
