@@ -74,7 +74,7 @@ class _RichReporter:
             yield lambda advance=1: bar.advance(task, advance)
 
     def note(self, message: str) -> None:
-        self.console.print(message, markup=False, highlight=False)
+        self.console.print(message, markup=False, highlight=False, soft_wrap=True)
 
 
 def _alphas(text: str | None) -> list[float] | None:
@@ -163,11 +163,10 @@ def _print_montecarlo(summary, console) -> None:
 def show(problem: Path = ProblemArg):
     """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
     from .describe import describe
-    from .desensitize import augment
-    from .model import build_model
+    from .study import Study
 
-    spec = _load(problem)
-    typer.echo(describe(augment(build_model(spec))))
+    study = Study(_load(problem), str(problem))  # builds the NLP and checks the guess
+    typer.echo(describe(study.augmented))
 
 
 @app.command()
@@ -377,6 +376,8 @@ def main() -> None:
         message = " ".join(error.format_message().split())
         typer.echo(f"cdoc: {message} (see cdoc --help)", err=True)
         sys.exit(2)
+    if code == 130:  # typer turns KeyboardInterrupt into exit code 130
+        _interrupted()
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -5,6 +5,8 @@ notes go through a `Reporter` that the command line supplies."""
 from __future__ import annotations
 
 import platform
+import signal
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -140,11 +142,14 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     clock = time.perf_counter()
     solutions: list[Solution] = []
     alphas = sorted(set(spec.alphas))
-    with reporter.progress(f"{spec.name}: solving {len(alphas)} alpha", len(alphas)) as advance:
+    with reporter.progress(f"{spec.name}: solving {len(alphas)} alpha", len(alphas)) as advance, \
+            _interrupt_between_solves() as interrupted:
         def solved_one(done: list[Solution]) -> None:
             # Rewrite the table after every alpha: a killed sweep keeps its rows.
             write_csv(sweep_frame(study, done), folder.path("sweep.csv"))
             advance(1)
+            if interrupted():
+                raise KeyboardInterrupt
 
         solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
     timings["solve_s"] = time.perf_counter() - clock
@@ -187,6 +192,31 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
                    solutions=solutions)
     outcome.written.append(folder.path(RUN_FILE))
     return outcome
+
+
+@contextmanager
+def _interrupt_between_solves():
+    """Defer Ctrl-C to the end of the solve in flight (a second one stops at once).
+
+    CasADi turns a KeyboardInterrupt raised inside IPOPT into a warning and carries on,
+    so the default handler cannot stop a sweep; a flag checked between solves can.
+    """
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield lambda: False
+        return
+    requested = []
+
+    def handler(signum, frame):
+        if requested:
+            raise KeyboardInterrupt
+        requested.append(signum)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(requested)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
