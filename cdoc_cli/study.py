@@ -19,12 +19,13 @@ import numpy as np
 from .collocation import Mesh
 from .desensitize import augment
 from .errors import InputError
+from .fastreplay import FastReplayer, choose_substeps, probe_columns
 from .model import Model, build_model
 from .simulate import Replayer
 from .spec import ProblemSpec
 from .transcribe import Solution, Transcription
 
-CHUNK = 500  # draws per replay task, fixed so results do not depend on the worker count
+CHUNK = 2000  # draws per replay task
 
 Progress = Callable[[int], None]
 
@@ -83,17 +84,31 @@ def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _replayer(spec_json: str) -> Replayer:
+def _model_and_mesh(spec_json: str) -> tuple[Model, Mesh]:
     spec = ProblemSpec.model_validate(json.loads(spec_json))
     model = build_model(spec)
     t = spec.transcription
-    return Replayer(model, Mesh(model.t0, model.tf, t.segments, t.degree))
+    return model, Mesh(model.t0, model.tf, t.segments, t.degree)
 
 
-def replay_chunk(spec_json: str, U: np.ndarray, P: np.ndarray):
-    """Worker task: replay one control on a chunk of parameter draws."""
-    replay = _replayer(spec_json).run(U, P)
-    return replay.J, replay.x_final
+@lru_cache(maxsize=16)
+def _replayer(spec_json: str, substeps: int | None):
+    model, mesh = _model_and_mesh(spec_json)
+    if substeps is None:
+        return Replayer(model, mesh)
+    return FastReplayer(model, mesh, substeps)
+
+
+def replay_chunk(spec_json: str, substeps: int | None, U: np.ndarray, P: np.ndarray):
+    """Worker task: replay one control on a chunk of parameter draws; (J, x_final).
+
+    `substeps` selects the fast fixed-step replay (see fastreplay); None the adaptive one.
+    Each draw is computed alone, so the chunking never changes a number."""
+    replayer = _replayer(spec_json, substeps)
+    if substeps is None:
+        replay = replayer.run(U, P)
+        return replay.J, replay.x_final
+    return replayer.run(U, P)
 
 
 @dataclass
@@ -105,6 +120,7 @@ class MonteCarlo:
     J: dict[float, np.ndarray]  # alpha -> (S,)
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
+    substeps: dict[float, int | None]  # alpha -> fast replay steps per segment (None: adaptive)
 
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
@@ -113,13 +129,16 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     spec_json = study.spec.model_dump_json()
     solved = [s for s in solutions if s.solved]
     nominal = study.model.p0.reshape(-1, 1)
+    probes = probe_columns(study.model.p0, draws)
+    substeps = {s.alpha: choose_substeps(study.model, study.mesh, s.U, probes)
+                for s in solved}
     tasks = []
     for solution in solved:
         tasks.append((solution.alpha, -1, nominal))
         for start in range(0, draws.shape[1], CHUNK):
             tasks.append((solution.alpha, start, draws[:, start:start + CHUNK]))
     controls = {s.alpha: s.U for s in solved}
-    results = _run(tasks, controls, spec_json, jobs, progress)
+    results = _run(tasks, controls, substeps, spec_json, jobs, progress)
     J, x_final, J_nominal = {}, {}, {}
     for (alpha, start, _), (costs, finals) in zip(tasks, results):
         if start < 0:
@@ -130,21 +149,21 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     return MonteCarlo(draws=draws, alphas=[s.alpha for s in solved],
                       J={a: np.concatenate(v) for a, v in J.items()},
                       x_final={a: np.hstack(v) for a, v in x_final.items()},
-                      J_replay_nominal=J_nominal)
+                      J_replay_nominal=J_nominal, substeps=substeps)
 
 
-def _run(tasks, controls, spec_json, jobs, progress):
+def _run(tasks, controls, substeps, spec_json, jobs, progress):
     if jobs <= 1:
         results = []
         for alpha, _, P in tasks:
-            results.append(replay_chunk(spec_json, controls[alpha], P))
+            results.append(replay_chunk(spec_json, substeps[alpha], controls[alpha], P))
             if progress:
                 progress(P.shape[1])
         return results
     from joblib import Parallel, delayed
 
     parallel = Parallel(n_jobs=jobs, return_as="generator")
-    generator = parallel(delayed(replay_chunk)(spec_json, controls[alpha], P)
+    generator = parallel(delayed(replay_chunk)(spec_json, substeps[alpha], controls[alpha], P)
                          for alpha, _, P in tasks)
     results = []
     for (_, _, P), result in zip(tasks, generator):

@@ -89,10 +89,12 @@ def montecarlo_summary(study: Study, solutions: list[Solution],
             mu0 = study.transcription.mu0(solution)
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
+            steps = result.substeps.get(solution.alpha)
+            row["replay"] = "adaptive" if steps is None else f"gbs12x{steps}"
         row["status"] = solution.status
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
-               "J_p95", "J_std_linear", "J_replay_nominal", "status"]
+               "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status"]
     return pd.DataFrame(rows, columns=columns)
 
 

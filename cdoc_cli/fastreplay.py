@@ -1,0 +1,119 @@
+"""Monte-Carlo replays at thousands of draws a second: the whole replay as one CasADi SX
+function on the collocation polynomial of the control, mapped over the draws.
+
+One call of a CasADi function costs far more than the arithmetic of a small ODE, so the
+adaptive replay (`simulate.Replayer`, one call per stage for a stack of draws) spends its
+time in call overhead. Here every substep of every segment is inlined into one expression
+graph and the draws are its columns; the integrator is the Gragg-Bulirsch-Stoer
+extrapolated midpoint rule of order 12. The number of steps per segment is not guessed:
+it is doubled until J on probe draws (nominal and extremes) agrees with twice as many
+steps and with the adaptive replay to the tolerance.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+
+from .collocation import Mesh
+from .model import Model
+from .simulate import Replayer
+
+GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
+TOLERANCE = 1e-10  # on J, relative to max(1, |J|)
+MAX_SUBSTEPS = 64
+
+
+class FastReplayer:
+    """Fixed-step extrapolated replay of one control on many parameter columns."""
+
+    def __init__(self, model: Model, mesh: Mesh, substeps: int):
+        self.model, self.mesh, self.substeps = model, mesh, substeps
+        self.function = _build(model, mesh, substeps)
+
+    def run(self, U: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J (S,), x_final (n, S)) for parameter columns P (l, S)."""
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        mapped = self.function.map(P.shape[1])
+        J, x_final = mapped(cs.DM(U.ravel(order="F")), cs.DM(P))
+        return np.asarray(J).reshape(-1), np.asarray(x_final)
+
+
+def _build(model: Model, mesh: Mesh, substeps: int) -> cs.Function:
+    n, m, d, l = model.n, model.m, mesh.degree, model.l
+    rhs = cs.Function("rhs", [model.x, model.u, model.p, model.t],
+                      [cs.vertcat(model.f, model.running)])
+    # One segment, symbolic in its start time and control values, built once.
+    y0 = cs.SX.sym("y0", n + 1)
+    Uk = cs.SX.sym("Uk", m, d)
+    P = cs.SX.sym("P", l)
+    start = cs.SX.sym("start")
+    width = float(mesh.h[0])  # equal segments
+
+    def f(state, s):
+        """The ODE and running cost at segment fraction s (a number)."""
+        control = cs.mtimes(Uk, cs.DM(mesh.basis.control_at(np.array([s]))[0]))
+        return rhs(state[:n], control, P, start + width * s)
+
+    y = y0
+    for j in range(substeps):
+        y = _extrapolated_step(f, y, j / substeps, 1.0 / substeps, width)
+    segment = cs.Function("segment", [y0, Uk, P, start], [y])
+
+    U = cs.SX.sym("U", m * d * mesh.segments)
+    Pall = cs.SX.sym("P", l)
+    y = cs.DM(np.concatenate([np.nan_to_num(model.x0), [0.0]]))
+    for k in range(mesh.segments):
+        y = segment(y, cs.reshape(U[k * m * d:(k + 1) * m * d], m, d), Pall,
+                    mesh.boundaries[k])
+    x_final = y[:n]
+    J = model.terminal_function()(x_final, Pall) + y[n]
+    return cs.Function("fast_replay", [U, Pall], [J, x_final])
+
+
+def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
+    """One Gragg-Bulirsch-Stoer step over [s0, s0 + ds] of the segment (order 12).
+
+    Modified midpoint rule with n = 2, 4, ..., 12 substeps, extrapolated to zero step by
+    Aitken-Neville in h^2 (Hairer, Norsett & Wanner, Solving ODEs I, II.9)."""
+    table = []
+    for count in GBS_SEQUENCE:
+        h = ds / count
+        previous, current = y0, y0 + h * width * f(y0, s0)
+        for i in range(1, count):
+            previous, current = current, previous + 2 * h * width * f(current, s0 + i * h)
+        smoothed = 0.5 * (current + previous + h * width * f(current, s0 + ds))
+        row = [smoothed]
+        for level in range(1, len(table) + 1):
+            ratio = (count / GBS_SEQUENCE[len(table) - level]) ** 2
+            row.append(row[level - 1] + (row[level - 1] - table[-1][level - 1]) / (ratio - 1))
+        table.append(row)
+    return table[-1][-1]
+
+
+def choose_substeps(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
+                    tolerance: float = TOLERANCE) -> int | None:
+    """Smallest power-of-two step count K per segment whose J on the probe columns is
+    within `tolerance`: it must agree with 2 K steps (whose error is 2^12 times smaller)
+    and with the adaptive replay. None when MAX_SUBSTEPS does not get there (a stiff or
+    rough problem: the caller falls back to the adaptive replay)."""
+    reference = Replayer(model, mesh).run(U, probes).J
+    allowed = tolerance * np.maximum(1.0, np.abs(reference))
+    substeps = 1
+    coarse, _ = FastReplayer(model, mesh, substeps).run(U, probes)
+    while substeps <= MAX_SUBSTEPS:
+        fine, _ = FastReplayer(model, mesh, 2 * substeps).run(U, probes)
+        if np.all(np.abs(coarse - fine) <= allowed) and \
+                np.all(np.abs(coarse - reference) <= 10 * allowed):
+            return substeps
+        substeps, coarse = 2 * substeps, fine
+    return None
+
+
+def probe_columns(nominal: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """The nominal parameters and, per parameter, the smallest and largest draw."""
+    columns = [nominal]
+    for q in range(draws.shape[0]):
+        for index in (np.argmin(draws[q]), np.argmax(draws[q])):
+            columns.append(draws[:, index])
+    return np.column_stack(columns)
