@@ -18,6 +18,16 @@ import numpy as np
 from .collocation import Mesh
 from .desensitize import Augmented
 
+# IPOPT options for a solve started from a neighbouring alpha's primal-dual solution: a
+# small barrier parameter and tight bound pushes keep the iterate where it starts.
+WARM_START = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+}
+
 IPOPT_STATUS = {
     "Solve_Succeeded": "solved",
     "Solved_To_Acceptable_Level": "acceptable",
@@ -151,9 +161,20 @@ class Transcription:
             "error_on_fail": False,
             "show_eval_warnings": False,
         }
-        options.update({f"ipopt.{key}": value for key, value in spec.ipopt.items()})
+        user = {f"ipopt.{key}": value for key, value in spec.ipopt.items()}
+        options.update(user)
         nlp = {"x": w, "p": parameters, "f": objective, "g": cs.vertcat(*constraints)}
+        self._nlp = nlp
+        self._warm_options = {**options, **WARM_START, **user}
+        self._warm_solver = None  # built on the first warm-started solve
         self.solver = cs.nlpsol("cdoc", "ipopt", nlp, options)
+
+    @property
+    def warm_solver(self):
+        """The same NLP with IPOPT's warm-start options (built once, when first needed)."""
+        if self._warm_solver is None:
+            self._warm_solver = cs.nlpsol("cdoc_warm", "ipopt", self._nlp, self._warm_options)
+        return self._warm_solver
 
     def _bounds(self) -> None:
         model, mesh, spec = self.model, self.mesh, self.model.spec
@@ -204,15 +225,17 @@ class Transcription:
         p0 = self.model.p0 if parameters is None else np.asarray(parameters, dtype=float)
         par = np.concatenate([[alpha], p0])
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
+        solver = self.solver
         if warm is not None and warm.warm:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
+            solver = self.warm_solver
         else:
             arguments["x0"] = self.initial_guess()
         start = time.perf_counter()
-        result = self.solver(**arguments)
+        result = solver(**arguments)
         elapsed = time.perf_counter() - start
-        stats = self.solver.stats()
+        stats = solver.stats()
         w = np.asarray(result["x"]).ravel()
         return_status = str(stats.get("return_status", "unknown"))
         if return_status == "User_Requested_Stop":

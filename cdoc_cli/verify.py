@@ -37,8 +37,6 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
     names = [*model.parameters, *model.states]
     costate_names = [*(f"mu_{q}" for q in model.parameters),
                      *(f"lambda_{s}" for s in model.states)]
-    # Absolute floor for co-states that vanish (mu(tf) = 0): the cost's own scale.
-    floor = 1e-6 * max(1.0, abs(solution.J))
     rows = []
     for t in times:
         z = study.transcription.states_at(solution, t)[:, 0]
@@ -63,6 +61,20 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
             rows.append({"alpha": solution.alpha, "t": float(t), "name": name,
                          "costate": float(costates[index]),
                          "finite_difference": float(difference),
-                         "rel_error": relative_error(difference, costates[index], floor),
                          "costate_name": costate_names[index]})
+    _add_errors(rows, solution.J)
     return rows
+
+
+def _add_errors(rows: list[dict], cost: float) -> None:
+    """Relative errors against the larger of the two values. Where a co-state passes
+    through zero (mu(tf) = 0) the NLP resolves it only to its tolerance, so the
+    denominator is at least 1e-3 of that co-state's largest magnitude over the checked
+    times, and 1e-6 of the cost (the finite difference's own resolution)."""
+    largest: dict[str, float] = {}
+    for row in rows:
+        size = max(abs(row["costate"]), abs(row["finite_difference"]))
+        largest[row["name"]] = max(largest.get(row["name"], 0.0), size)
+    for row in rows:
+        floor = max(1e-3 * largest[row["name"]], 1e-6 * max(1.0, abs(cost)))
+        row["rel_error"] = relative_error(row["finite_difference"], row["costate"], floor)
