@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .collocation import Mesh
 from .model import Model
@@ -88,6 +87,8 @@ class Replayer:
             u = values @ basis.control_at(np.array([s]))[0]
             xdot, running = ode(state[:-1], u, P, t)
             return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
+
+        from scipy.integrate import solve_ivp  # 0.2 s to import: only when replaying
 
         result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
                            atol=self.atol)

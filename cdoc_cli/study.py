@@ -99,16 +99,28 @@ def _replayer(spec_json: str, substeps: int | None):
     return FastReplayer(model, mesh, substeps)
 
 
-def replay_chunk(spec_json: str, substeps: int | None, U: np.ndarray, P: np.ndarray):
-    """Worker task: replay one control on a chunk of parameter draws; (J, x_final).
+def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray):
+    """Worker task: one alpha's control replayed at p0 and on every draw.
 
-    `substeps` selects the fast fixed-step replay (see fastreplay); None the adaptive one.
-    Each draw is computed alone, so the chunking never changes a number."""
+    Chooses the fast replay's step count on probe draws (None: the adaptive replay),
+    then replays in fixed chunks. Every number depends only on the alpha's control and
+    the draws, never on the worker that computes it. Returns (J, x_final, J at p0, steps).
+    """
+    model, mesh = _model_and_mesh(spec_json)
+    substeps = choose_substeps(model, mesh, U, probe_columns(model.p0, draws))
     replayer = _replayer(spec_json, substeps)
-    if substeps is None:
-        replay = replayer.run(U, P)
-        return replay.J, replay.x_final
-    return replayer.run(U, P)
+
+    def replay(P):
+        if substeps is None:
+            result = replayer.run(U, P)
+            return result.J, result.x_final
+        return replayer.run(U, P)
+
+    nominal, _ = replay(model.p0.reshape(-1, 1))
+    parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
+    J = np.concatenate([part[0] for part in parts])
+    x_final = np.hstack([part[1] for part in parts])
+    return J, x_final, float(nominal[0]), substeps
 
 
 @dataclass
@@ -125,49 +137,27 @@ class MonteCarlo:
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
                progress: Progress | None = None) -> MonteCarlo:
-    """Replay each solved control on every draw (and once at p0), in parallel chunks."""
+    """Replay each solved control on every draw (and once at p0), one task per alpha."""
     spec_json = study.spec.model_dump_json()
     solved = [s for s in solutions if s.solved]
-    nominal = study.model.p0.reshape(-1, 1)
-    probes = probe_columns(study.model.p0, draws)
-    substeps = {s.alpha: choose_substeps(study.model, study.mesh, s.U, probes)
-                for s in solved}
-    tasks = []
-    for solution in solved:
-        tasks.append((solution.alpha, -1, nominal))
-        for start in range(0, draws.shape[1], CHUNK):
-            tasks.append((solution.alpha, start, draws[:, start:start + CHUNK]))
-    controls = {s.alpha: s.U for s in solved}
-    results = _run(tasks, controls, substeps, spec_json, jobs, progress)
-    J, x_final, J_nominal = {}, {}, {}
-    for (alpha, start, _), (costs, finals) in zip(tasks, results):
-        if start < 0:
-            J_nominal[alpha] = float(costs[0])
-            continue
-        J.setdefault(alpha, []).append(costs)
-        x_final.setdefault(alpha, []).append(finals)
-    return MonteCarlo(draws=draws, alphas=[s.alpha for s in solved],
-                      J={a: np.concatenate(v) for a, v in J.items()},
-                      x_final={a: np.hstack(v) for a, v in x_final.items()},
-                      J_replay_nominal=J_nominal, substeps=substeps)
-
-
-def _run(tasks, controls, substeps, spec_json, jobs, progress):
-    if jobs <= 1:
-        results = []
-        for alpha, _, P in tasks:
-            results.append(replay_chunk(spec_json, substeps[alpha], controls[alpha], P))
-            if progress:
-                progress(P.shape[1])
-        return results
-    from joblib import Parallel, delayed
-
-    parallel = Parallel(n_jobs=jobs, return_as="generator")
-    generator = parallel(delayed(replay_chunk)(spec_json, substeps[alpha], controls[alpha], P)
-                         for alpha, _, P in tasks)
+    tasks = [(spec_json, s.U, draws) for s in solved]
     results = []
-    for (_, _, P), result in zip(tasks, generator):
-        results.append(result)
-        if progress:
-            progress(P.shape[1])
-    return results
+    if jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            results.append(replay_alpha(*task))
+            if progress:
+                progress(draws.shape[1] + 1)
+    else:
+        from joblib import Parallel, delayed
+
+        parallel = Parallel(n_jobs=jobs, return_as="generator")
+        for result in parallel(delayed(replay_alpha)(*task) for task in tasks):
+            results.append(result)
+            if progress:
+                progress(draws.shape[1] + 1)
+    alphas = [s.alpha for s in solved]
+    return MonteCarlo(draws=draws, alphas=alphas,
+                      J={a: r[0] for a, r in zip(alphas, results)},
+                      x_final={a: r[1] for a, r in zip(alphas, results)},
+                      J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
+                      substeps={a: r[3] for a, r in zip(alphas, results)})

@@ -1,0 +1,316 @@
+"""cdoc benchmarks: every figure is a ratio against a baseline run in the same process.
+
+    python benchmarks/run.py [--quick]
+
+Prints a table and writes benchmarks/results.csv (metric, value, unit, target, meets).
+The baselines are written here from the equations, not through cdoc: a hand-written
+CasADi `nlpsol` LGR transcription of the same augmented problem on the same mesh, the
+same sweep solved cold, a plain scipy `solve_ivp` loop over the draws, a bare CasADi
+script as a whole process, and `--jobs 1`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cdoc_cli.runs import Overrides, resolve  # noqa: E402
+from cdoc_cli.spec import load_spec  # noqa: E402
+from cdoc_cli.study import Study, draw_parameters, montecarlo  # noqa: E402
+
+SWEEP_ALPHAS = np.logspace(-1, 4, 20)
+
+
+def timed(function, repeats: int) -> float:
+    """Median wall time of `repeats` calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def timed_pair(first, second, repeats: int) -> tuple[float, float]:
+    """Median wall times of two functions called alternately (drift hits both alike)."""
+    times = ([], [])
+    for _ in range(repeats):
+        for function, bucket in zip((first, second), times):
+            start = time.perf_counter()
+            function()
+            bucket.append(time.perf_counter() - start)
+    return statistics.median(times[0]), statistics.median(times[1])
+
+
+def study(name: str, **overrides) -> Study:
+    path = ROOT / "problems" / f"{name}.yaml"
+    return Study(resolve(load_spec(path), Overrides(**overrides), str(path)), str(path))
+
+
+# -- the hand-written baseline ------------------------------------------------------------
+
+def zermelo_augmented():
+    """Zermelo's C-DOC dynamics from the paper's equations (section 4.1)."""
+    z = cs.SX.sym("z", 5)  # x1, x2, lambda1, lambda2, mu
+    u, p, t = cs.SX.sym("u"), cs.SX.sym("p"), cs.SX.sym("t")
+    x1, x2, l1, l2, mu = (z[i] for i in range(5))
+    del x1, l2
+    zdot = cs.vertcat(cs.cos(u) + p * x2, cs.sin(u), 0, -l1 * p, -l1 * x2)
+    return cs.Function("f", [z, u, p, t], [zdot, 0, mu**2])
+
+
+def lqr_a_augmented():
+    """The LQR with uncertain a (section 4.2): x' = a x + b u, L = (R1 x^2 + R2 u^2)/2."""
+    z = cs.SX.sym("z", 3)  # x, lambda, mu
+    u, a, t = cs.SX.sym("u"), cs.SX.sym("a"), cs.SX.sym("t")
+    x, lam, mu = z[0], z[1], z[2]
+    b, R1, R2 = 1.0, 2.0, 2.0
+    zdot = cs.vertcat(a * x + b * u, -(R1 * x + lam * a), -lam * x)
+    return cs.Function("f", [z, u, a, t], [zdot, 0.5 * (R1 * x**2 + R2 * u**2), 0.5 * mu**2])
+
+
+def baseline_nlp(f, nz, tf, segments, degree, z0_fixed, zf_fixed, lam_final, u_bounds,
+                 u_guess, terminal_cost):
+    """A plain hp-LGR transcription: Lagrange basis on [0, r_1..r_d], Radau quadrature."""
+    # Flipped Radau points: the negated roots of P_{d-1} + P_d, mapped to [0, 1].
+    roots = np.polynomial.legendre.legroots([0] * (degree - 1) + [1, 1])
+    tau = np.append(0, np.sort((1 - np.real(roots)) / 2))
+    C = np.zeros((degree + 1, degree + 1))  # C[j, r]: derivative of basis j at tau_r
+    B = np.zeros(degree + 1)  # quadrature weights
+    for j in range(degree + 1):
+        basis = np.poly1d([1])
+        for r in range(degree + 1):
+            if r != j:
+                basis *= np.poly1d([1, -tau[r]]) / (tau[j] - tau[r])
+        C[j] = np.polyder(basis)(tau)
+        B[j] = np.polyint(basis)(1.0)
+    h = tf / segments
+    N = segments * degree
+    Z = cs.SX.sym("Z", nz, N + 1)
+    U = cs.SX.sym("U", 1, N)
+    alpha, p = cs.SX.sym("alpha"), cs.SX.sym("p")
+    times = np.concatenate([k * h + h * tau[1:] for k in range(segments)])
+    zdot, L, pen = f.map(N)(Z[:, 1:], U, cs.repmat(p, 1, N), cs.DM(times).T)
+    defects, cost, sens = [], 0, 0
+    for k in range(segments):
+        Zk = Z[:, k * degree:k * degree + degree + 1]
+        defects.append(cs.mtimes(Zk, cs.DM(C[:, 1:])) - h * zdot[:, k * degree:(k + 1) * degree])
+        cost += h * cs.mtimes(L[k * degree:(k + 1) * degree], cs.DM(B[1:]))
+        sens += h * cs.mtimes(pen[k * degree:(k + 1) * degree], cs.DM(B[1:]))
+    g = [cs.vec(cs.horzcat(*defects)), lam_final(Z[:, -1])]
+    objective = terminal_cost(Z[:, -1]) + cost + alpha * sens
+    w = cs.veccat(Z, U)
+    solver = cs.nlpsol("baseline", "ipopt", {"x": w, "p": cs.vertcat(alpha, p), "f": objective,
+                                             "g": cs.vertcat(*g)},
+                       {"ipopt.tol": 1e-8, "ipopt.print_level": 0, "print_time": False,
+                        "ipopt.sb": "yes", "ipopt.max_iter": 3000})
+    lbz = -np.inf * np.ones((nz, N + 1))
+    ubz = np.inf * np.ones((nz, N + 1))
+    for i, value in z0_fixed.items():
+        lbz[i, 0] = ubz[i, 0] = value
+    for i, value in zf_fixed.items():
+        lbz[i, -1] = ubz[i, -1] = value
+    lbw = np.concatenate([lbz.ravel(order="F"), np.full(N, u_bounds[0])])
+    ubw = np.concatenate([ubz.ravel(order="F"), np.full(N, u_bounds[1])])
+    z_guess = np.zeros((nz, N + 1))
+    for i, value in z0_fixed.items():  # as cdoc: a state with only x(t0) is guessed at it
+        if i not in zf_fixed:
+            z_guess[i] = value
+    u0 = u_guess(np.concatenate([[0], times])[1:] / tf)
+    x0 = np.concatenate([z_guess.ravel(order="F"), u0])
+    ng = int(cs.vertcat(*g).numel())
+
+    def solve(alpha_value, p_value, start=None):
+        return solver(x0=x0 if start is None else start, p=[alpha_value, p_value], lbx=lbw,
+                      ubx=ubw, lbg=np.zeros(ng), ubg=np.zeros(ng))
+
+    return solver, solve
+
+
+def baseline(name: str, segments: int, degree: int):
+    if name == "zermelo":
+        return baseline_nlp(
+            zermelo_augmented(), 5, 1.0, segments, degree, {0: 0.0, 1: 0.0}, {1: 0.0},
+            lambda z: cs.vertcat(z[2] + 1.0, z[3], z[4]), (-np.pi, np.pi),
+            lambda s: 1.0 - 2.0 * s, lambda z: -z[0])
+    return baseline_nlp(
+        lqr_a_augmented(), 3, 20.0, segments, degree, {0: 1.0}, {},
+        lambda z: cs.vertcat(z[1], z[2]), (-np.inf, np.inf), lambda s: 0.0 * s,
+        lambda z: 0.0)
+
+
+# -- the metrics ------------------------------------------------------------------------
+
+def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
+    s = study(name)
+    mesh = s.spec.transcription
+    solver, solve = baseline(name, mesh.segments, mesh.degree)
+    p0 = float(s.model.p0[0])
+    reference = solve(0.0, p0)
+    ours = s.transcription.solve(0.0)
+    assert abs(float(reference["f"]) - ours.J_s) < 1e-6, (name, float(reference["f"]), ours.J_s)
+    t_ours, t_base = timed_pair(lambda: s.transcription.solve(0.0), lambda: solve(0.0, p0),
+                                5 * repeats)
+    return t_ours / t_base, t_ours, t_base
+
+
+def warm_speedup(name: str, repeats: int) -> tuple[float, float, float]:
+    s = study(name)
+    tr = s.transcription
+    t_warm, t_cold = timed_pair(lambda: s.sweep(SWEEP_ALPHAS),
+                                lambda: [tr.solve(a) for a in SWEEP_ALPHAS], repeats)
+    return t_cold / t_warm, t_warm, t_cold
+
+
+def scipy_loop(s: Study, U: np.ndarray, draws: np.ndarray, rtol: float, atol: float):
+    """One solve_ivp per draw over [t0, tf], the control polynomial evaluated in Python."""
+    from scipy.integrate import solve_ivp
+
+    mesh, model = s.mesh, s.model
+    f = cs.Function("f", [model.x, model.u, model.p, model.t],
+                    [cs.vertcat(model.f, model.running)])
+    phi = model.terminal_function()
+    costs = []
+    for q in draws.T:
+        y = np.concatenate([model.x0, [0.0]])
+        for k in range(mesh.segments):
+            values = U[:, k * mesh.degree:(k + 1) * mesh.degree]
+            start, width = mesh.boundaries[k], mesh.h[k]
+
+            def rhs(t, y, values=values, start=start, width=width, q=q):
+                u = values @ mesh.basis.control_at(np.array([(t - start) / width]))[0]
+                return np.asarray(f(y[:-1], u, q, t)).ravel()
+
+            y = solve_ivp(rhs, (start, start + width), y, rtol=rtol, atol=atol,
+                          method="DOP853").y[:, -1]
+        costs.append(float(phi(y[:-1], q)) + y[-1])
+    return np.array(costs)
+
+
+def montecarlo_throughput(name: str, samples: int, baseline_samples: int):
+    s = study(name)
+    solution = s.sweep([0.0])
+    draws = draw_parameters(s.spec, samples, 0)
+    start = time.perf_counter()
+    result = montecarlo(s, solution, draws, jobs=1)
+    t_ours = time.perf_counter() - start
+    start = time.perf_counter()
+    reference = scipy_loop(s, solution[0].U, draws[:, :baseline_samples], 1e-10, 1e-12)
+    t_base = time.perf_counter() - start
+    difference = np.max(np.abs(result.J[0.0][:baseline_samples] - reference))
+    assert difference < 1e-8 * max(1.0, np.max(np.abs(reference))), difference
+    ours, theirs = samples / t_ours, baseline_samples / t_base
+    return ours / theirs, ours, theirs, t_ours
+
+
+def slope(name: str, degree: int, segment_counts: list[int]) -> tuple[float, list]:
+    points = []
+    for segments in segment_counts:
+        s = study(name, segments=segments, degree=degree)
+        solve_time = timed(lambda s=s: s.transcription.solve(0.0), 3)
+        points.append((segments * degree, solve_time))
+    nodes, times = zip(*points)
+    fitted = np.polyfit(np.log(nodes), np.log(times), 1)[0]
+    return float(fitted), points
+
+
+BARE_SCRIPT = """
+import sys
+sys.path.insert(0, {root!r})
+from benchmarks.run import baseline
+solver, solve = baseline("zermelo", 20, 4)
+result = solve(0.0, 10.0)
+print(float(result["f"]))
+"""
+
+
+def process_ratio(repeats: int) -> tuple[float, float, float]:
+    problem = ROOT / "problems" / "zermelo.yaml"
+    with tempfile.TemporaryDirectory() as folder:
+        cdoc = [sys.executable, "-m", "cdoc_cli", "solve", str(problem), "--out",
+                str(Path(folder) / "out")]
+        bare = [sys.executable, "-c", BARE_SCRIPT.format(root=str(ROOT))]
+        subprocess.run(cdoc, check=True, capture_output=True)  # warm the file cache
+        t_cdoc, t_bare = timed_pair(
+            lambda: subprocess.run(cdoc + ["--force"], check=True, capture_output=True),
+            lambda: subprocess.run(bare, check=True, capture_output=True), repeats)
+    return t_cdoc / t_bare, t_cdoc, t_bare
+
+
+def jobs_speedup(name: str, samples: int) -> tuple[float, float, float]:
+    s = study(name)
+    solutions = s.sweep(SWEEP_ALPHAS)
+    draws = draw_parameters(s.spec, samples, 0)
+    start = time.perf_counter()
+    one = montecarlo(s, solutions, draws, jobs=1)
+    t_one = time.perf_counter() - start
+    start = time.perf_counter()
+    two = montecarlo(s, solutions, draws, jobs=2)
+    t_two = time.perf_counter() - start
+    for alpha in one.J:
+        assert np.array_equal(one.J[alpha], two.J[alpha])
+    return t_one / t_two, t_one, t_two
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and draws")
+    args = parser.parse_args()
+    repeats = 3 if args.quick else 7
+    rows = []
+
+    def add(metric, value, unit, target, meets, note=""):
+        rows.append({"metric": metric, "value": f"{value:.4g}", "unit": unit,
+                     "target": target, "meets": str(bool(meets)).lower()})
+        print(f"{metric:38s} {value:10.4g} {unit:14s} target {target:10s} "
+              f"{'ok' if meets else 'MISSED'}  {note}", flush=True)
+
+    for name in ["zermelo", "lqr_a_stable"]:
+        ratio, ours, base = solve_ratio(name, repeats)
+        add(f"solve_ratio_{name}", ratio, "cdoc/baseline", "<= 1.1", ratio <= 1.1,
+            f"{ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms")
+    for name in ["zermelo", "lqr_a_stable"]:
+        ratio, warm, cold = warm_speedup(name, repeats)
+        add(f"warm_sweep_speedup_{name}", ratio, "cold/warm", ">= 2", ratio >= 2,
+            f"20 alpha: {warm:.3f} s warm vs {cold:.3f} s cold")
+    for name in ["zermelo", "lqr_a_stable"]:
+        ratio, ours, theirs, seconds = montecarlo_throughput(name, 10000, 40)
+        add(f"montecarlo_throughput_ratio_{name}", ratio, "cdoc/scipy", ">= 20", ratio >= 20,
+            f"{ours:.0f} vs {theirs:.1f} draws/s (scipy on 40 draws)")
+        if name == "zermelo":
+            add("montecarlo_10000_draws_zermelo", seconds, "s", "< 2", seconds < 2,
+                "one alpha, jobs 1, step choice included")
+    counts = [20, 40, 80, 160] if args.quick else [20, 40, 80, 160, 320]
+    for name in ["zermelo", "lqr_a_stable"]:
+        fitted, points = slope(name, 4, counts)
+        add(f"solve_time_slope_{name}", fitted, "log-log", "<= 1.3", fitted <= 1.3,
+            " ".join(f"{n}:{t * 1e3:.0f}ms" for n, t in points))
+    ratio, t_cdoc, t_bare = process_ratio(repeats)
+    add("process_ratio_solve_zermelo", ratio, "cdoc/bare", "<= 2", ratio <= 2,
+        f"{t_cdoc:.2f} s vs {t_bare:.2f} s")
+    ratio, one, two = jobs_speedup("zermelo", 2000 if args.quick else 10000)
+    add("jobs2_speedup_montecarlo_zermelo", ratio, "jobs1/jobs2", ">= 1.6", ratio >= 1.6,
+        f"20 alpha: {one:.2f} s vs {two:.2f} s")
+
+    with open(ROOT / "benchmarks" / "results.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["metric", "value", "unit", "target",
+                                                    "meets"])
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {ROOT / 'benchmarks' / 'results.csv'}")
+
+
+if __name__ == "__main__":
+    main()
