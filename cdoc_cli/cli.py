@@ -28,6 +28,10 @@ SegmentsOpt = typer.Option(None, "--segments", help="Mesh intervals (overrides t
 DegreeOpt = typer.Option(None, "--degree", help="Collocation points per interval.")
 JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo replays.")
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
+BackendOpt = typer.Option("loky", "--backend", help="Where Monte-Carlo replays run: loky "
+                          "(local processes) or dask (a dask.distributed cluster).")
+SchedulerOpt = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
+                            "tcp://10.0.0.5:8786 (with --backend dask).")
 
 
 def _fail(message: str, code: int = 2):
@@ -108,10 +112,30 @@ def _load(problem: Path, **overrides):
     return resolve(spec, Overrides(**overrides), str(problem))
 
 
-def _options(out, jobs=1, force=False, plots=True):
+def _options(out, jobs=1, force=False, plots=True, backend="loky", scheduler=None):
     from .runs import RunOptions
 
-    return RunOptions(out=out, jobs=_check_jobs(jobs), force=force, plots=plots)
+    return RunOptions(out=out, jobs=_check_jobs(jobs), force=force, plots=plots,
+                      scheduler=_scheduler(backend, scheduler))
+
+
+def _scheduler(backend: str, scheduler: str | None) -> str | None:
+    """The dask scheduler to use, or None for local workers; refuses what cannot work."""
+    if backend == "loky":
+        if scheduler is not None:
+            raise InputError("command line", "--scheduler", "only used with --backend dask")
+        return None
+    if backend != "dask":
+        raise InputError("command line", "--backend", f"expected loky or dask, got {backend!r}")
+    if not scheduler:
+        raise InputError("command line", "--scheduler", "--backend dask needs the address "
+                         "of a dask.distributed scheduler, e.g. tcp://host:8786")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise InputError("command line", "--backend", "dask.distributed is not installed: "
+                         "pip install 'cdoc-cli[dask]'") from None
+    return scheduler
 
 
 def _finish(outcome, reporter) -> None:
@@ -223,14 +247,16 @@ def montecarlo(problem: Path = ProblemArg,
                seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
                jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
                degree: int = DegreeOpt, force: bool = ForceOpt,
-               plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures.")):
+               plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
+               backend: str = BackendOpt, scheduler: str = SchedulerOpt):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
     from .runs import run_sweep
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
                  samples=samples, seed=seed)
+    options = _options(out, jobs, force, plots, backend, scheduler)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter,
+    outcome = run_sweep(spec, options, reporter,
                         command="montecarlo", with_montecarlo=True, source=str(problem))
     _print_sweep(outcome, reporter.tables)
     _print_montecarlo(outcome.summary, reporter.tables)
@@ -308,7 +334,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                                     "problem."),
           segments: int = SegmentsOpt, degree: int = DegreeOpt,
           jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
-          force: bool = ForceOpt):
+          force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt):
     """Several problems as one study: sweep, Monte-Carlo and figures for each."""
     from .batch import load_batch
     from .runs import Overrides, RunOptions, run_sweep
@@ -319,6 +345,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     settings, specs = load_batch(config, extra)
     root = out if out is not None else Path(settings.out)
     workers = _check_jobs(jobs if jobs is not None else settings.jobs)
+    cluster = _scheduler(backend, scheduler)
     # Every problem is built and its guess checked before anything is written.
     from .study import Study
 
@@ -327,7 +354,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     outcomes = []
     for (spec, source), study in zip(specs, studies):
         options = RunOptions(out=root / spec.name, jobs=workers, force=force,
-                             plots=settings.plots)
+                             plots=settings.plots, scheduler=cluster)
         outcome = run_sweep(spec, options, reporter, command="batch", with_montecarlo=True,
                             source=source, study=study)
         _print_sweep(outcome, reporter.tables)

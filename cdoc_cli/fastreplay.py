@@ -99,14 +99,17 @@ def choose_substeps(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
     rough problem: the caller falls back to the adaptive replay)."""
     reference = Replayer(model, mesh).run(U, probes).J
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
-    substeps = 1
+    substeps, change = 1, np.inf
     coarse, _ = FastReplayer(model, mesh, substeps).run(U, probes)
     while substeps <= MAX_SUBSTEPS:
         fine, _ = FastReplayer(model, mesh, 2 * substeps).run(U, probes)
-        if np.all(np.abs(coarse - fine) <= allowed) and \
-                np.all(np.abs(coarse - reference) <= 10 * allowed):
+        difference = np.max(np.abs(coarse - fine) / allowed) if np.all(np.isfinite(fine)) \
+            else np.inf
+        if difference <= 1.0 and np.all(np.abs(coarse - reference) <= 10 * allowed):
             return substeps
-        substeps, coarse = 2 * substeps, fine
+        if substeps >= 4 and not difference < change / 8:
+            return None  # not converging at order 12: stability-limited (stiff)
+        substeps, coarse, change = 2 * substeps, fine, difference
     return None
 
 

@@ -81,6 +81,7 @@ class RunOptions:
     force: bool = False
     plots: bool = True
     results_root: Path = Path("results")
+    scheduler: str | None = None  # a dask.distributed scheduler address (--backend dask)
 
 
 @dataclass
@@ -172,7 +173,8 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         total = len(solved) * (mc.samples + 1)
         with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
                                f"{len(solved)} alpha", total) as advance:
-            result = montecarlo(study, solutions, draws, options.jobs, advance)
+            result = montecarlo(study, solutions, draws, options.jobs, advance,
+                                options.scheduler)
         samples_frame = montecarlo_frame(study, result)
         outcome.summary = montecarlo_summary(study, solutions, result)
         write_csv(samples_frame, folder.path("montecarlo.csv"))
@@ -232,7 +234,8 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "solution_key": folder.solution_key,
         "command": command,
         "complete": finished,
-        "options": {"jobs": options.jobs, "force": options.force, "plots": options.plots},
+        "options": {"jobs": options.jobs, "force": options.force, "plots": options.plots,
+                    "scheduler": options.scheduler},
         "started": started.isoformat(timespec="seconds"),
         "finished": datetime.now(timezone.utc).isoformat(timespec="seconds") if finished
         else None,

@@ -136,22 +136,23 @@ class MonteCarlo:
 
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
-               progress: Progress | None = None) -> MonteCarlo:
-    """Replay each solved control on every draw (and once at p0), one task per alpha."""
+               progress: Progress | None = None, scheduler: str | None = None) -> MonteCarlo:
+    """Replay each solved control on every draw (and once at p0), one task per alpha.
+
+    Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
+    dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
+    """
     spec_json = study.spec.model_dump_json()
     solved = [s for s in solutions if s.solved]
     tasks = [(spec_json, s.U, draws) for s in solved]
     results = []
-    if jobs <= 1 or len(tasks) <= 1:
+    if scheduler is None and (jobs <= 1 or len(tasks) <= 1):
         for task in tasks:
             results.append(replay_alpha(*task))
             if progress:
                 progress(draws.shape[1] + 1)
     else:
-        from joblib import Parallel, delayed
-
-        parallel = Parallel(n_jobs=jobs, return_as="generator")
-        for result in parallel(delayed(replay_alpha)(*task) for task in tasks):
+        for result in _parallel(tasks, jobs, scheduler):
             results.append(result)
             if progress:
                 progress(draws.shape[1] + 1)
@@ -161,3 +162,18 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       x_final={a: r[1] for a, r in zip(alphas, results)},
                       J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
                       substeps={a: r[3] for a, r in zip(alphas, results)})
+
+
+def _parallel(tasks, jobs: int, scheduler: str | None):
+    """Results of replay_alpha over the tasks, in order, from joblib workers."""
+    from joblib import Parallel, delayed, parallel_config
+
+    calls = (delayed(replay_alpha)(*task) for task in tasks)
+    if scheduler is None:
+        yield from Parallel(n_jobs=jobs, return_as="generator")(calls)
+        return
+    from distributed import Client  # the cdoc-cli[dask] extra
+
+    with Client(scheduler, set_as_default=False) as client, \
+            parallel_config(backend="dask", client=client):
+        yield from Parallel(n_jobs=-1, return_as="generator")(calls)

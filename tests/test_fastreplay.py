@@ -1,0 +1,59 @@
+"""The fast Monte-Carlo replay against the adaptive one, and its fall-back."""
+
+import numpy as np
+import pytest
+import yaml
+from conftest import PAPER, study, sweep
+
+from cdoc_cli.fastreplay import FastReplayer, choose_substeps, probe_columns
+from cdoc_cli.simulate import Replayer
+from cdoc_cli.study import Study, draw_parameters, montecarlo
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_fast_replay_agrees_with_adaptive_replay(name):
+    s = study(name)
+    draws = draw_parameters(s.spec, 30, 11)
+    adaptive = Replayer(s.model, s.mesh)
+    for solution in sweep(name):
+        steps = choose_substeps(s.model, s.mesh, solution.U, probe_columns(s.model.p0, draws))
+        assert steps is not None
+        J, x_final = FastReplayer(s.model, s.mesh, steps).run(solution.U, draws)
+        reference = adaptive.run(solution.U, draws)
+        scale = np.maximum(1.0, np.abs(reference.J))
+        assert np.all(np.abs(J - reference.J) <= 1e-9 * scale), (name, solution.alpha)
+        assert x_final == pytest.approx(reference.x_final, rel=1e-8, abs=1e-9)
+
+
+def test_the_order_of_the_fast_replay_is_twelve():
+    # Halving the step divides the error by about 2^12 while it is above round-off.
+    s = study("lqr_a_stable")
+    solution = sweep("lqr_a_stable")[1]
+    P = s.model.p0.reshape(-1, 1) * np.array([[0.8, 1.2]])
+    reference = Replayer(s.model, s.mesh).run(solution.U, P).J
+    errors = [np.max(np.abs(FastReplayer(s.model, s.mesh, k).run(solution.U, P)[0] - reference))
+              for k in (1, 2)]
+    assert errors[0] > 1e-9
+    assert 2**10 < errors[0] / errors[1] < 2**14
+
+
+def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
+    from cdoc_cli.spec import parse_spec
+
+    problem = {
+        "name": "stiff", "time": {"final": 1.0},
+        "states": {"x": {"initial": 0.0}}, "controls": {"u": {"lower": -1, "upper": 1}},
+        "parameters": {"k": {"nominal": 2000.0, "range": [1800.0, 2200.0]}},
+        "dynamics": {"x": "-k*(x - u)"}, "cost": {"running": "(x - 0.5)^2 + 0.01*u^2"},
+        "desensitize": {"weights": {"k": 1.0}, "alpha": [0]},
+        "transcription": {"segments": 4, "degree": 6},
+    }
+    spec = parse_spec(yaml.safe_load(yaml.safe_dump(problem)), "stiff.yaml")
+    s = Study(spec)
+    solutions = s.sweep([0.0])
+    assert solutions[0].solved
+    draws = draw_parameters(spec, 8, 0)
+    result = montecarlo(s, solutions, draws)
+    assert result.substeps[0.0] is None  # explicit steps cannot reach 1e-10 here
+    reference = Replayer(s.model, s.mesh).run(solutions[0].U, draws).J
+    assert result.J[0.0] == pytest.approx(reference, rel=1e-12)
