@@ -161,7 +161,7 @@ def _print_sweep(outcome, console) -> None:
                    *[f"mu0_{q}" for q in parameters], "iter", "solve_s"]:
         table.add_column(column, justify="right")
     for solution in outcome.solutions:
-        mu0 = study.transcription.mu0(solution)
+        mu0 = study.mu0(solution)
         table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
                       *[f"{v:.6g}" for v in mu0], str(solution.iterations),
@@ -211,7 +211,7 @@ def solve(problem: Path = ProblemArg,
     outcome = run_sweep(spec, _options(out, force=force, plots=plots), reporter,
                         command="solve", source=str(problem))
     solution = outcome.solutions[0]
-    mu0 = outcome.study.transcription.mu0(solution)
+    mu0 = outcome.study.mu0(solution)
     mu_text = ", ".join(f"mu_{q}(t0) = {v:.10g}"
                         for q, v in zip(outcome.study.model.parameters, mu0))
     typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
@@ -283,6 +283,9 @@ def check(problem: Path = ProblemArg,
     if not (math.isfinite(tol) and tol > 0):
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    if spec.desensitize.method != "costate":
+        raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
+                         f"method {spec.desensitize.method} carries none")
     reporter = _RichReporter()
     outcome = run_sweep(spec, _options(out, force=force, plots=False), reporter,
                         command="check", source=str(problem))

@@ -1,19 +1,32 @@
-"""Model -> the augmented C-DOC problem of the paper (section 3).
+"""Model -> a desensitized optimal control problem, by one of three methods.
 
-The parameters p are elevated to states with p' = 0 held at p0; the co-states of x and p
-join the state vector with the adjoint equations derived by automatic differentiation:
+`costate` (default) is the paper's C-DOC (section 3): the parameters p are elevated to
+states with p' = 0 held at p0, the co-states of x and p join the state vector,
 
     H = L + lambda^T f,   lambda' = -dH/dx,   mu' = -dH/dp,
     lambda(tf) = dphi/dx,  mu(tf) = dphi/dp,
 
-and the running cost gains alpha * sum_q w_q(t) mu_q^2. The collocation NLP carries
-z = [x, lambda, mu] as variables and p as fixed NLP parameters (p' = 0, p(t0) = p0 makes
-them constants), so `state_names` lists all 2(n + l) states of the paper's count.
+and the running cost gains alpha * sum_q w_q(t) mu_q^2: 2(n + l) states.
+
+`sensitivity-matrix` is Seywald and Kumar's desensitization of the final state: with
+x~ = [x, p] and A = df~/dx~, the transition matrix Phi(tf, t) = dx~(tf)/dx~(t) runs in the
+adjoint direction, d/dt Phi(tf, t) = -Phi(tf, t) A, Phi(tf, tf) = I (nothing inverted),
+and the penalty is sum_ij r_i c_j Phi_ij^2 with r the state weights of the final states
+and c the column weights (perturbation_weights of the states, weights of the
+parameters): (n + l)^2 + n + l states as the paper counts them.
+
+`sensitivity-function` is the trajectory sensitivity S = dx/dp, S' = f_x S + f_p,
+S(t0) = 0, penalised as sum_iq r_i w_q S_iq^2 along the path or, with final_only, at tf
+only: n + n l states (+ l held parameters).
+
+The collocation NLP carries z = [x, extra states] as variables and p as fixed NLP
+parameters (p' = 0, p(t0) = p0 makes them constants); `state_names` lists every state of
+the method's own count.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as cs
 
@@ -21,59 +34,130 @@ from .model import Model
 
 
 @dataclass
-class Augmented:
-    """The C-DOC problem: dynamic states z = [x, lambda, mu], parameters held at p0."""
+class Desensitized:
+    """A desensitized problem: dynamic states z = [x, extra], parameters held at p0."""
 
     model: Model
-    lam: cs.SX
-    mu: cs.SX
-    lam_dot: cs.SX
-    mu_dot: cs.SX
-    lam_final: cs.SX  # dphi/dx at (x(tf), p)
-    mu_final: cs.SX  # dphi/dp at (x(tf), p)
-    penalty: cs.SX  # sum_q w_q(t) mu_q^2, before alpha
+    method: str
+    extra: cs.SX  # the states added to x
+    extra_dot: cs.SX
+    extra_names: list[str]
+    penalty: cs.SX  # running penalty before alpha, in (x, extra, u, p, t)
+    terminal_penalty: cs.SX  # penalty at tf before alpha, in (x(tf), extra(tf), p)
+    terminal_residual: cs.SX  # == 0 at tf, in (x(tf), extra(tf), p)
+    initial_values: dict[int, float] = field(default_factory=dict)  # extra index -> value
+    counted_states: list[str] = field(default_factory=list)  # the method's state count
 
     @property
     def z(self) -> cs.SX:
-        return cs.vertcat(self.model.x, self.lam, self.mu)
+        return cs.vertcat(self.model.x, self.extra)
 
     @property
     def z_dot(self) -> cs.SX:
-        return cs.vertcat(self.model.f, self.lam_dot, self.mu_dot)
+        return cs.vertcat(self.model.f, self.extra_dot)
 
     @property
     def costate_names(self) -> list[str]:
-        return ([f"lambda_{s}" for s in self.model.states]
-                + [f"mu_{q}" for q in self.model.parameters])
+        """Names of the added states (co-states for C-DOC), in the order of `extra`."""
+        return self.extra_names
 
     @property
     def state_names(self) -> list[str]:
-        """All states of the augmented problem, the paper's 2(n + l)."""
-        m = self.model
-        return [*m.states, *m.parameters, *self.costate_names]
+        """Every state of the method, as the paper counts them."""
+        return self.counted_states
 
     @property
     def state_count(self) -> int:
         return len(self.state_names)
 
+    @property
+    def has_costates(self) -> bool:
+        return self.method == "costate"
+
     def dynamics_function(self) -> cs.Function:
         """(z, u, p, t) -> (z', L, penalty) at one time point."""
         m = self.model
-        return cs.Function("cdoc_dynamics", [self.z, m.u, m.p, m.t],
+        return cs.Function("desensitized_dynamics", [self.z, m.u, m.p, m.t],
                            [self.z_dot, m.running, self.penalty],
                            ["z", "u", "p", "t"], ["zdot", "L", "penalty"])
 
+    def terminal_function(self) -> cs.Function:
+        """(z(tf), p) -> (residual, terminal penalty)."""
+        return cs.Function("desensitized_terminal", [self.z, self.model.p],
+                           [self.terminal_residual, self.terminal_penalty])
 
-def augment(model: Model) -> Augmented:
-    """Build the co-state equations and the penalty of the C-DOC problem."""
+
+def desensitize(model: Model) -> Desensitized:
+    """The desensitized problem of the method the problem file names."""
+    method = model.spec.desensitize.method
+    return {"costate": augment, "sensitivity-matrix": sensitivity_matrix,
+            "sensitivity-function": sensitivity_function}[method](model)
+
+
+def _at_final_time(model: Model, expression):
+    return cs.substitute(expression, model.t, model.tf)
+
+
+def augment(model: Model) -> Desensitized:
+    """C-DOC: the co-state equations and the penalty alpha * sum_q w_q mu_q^2."""
     lam = cs.vertcat(*[cs.SX.sym(f"lambda_{s}") for s in model.states])
     mu = cs.vertcat(*[cs.SX.sym(f"mu_{q}") for q in model.parameters])
     hamiltonian = model.running + cs.dot(lam, model.f)
-    lam_dot = -cs.gradient(hamiltonian, model.x)
-    mu_dot = -cs.gradient(hamiltonian, model.p)
-    phi = cs.substitute(model.terminal, model.t, model.tf)
-    lam_final = cs.gradient(phi, model.x)
-    mu_final = cs.gradient(phi, model.p)
-    penalty = cs.sum1(model.weights * mu**2)
-    return Augmented(model=model, lam=lam, mu=mu, lam_dot=lam_dot, mu_dot=mu_dot,
-                     lam_final=lam_final, mu_final=mu_final, penalty=penalty)
+    phi = _at_final_time(model, model.terminal)
+    names = [f"lambda_{s}" for s in model.states] + [f"mu_{q}" for q in model.parameters]
+    return Desensitized(
+        model=model, method="costate", extra=cs.vertcat(lam, mu),
+        extra_dot=cs.vertcat(-cs.gradient(hamiltonian, model.x),
+                             -cs.gradient(hamiltonian, model.p)),
+        extra_names=names, penalty=cs.sum1(model.weights * mu**2),
+        terminal_penalty=cs.SX(0.0),
+        terminal_residual=cs.vertcat(lam - cs.gradient(phi, model.x),
+                                     mu - cs.gradient(phi, model.p)),
+        counted_states=[*model.states, *model.parameters, *names])
+
+
+def _state_weights(model: Model) -> cs.DM:
+    return cs.DM([model.spec.state_weight(s) for s in model.states])
+
+
+def sensitivity_matrix(model: Model) -> Desensitized:
+    """Seywald and Kumar: Phi(tf, t) = dx~(tf)/dx~(t) backwards from the identity."""
+    n, l = model.n, model.l
+    names = [*model.states, *model.parameters]
+    size = n + l
+    Phi = cs.SX.sym("Phi", size, size)
+    x_tilde = cs.vertcat(model.x, model.p)
+    A = cs.jacobian(cs.vertcat(model.f, cs.SX.zeros(l)), x_tilde)
+    Phi_dot = -cs.mtimes(Phi, A)
+    spec = model.spec
+    rows = cs.vertcat(_state_weights(model), cs.DM.zeros(l))  # p(tf) rows are constant
+    columns = cs.vertcat(cs.DM([spec.desensitize.perturbation_weights.get(s, 0.0)
+                                for s in model.states]), model.weights)
+    penalty = cs.sum1(cs.sum2(cs.mtimes(cs.diag(rows), Phi**2) * cs.repmat(columns.T, size, 1)))
+    flat = cs.vec(Phi)  # column-major: entry (i, j) at j * size + i
+    extra_names = [f"Phi_{names[i]}_{names[j]}" for j in range(size) for i in range(size)]
+    return Desensitized(
+        model=model, method="sensitivity-matrix", extra=flat, extra_dot=cs.vec(Phi_dot),
+        extra_names=extra_names, penalty=penalty, terminal_penalty=cs.SX(0.0),
+        terminal_residual=flat - cs.vec(cs.DM.eye(size)),
+        counted_states=[*names, *extra_names])
+
+
+def sensitivity_function(model: Model) -> Desensitized:
+    """Trajectory sensitivities S = dx/dp from S(t0) = 0, penalised along the path or at tf."""
+    n, l = model.n, model.l
+    S = cs.SX.sym("S", n, l)
+    S_dot = cs.mtimes(cs.jacobian(model.f, model.x), S) + cs.jacobian(model.f, model.p)
+    weights = cs.mtimes(_state_weights(model), model.weights.T)  # r_i w_q(t)
+    weighted = cs.sum1(cs.sum2(weights * S**2))
+    flat = cs.vec(S)
+    extra_names = [f"d{model.states[i]}_d{model.parameters[q]}" for q in range(l)
+                   for i in range(n)]
+    final_only = model.spec.desensitize.final_only
+    terminal = _at_final_time(model, weighted) if final_only else cs.SX(0.0)
+    return Desensitized(
+        model=model, method="sensitivity-function", extra=flat, extra_dot=cs.vec(S_dot),
+        extra_names=extra_names, penalty=cs.SX(0.0) if final_only else weighted,
+        terminal_penalty=terminal, terminal_residual=cs.SX(0, 1),
+        initial_values={i: 0.0 for i in range(n * l)},
+        counted_states=[*model.states, *model.parameters, *extra_names])

@@ -113,8 +113,17 @@ class ConstraintsSpec(_Strict):
     path: list[str] = Field(default_factory=list)
 
 
+METHODS = ("costate", "sensitivity-matrix", "sensitivity-function")
+
+
 class DesensitizeSpec(_Strict):
+    # Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged):
+    # method, state_weights, perturbation_weights, final_only; see the README.
+    method: Literal["costate", "sensitivity-matrix", "sensitivity-function"] = "costate"
     weights: dict[str, Expression] = Field(default_factory=dict)
+    state_weights: dict[str, Number] | None = None
+    perturbation_weights: dict[str, Number] = Field(default_factory=dict)
+    final_only: bool = False
     alpha: list[Number] = Field(default_factory=lambda: [0.0], min_length=1, max_length=1000)
 
     @field_validator("alpha")
@@ -187,6 +196,11 @@ class ProblemSpec(_Strict):
 
     def weight(self, parameter: str):
         return self.desensitize.weights.get(parameter, 0.0)
+
+    def state_weight(self, state: str) -> float:
+        """Row weight of a state's sensitivity: 1 for every state unless some are named."""
+        weights = self.desensitize.state_weights
+        return 1.0 if weights is None else weights.get(state, 0.0)
 
 
 def _path(location: tuple) -> str:
@@ -278,9 +292,23 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     for name in spec.states:
         if name not in spec.dynamics:
             fail(f"dynamics.{name}", "required key is missing (every state needs dynamics)")
-    for name in spec.desensitize.weights:
+    desensitize = spec.desensitize
+    for name in desensitize.weights:
         if name not in spec.parameters:
             fail(f"desensitize.weights.{name}", f"'{name}' is not a declared parameter")
+    for key in ("state_weights", "perturbation_weights"):
+        for name, value in (getattr(desensitize, key) or {}).items():
+            if name not in spec.states:
+                fail(f"desensitize.{key}.{name}", f"'{name}' is not a declared state")
+            if value < 0:
+                fail(f"desensitize.{key}.{name}", "weights must be >= 0")
+    if desensitize.method == "costate" and desensitize.state_weights is not None:
+        fail("desensitize.state_weights", "only used with method sensitivity-matrix or "
+             "sensitivity-function")
+    if desensitize.method != "sensitivity-matrix" and desensitize.perturbation_weights:
+        fail("desensitize.perturbation_weights", "only used with method sensitivity-matrix")
+    if desensitize.method != "sensitivity-function" and desensitize.final_only:
+        fail("desensitize.final_only", "only used with method sensitivity-function")
 
     _check_expressions(spec, fail)
     _check_columns(spec, fail)
@@ -348,6 +376,9 @@ def _check_columns(spec: ProblemSpec, fail) -> None:
     taken = {"alpha", "t", "sample", "status", "J", "J_s", "sensitivity", "solve_s",
              "iterations", "samples"}
     generated = ([f"lambda_{s}" for s in spec.states] + [f"mu_{q}" for q in spec.parameters]
+                 + [f"d{s}_d{q}" for s in spec.states for q in spec.parameters]
+                 + [f"Phi_{a}_{b}" for a in [*spec.states, *spec.parameters]
+                    for b in [*spec.states, *spec.parameters]]
                  + [f"mu0_{q}" for q in spec.parameters] + [f"{s}_final" for s in spec.states])
     for group in ("states", "controls", "parameters"):
         for name in getattr(spec, group):

@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from .collocation import Mesh
-from .desensitize import augment
+from .desensitize import desensitize
 from .errors import InputError
 from .fastreplay import FastReplayer, choose_substeps, probe_columns
 from .model import Model, build_model
@@ -36,7 +36,7 @@ class Study:
     def __init__(self, spec: ProblemSpec, source: str | None = None):
         self.spec = spec
         self.model: Model = build_model(spec)
-        self.augmented = augment(self.model)
+        self.augmented = desensitize(self.model)
         self.transcription = Transcription(self.augmented)
         problem = self.transcription.check_guess()
         if problem is not None:
@@ -45,6 +45,24 @@ class Study:
     @property
     def mesh(self) -> Mesh:
         return self.transcription.mesh
+
+    def mu0(self, solution: Solution) -> np.ndarray:
+        """dJ/dp at p0: mu(t0) for C-DOC; for the other methods, which carry no co-state,
+        the central difference of the adaptive replay (step 1e-5 max(1, |p|))."""
+        if self.augmented.has_costates:
+            return self.transcription.mu0(solution)
+        p0 = self.model.p0
+        if not solution.solved:
+            return np.full(p0.size, np.nan)
+        steps = 1e-5 * np.maximum(1.0, np.abs(p0))
+        columns = []
+        for q in range(self.model.l):
+            for sign in (1.0, -1.0):
+                p = p0.copy()
+                p[q] += sign * steps[q]
+                columns.append(p)
+        J = Replayer(self.model, self.mesh).run(solution.U, np.array(columns).T).J
+        return (J[0::2] - J[1::2]) / (2 * steps)
 
     def sweep(self, alphas: Iterable[float], cache=None,
               on_solution: Callable[[list[Solution]], None] | None = None) -> list[Solution]:

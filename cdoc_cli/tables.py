@@ -19,7 +19,7 @@ def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
     for solution in solutions:
         row = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
                "J_s": solution.J_s, "sensitivity": solution.sensitivity}
-        mu0 = study.transcription.mu0(solution)
+        mu0 = study.mu0(solution)
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
                     "message": solution.message})
@@ -86,7 +86,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution],
                        J_min=float(np.min(costs)), J_max=float(np.max(costs)),
                        J_p05=float(np.percentile(costs, 5)),
                        J_p95=float(np.percentile(costs, 95)))
-            mu0 = study.transcription.mu0(solution)
+            mu0 = study.mu0(solution)
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
             steps = result.substeps.get(solution.alpha)

@@ -1,10 +1,12 @@
-"""Augmented problem + hp Radau mesh -> one IPOPT NLP, solved for any alpha.
+"""Desensitized problem + hp Radau mesh -> one IPOPT NLP, solved for any alpha.
 
 The NLP is built once per (problem, mesh) with alpha and the nominal parameters as NLP
-parameters, so a sweep re-solves the same object. Unknowns: the augmented states
-z = [x, lambda, mu] at the N d + 1 state nodes and the controls at the N d Radau points.
-Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0), x(tf) where fixed,
-lambda(tf) = dphi/dx, mu(tf) = dphi/dp, terminal equalities, path inequalities.
+parameters, so a sweep re-solves the same object. Unknowns: the states z = [x, extra]
+(extra = lambda, mu for C-DOC) at the N d + 1 state nodes and the controls at the N d
+Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0),
+x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
+mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
+alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import casadi as cs
 import numpy as np
 
 from .collocation import Mesh
-from .desensitize import Augmented
+from .desensitize import Desensitized
 
 # IPOPT options for a solve started from a neighbouring alpha's primal-dual solution: a
 # small barrier parameter and tight bound pushes keep the iterate where it starts.
@@ -52,7 +54,7 @@ class Solution:
 
     alpha: float
     status: str
-    Z: np.ndarray  # (2n + l, N d + 1) augmented states [x, lambda, mu] at the state nodes
+    Z: np.ndarray  # (n + extra, N d + 1) states [x, extra] at the state nodes
     U: np.ndarray  # (m, N d) controls at the Radau points
     J: float
     J_s: float
@@ -72,8 +74,13 @@ class Solution:
 class Transcription:
     """The collocation NLP of one augmented problem on one mesh."""
 
-    def __init__(self, augmented: Augmented, segments: int | None = None,
-                 degree: int | None = None):
+    MODES = ("penalty", "bound-sensitivity", "bound-cost")
+
+    def __init__(self, augmented: Desensitized, segments: int | None = None,
+                 degree: int | None = None, mode: str = "penalty"):
+        if mode not in self.MODES:
+            raise ValueError(f"mode must be one of {self.MODES}")
+        self.mode = mode
         model = augmented.model
         spec = model.spec
         self.augmented = augmented
@@ -108,21 +115,32 @@ class Transcription:
         sensitivity = cs.mtimes(penalty, weights)
         z_final = Z[:, -1]
         x_final = z_final[:n]
-        terminal = cs.Function("terminal", [model.x, model.p],
-                               [cs.substitute(model.terminal, model.t, model.tf),
-                                cs.substitute(aug.lam_final, model.t, model.tf),
-                                cs.substitute(aug.mu_final, model.t, model.tf)])
-        phi, lam_final, mu_final = terminal(x_final, P)
-        cost = phi + cost_running
-        objective = cost + alpha * sensitivity
-
-        constraints = [cs.vec(defects), z_final[n:2 * n] - lam_final, z_final[2 * n:] - mu_final]
-        lower = [np.zeros(defects.numel() + n + l)]
-        upper = [np.zeros(defects.numel() + n + l)]
+        residual, terminal_penalty = aug.terminal_function()(z_final, P)
+        sensitivity = sensitivity + terminal_penalty
+        cost = model.terminal_function()(x_final, P) + cost_running
         names = self.augmented_names
+        constraints = [cs.vec(defects), residual]
+        lower = [np.zeros(defects.numel() + residual.numel())]
+        upper = [np.zeros(defects.numel() + residual.numel())]
         labels = [(f"collocation of {names[i]}'", t) for t in mesh.collocation_times
                   for i in range(nz)]
-        labels += [(f"transversality {name}(tf)", model.tf) for name in names[n:]]
+        labels += [(f"terminal condition of {name}", model.tf)
+                   for name in (names[n:] if residual.numel() else [])]
+        # alpha is the penalty weight, or the bound of the paper's Problems 1 and 2.
+        if self.mode == "penalty":
+            objective = cost + alpha * sensitivity
+        elif self.mode == "bound-sensitivity":  # Problem 1: min J s.t. J_c <= D
+            objective = cost
+            constraints.append(sensitivity - alpha)
+            lower.append(np.full(1, -np.inf))
+            upper.append(np.zeros(1))
+            labels.append(("bound on the sensitivity J_c <= D", model.tf))
+        else:  # Problem 2: min J_c s.t. J <= J_bar
+            objective = sensitivity
+            constraints.append(cost - alpha)
+            lower.append(np.full(1, -np.inf))
+            upper.append(np.zeros(1))
+            labels.append(("bound on the cost J <= J_bar", model.tf))
         spec_constraints = model.spec.constraints
         for text, psi in zip(spec_constraints.terminal, model.terminal_constraints):
             psi_function = cs.Function("psi", [model.x, model.p, model.t], [psi])
@@ -190,6 +208,8 @@ class Transcription:
                 lbz[i, 0] = ubz[i, 0] = state.initial
             if state.final is not None:
                 lbz[i, -1] = ubz[i, -1] = state.final
+        for index, value in self.augmented.initial_values.items():
+            lbz[model.n + index, 0] = ubz[model.n + index, 0] = value
         lbu = np.full((model.m, mesh.collocation_count), -np.inf)
         ubu = np.full((model.m, mesh.collocation_count), np.inf)
         for i, name in enumerate(model.controls):
@@ -307,7 +327,9 @@ class Transcription:
     # -- reading solutions back ---------------------------------------------------------
 
     def mu0(self, solution: Solution) -> np.ndarray:
-        """mu(t0): the sensitivity dJ/dp of the cost to a constant change of p."""
+        """mu(t0), the sensitivity dJ/dp of the cost to a constant change of p (C-DOC)."""
+        if not self.augmented.has_costates:
+            raise ValueError(f"method {self.augmented.method} has no co-states")
         n = self.model.n
         return solution.Z[2 * n:, 0]
 

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import casadi as cs
 import pandas as pd
 import pytest
 import yaml
@@ -34,14 +35,15 @@ def test_check_passes_on_every_paper_problem(cli, tmp_path, name):
 
 
 def _wrong_augment(model):
-    """The C-DOC problem with a co-state equation off by 2 %."""
+    """The C-DOC problem with the mu equation off by 2 %."""
     right = augment(model)
-    right.mu_dot = 1.02 * right.mu_dot
+    n = model.n
+    right.extra_dot = cs.vertcat(right.extra_dot[:n], 1.02 * right.extra_dot[n:])
     return right
 
 
 def test_check_fails_on_a_wrong_costate(cli, tmp_path, monkeypatch):
-    monkeypatch.setattr(cdoc_cli.study, "augment", _wrong_augment)
+    monkeypatch.setattr(cdoc_cli.study, "desensitize", _wrong_augment)
     code, out, err = cli("check", ZERMELO, "--alpha", "0,100", "--times", "3", "--out",
                          tmp_path / "o")
     assert code == 1
