@@ -383,6 +383,149 @@ def _batch_frame(outcomes):
     return pd.concat(frames, ignore_index=True)
 
 
+@app.command()
+def compare(problem: Path = ProblemArg,
+            methods: str = typer.Option("costate,sensitivity-matrix,sensitivity-function",
+                                        "--methods", help="Comma-separated methods."),
+            alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights."),
+            samples: int = typer.Option(None, "--samples", help="Draws per alpha."),
+            seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
+            jobs: int = JobsOpt,
+            out: Path = typer.Option(None, "--out", help="Output folder [default: "
+                                     "results/<name>/compare]."),
+            segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
+    """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
+    import pandas as pd
+
+    from .plots import plot_compare
+    from .runs import (
+        RunOptions,
+        compare_rows,
+        folder_key,
+        method_variant,
+        run_sweep,
+        solution_key,
+        write_run_file,
+    )
+    from .spec import METHODS
+    from .store import ResultsFolder, run_key
+    from .tables import write_csv
+
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    for method in chosen:
+        if method not in METHODS:
+            raise InputError("command line", "--methods", f"unknown method {method!r} "
+                             f"(expected {', '.join(METHODS)})")
+    if not chosen or len(set(chosen)) != len(chosen):
+        raise InputError("command line", "--methods", "name each method once")
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 samples=samples, seed=seed)
+    variants = [method_variant(spec, method) for method in chosen]
+    options = _options(out, jobs, force)
+    root = out if out is not None else options.results_root / spec.name / "compare"
+    key = run_key({"compare": [folder_key(v) for v in variants]})
+    folder = ResultsFolder(root, key, solution_key(spec), force)
+    folder.claim()
+    reporter = _RichReporter()
+    if folder.archived_to is not None:
+        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
+    from datetime import datetime, timezone
+
+    started = datetime.now(timezone.utc)
+    rows, outcomes = [], []
+    for variant in variants:
+        method_options = RunOptions(out=root / variant.desensitize.method, jobs=options.jobs,
+                                    force=force)
+        outcome = run_sweep(variant, method_options, reporter, command="compare",
+                            with_montecarlo=True, source=str(problem))
+        rows += compare_rows(outcome)
+        outcomes.append(outcome)
+    frame = pd.DataFrame(rows)
+    write_csv(frame, root / "compare.csv")
+    plot_compare(root / "compare.png", spec.display_title, frame)
+    write_run_file(folder, spec, "compare", options, started, {}, finished=True)
+    _print_compare(frame, reporter.tables)
+    reporter.note(f"wrote {root}/compare.csv, {root}/compare.png and one folder per method")
+    failed = [(o.study.spec.desensitize.method, s) for o in outcomes for s in o.failed]
+    if failed:
+        listing = ", ".join(f"{m} alpha={s.alpha:g}: {s.status}" for m, s in failed)
+        _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
+
+
+def _print_compare(frame, console) -> None:
+    from rich.table import Table
+
+    table = Table(title="methods compared on the same draws", title_justify="left")
+    columns = ["method", "alpha", "states", "nlp_variables", "iterations", "J", "J_std"]
+    for column in columns:
+        table.add_column(column, justify="right")
+    for row in frame.itertuples(index=False):
+        table.add_row(*[f"{getattr(row, c):.6g}" if isinstance(getattr(row, c), float)
+                        else str(getattr(row, c)) for c in columns])
+    console.print(table)
+
+
+@app.command()
+def frontier(problem: Path = ProblemArg,
+             points: int = typer.Option(12, "--points", help="Bounds on the frontier."),
+             bound: str = typer.Option("sensitivity", "--bound", help="sensitivity: "
+                                       "Problem 1, min J s.t. J_c <= D; cost: Problem 2, "
+                                       "min J_c s.t. J <= J_bar."),
+             alpha: str = typer.Option(None, "--alpha", help="The sweep that spans the "
+                                       "bounds [default: the file's]."),
+             out: Path = typer.Option(None, "--out", help="Output folder [default: "
+                                      "results/<name>/frontier]."),
+             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
+    """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
+    import pandas as pd
+
+    from .frontier import bounds_from_sweep, solve_frontier
+    from .plots import plot_frontier
+    from .runs import folder_key, solution_key, write_run_file
+    from .store import ResultsFolder, run_key
+    from .study import Study
+    from .tables import sweep_frame, write_csv
+
+    if bound not in ("sensitivity", "cost"):
+        raise InputError("command line", "--bound", f"expected sensitivity or cost, got "
+                         f"{bound!r}")
+    if not 2 <= points <= 500:
+        raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    study = Study(spec, str(problem))
+    root = out if out is not None else Path("results") / spec.name / "frontier"
+    key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
+    folder = ResultsFolder(root, key, solution_key(spec), force)
+    folder.claim()
+    reporter = _RichReporter()
+    if folder.archived_to is not None:
+        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
+    from datetime import datetime, timezone
+
+    started = datetime.now(timezone.utc)
+    with reporter.progress(f"{spec.name}: alpha sweep", len(set(spec.alphas))) as advance:
+        sweep_solutions = study.sweep(spec.alphas, cache=folder,
+                                      on_solution=lambda done: advance(1))
+    bounds = bounds_from_sweep(sweep_solutions, points, bound)
+    if bounds.size == 0:
+        _fail("the alpha sweep has no solved point with a positive sensitivity to span", 1)
+    with reporter.progress(f"{spec.name}: frontier, {len(bounds)} bounds", len(bounds)) as adv:
+        front = solve_frontier(study, sweep_solutions, bounds, bound, adv)
+    name = "D" if bound == "sensitivity" else "J_bar"
+    frame = pd.DataFrame({name: [p.bound for p in front], "J": [p.J for p in front],
+                          "J_c": [p.J_c for p in front], "status": [p.status for p in front]})
+    sweep_table = sweep_frame(study, sweep_solutions)
+    write_csv(frame, root / "frontier.csv")
+    write_csv(sweep_table, root / "sweep.csv")
+    plot_frontier(root / "frontier.png", spec.display_title, frame, sweep_table, bound)
+    write_run_file(folder, spec, "frontier", _options(out), started, {}, finished=True,
+                   solutions=sweep_solutions)
+    reporter.note(f"wrote {root}/frontier.csv, {root}/sweep.csv and {root}/frontier.png")
+    failed = [p for p in front if p.status != "solved"]
+    if failed:
+        _fail(f"{len(failed)} of {len(front)} frontier points not solved", 1)
+
+
 def _is_usage_error(error: Exception) -> bool:
     """Click's usage errors (typer vendors click, so match by shape, not by class)."""
     return hasattr(error, "format_message") and getattr(error, "exit_code", None) == 2

@@ -7,7 +7,7 @@ import casadi as cs
 from .desensitize import Desensitized
 
 COUNTS = {"costate": "2(n + l)", "sensitivity-matrix": "(n + l)^2 + n + l",
-          "sensitivity-function": "n + n l + l"}
+          "sensitivity-function": "n + n l"}
 TITLES = {"costate": "co-state equations (lambda' = -dH/dx, mu' = -dH/dp)",
           "sensitivity-matrix": "transition matrix Phi(tf, t), backwards: "
                                 "d/dt Phi = -Phi df~/dx~",

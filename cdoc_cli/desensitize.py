@@ -17,7 +17,7 @@ parameters): (n + l)^2 + n + l states as the paper counts them.
 
 `sensitivity-function` is the trajectory sensitivity S = dx/dp, S' = f_x S + f_p,
 S(t0) = 0, penalised as sum_iq r_i w_q S_iq^2 along the path or, with final_only, at tf
-only: n + n l states (+ l held parameters).
+only: n + n l states (p enters as a constant, not as a state).
 
 The collocation NLP carries z = [x, extra states] as variables and p as fixed NLP
 parameters (p' = 0, p(t0) = p0 makes them constants); `state_names` lists every state of
@@ -160,4 +160,4 @@ def sensitivity_function(model: Model) -> Desensitized:
         extra_names=extra_names, penalty=cs.SX(0.0) if final_only else weighted,
         terminal_penalty=terminal, terminal_residual=cs.SX(0, 1),
         initial_values={i: 0.0 for i in range(n * l)},
-        counted_states=[*model.states, *model.parameters, *extra_names])
+        counted_states=[*model.states, *extra_names])  # the paper's n + n l: p not needed

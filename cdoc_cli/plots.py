@@ -59,13 +59,18 @@ def _draw_states(ax, trajectory, states, colours):
 
 
 def _draw_mu2(ax, trajectory, parameters, colours):
+    costate = all(f"mu_{q}" in trajectory for q in parameters)
     for alpha, frame in _by_alpha(trajectory):
-        total = sum(frame[f"mu_{q}"] ** 2 for q in parameters)
+        total = sum(frame[f"mu_{q}"] ** 2 for q in parameters) if costate else frame["penalty"]
         ax.plot(frame["t"], total, color=colours[alpha], label=_alpha_label(alpha))
     ax.set_xlabel("t")
-    label = " + ".join(f"μ_{q}²" for q in parameters) if len(parameters) < 4 else "Σ μ_q²"
-    ax.set_ylabel(f"{label}(t)")
-    ax.set_title("Sensitivity of the cost-to-go, μ²(t)")
+    if costate:
+        label = " + ".join(f"μ_{q}²" for q in parameters) if len(parameters) < 4 else "Σ μ_q²"
+        ax.set_ylabel(f"{label}(t)")
+        ax.set_title("Sensitivity of the cost-to-go, μ²(t)")
+    else:
+        ax.set_ylabel("penalty integrand (before α)")
+        ax.set_title("Weighted sensitivity along the path")
 
 
 def _draw_controls(ax, trajectory, controls, colours):
@@ -187,3 +192,47 @@ def _plot_cost(folder: Path, title: str, summary: pd.DataFrame, colours) -> list
     figure.suptitle(title, fontsize="medium")
     _save(figure, folder / "tradeoff.png")
     return [folder / "cost.png", folder / "tradeoff.png"]
+
+
+def plot_compare(path: Path, title: str, frame: pd.DataFrame) -> Path:
+    """Each method's trade-off curve: nominal cost against Monte-Carlo spread of J."""
+    figure, ax = plt.subplots(figsize=(7, 4.8))
+    markers = {"costate": "o", "sensitivity-matrix": "s", "sensitivity-function": "^"}
+    for method, group in frame.groupby("method", sort=False):
+        group = group[group["J_std"].notna()].sort_values("alpha")
+        ax.plot(group["J_std"], group["J"], marker=markers.get(method, "o"), label=method)
+        for _, row in group.iterrows():
+            ax.annotate(f"{row['alpha']:g}", (row["J_std"], row["J"]), fontsize="x-small",
+                        textcoords="offset points", xytext=(4, 3))
+    ax.set_xlabel("Monte-Carlo standard deviation of J")
+    ax.set_ylabel("nominal cost J (p = p0)")
+    ax.set_title("Trade-off per method (points labelled with α)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small", title="method", title_fontsize="small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, path)
+    return path
+
+
+def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.DataFrame,
+                  bound: str) -> Path:
+    """The frontier of Problem 1 (or 2) with the alpha-sweep points on it."""
+    figure, ax = plt.subplots(figsize=(7, 4.8))
+    solved = frontier[frontier["status"] == "solved"].sort_values("J_c")
+    problem = "Problem 1: min J s.t. J_c ≤ D" if bound == "sensitivity" else \
+        "Problem 2: min J_c s.t. J ≤ J̄"
+    ax.plot(solved["J_c"], solved["J"], "-", color="0.3", marker=".", label=problem)
+    points = sweep[sweep["status"] == "solved"]
+    colours = _colours(sorted(points["alpha"]))
+    for _, row in points.iterrows():
+        ax.scatter(row["sensitivity"], row["J"], color=colours[row["alpha"]], zorder=3,
+                   label=f"alpha sweep, {_alpha_label(row['alpha'])}")
+    ax.set_xscale("log")
+    ax.set_xlabel("sensitivity cost J_c = ∫ Σ w_q μ_q² dt")
+    ax.set_ylabel("cost J")
+    ax.set_title("Cost-desensitization frontier and the α sweep")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize="x-small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, path)
+    return path

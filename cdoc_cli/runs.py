@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydantic import ValidationError
 
@@ -93,6 +94,7 @@ class Outcome:
     solutions: list[Solution]
     written: list[Path] = field(default_factory=list)
     summary: object = None  # Monte-Carlo summary frame, when there is one
+    finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
 
     @property
@@ -176,6 +178,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
             result = montecarlo(study, solutions, draws, options.jobs, advance,
                                 options.scheduler)
         samples_frame = montecarlo_frame(study, result)
+        outcome.finals = result.x_final
         outcome.summary = montecarlo_summary(study, solutions, result)
         write_csv(samples_frame, folder.path("montecarlo.csv"))
         write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
@@ -248,3 +251,39 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "problem": spec.model_dump(mode="json"),
     }
     write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
+
+
+def method_variant(spec: ProblemSpec, method: str) -> ProblemSpec:
+    """The problem with another desensitization method; keys of other methods dropped."""
+    data = spec.model_dump(mode="python")
+    desensitize = data["desensitize"]
+    desensitize["method"] = method
+    if method == "costate":
+        desensitize["state_weights"] = None
+    if method != "sensitivity-matrix":
+        desensitize["perturbation_weights"] = {}
+    if method != "sensitivity-function":
+        desensitize["final_only"] = False
+    return ProblemSpec.model_validate(data)
+
+
+def compare_rows(outcome: Outcome) -> list[dict]:
+    """compare.csv rows of one method's study (state count taken from the built problem)."""
+    study, summary = outcome.study, outcome.summary
+    rows = []
+    for solution in outcome.solutions:
+        spread = summary[summary["alpha"] == solution.alpha].iloc[0]
+        row = {"method": study.spec.desensitize.method, "alpha": solution.alpha,
+               "states": study.augmented.state_count,
+               "nlp_variables": study.transcription.variable_count,
+               "solve_s": solution.solve_s, "iterations": solution.iterations,
+               "J": solution.J, "J_std": spread["J_std"], "J_min": spread["J_min"],
+               "J_max": spread["J_max"]}
+        finals = outcome.finals.get(solution.alpha)
+        for i, state in enumerate(study.model.states):
+            row[f"{state}_final_std"] = (float(np.std(finals[i], ddof=1))
+                                         if finals is not None and finals.shape[1] > 1
+                                         else float("nan"))
+        row["status"] = solution.status
+        rows.append(row)
+    return rows

@@ -31,18 +31,24 @@ def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
 
 def trajectory_frame(study: Study, solutions: list[Solution],
                      per_segment: int = 10) -> pd.DataFrame:
-    """Long format on a fine grid through the collocation polynomials, solved alphas only."""
+    """Long format on a fine grid through the collocation polynomials, solved alphas only:
+    alpha, t, states, controls, the method's added states (lambda_<s>, mu_<q> for C-DOC),
+    then `penalty`, the integrand of the sensitivity cost before alpha."""
     model, transcription = study.model, study.transcription
     t = transcription.mesh.fine_times(per_segment)
     columns = ["alpha", "t", *model.states, *model.controls,
-               *study.augmented.costate_names]
+               *study.augmented.costate_names, "penalty"]
+    dynamics = study.augmented.dynamics_function().map(t.size)
+    P = np.tile(model.p0[:, None], (1, t.size))
     frames = []
     for solution in solutions:
         if not solution.solved:
             continue
         z = transcription.states_at(solution, t)
         u = transcription.controls_at(solution, t)
-        data = np.vstack([np.full(t.size, solution.alpha), t, z[:model.n], u, z[model.n:]])
+        penalty = np.asarray(dynamics(z, u, P, t[None, :])[2]).reshape(1, -1)
+        data = np.vstack([np.full(t.size, solution.alpha), t, z[:model.n], u, z[model.n:],
+                          penalty])
         frames.append(pd.DataFrame(data.T, columns=columns))
     if not frames:
         return pd.DataFrame(columns=columns)

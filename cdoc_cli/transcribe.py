@@ -131,7 +131,7 @@ class Transcription:
             objective = cost + alpha * sensitivity
         elif self.mode == "bound-sensitivity":  # Problem 1: min J s.t. J_c <= D
             objective = cost
-            constraints.append(sensitivity - alpha)
+            constraints.append(sensitivity / alpha - 1.0)  # relative: D spans decades
             lower.append(np.full(1, -np.inf))
             upper.append(np.zeros(1))
             labels.append(("bound on the sensitivity J_c <= D", model.tf))
@@ -240,8 +240,10 @@ class Transcription:
         return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
 
     def solve(self, alpha: float, warm: Solution | None = None,
-              parameters: np.ndarray | None = None) -> Solution:
-        """Solve at one alpha, from the user's guess or warm-started from `warm`."""
+              parameters: np.ndarray | None = None, start: np.ndarray | None = None
+              ) -> Solution:
+        """Solve at one alpha (or bound), from the user's guess, from the primal point
+        `start`, or warm-started (primal and dual) from the solution `warm`."""
         p0 = self.model.p0 if parameters is None else np.asarray(parameters, dtype=float)
         par = np.concatenate([[alpha], p0])
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
@@ -251,10 +253,10 @@ class Transcription:
                              lam_g0=warm.warm["lam_g"])
             solver = self.warm_solver
         else:
-            arguments["x0"] = self.initial_guess()
-        start = time.perf_counter()
+            arguments["x0"] = self.initial_guess() if start is None else start
+        clock = time.perf_counter()
         result = solver(**arguments)
-        elapsed = time.perf_counter() - start
+        elapsed = time.perf_counter() - clock
         stats = solver.stats()
         w = np.asarray(result["x"]).ravel()
         return_status = str(stats.get("return_status", "unknown"))
