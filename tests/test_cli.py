@@ -46,8 +46,11 @@ def test_solve_writes_the_contract_tables(cli, tmp_path):
     assert len(sweep) == 1 and sweep.alpha[0] == 0 and sweep.status[0] == "solved"
     assert sweep.J[0] == pytest.approx(-2.7807536, abs=1e-6)
     trajectory = pd.read_csv(folder / "trajectory.csv")
-    assert list(trajectory.columns) == ["alpha", "t", "x1", "x2", "u", "lambda_x1",
-                                        "lambda_x2", "mu_p"]
+    assert list(trajectory.columns[:8]) == ["alpha", "t", "x1", "x2", "u", "lambda_x1",
+                                            "lambda_x2", "mu_p"]
+    # penalty (after the contract's columns) is w mu^2 before alpha
+    assert trajectory.penalty.to_numpy() == pytest.approx(trajectory.mu_p.to_numpy() ** 2,
+                                                          rel=1e-12, abs=1e-300)
     assert trajectory.t.iloc[0] == 0 and trajectory.t.iloc[-1] == 1
     assert trajectory.mu_p.iloc[0] == pytest.approx(sweep.mu0_p[0], rel=1e-12)
     assert (folder / "run.yaml").exists()
