@@ -395,21 +395,8 @@ def compare(problem: Path = ProblemArg,
                                      "results/<name>/compare]."),
             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
-    import pandas as pd
-
-    from .plots import plot_compare
-    from .runs import (
-        RunOptions,
-        compare_rows,
-        folder_key,
-        method_variant,
-        run_sweep,
-        solution_key,
-        write_run_file,
-    )
+    from .runs import run_compare
     from .spec import METHODS
-    from .store import ResultsFolder, run_key
-    from .tables import write_csv
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for method in chosen:
@@ -420,30 +407,9 @@ def compare(problem: Path = ProblemArg,
         raise InputError("command line", "--methods", "name each method once")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
                  samples=samples, seed=seed)
-    variants = [method_variant(spec, method) for method in chosen]
-    options = _options(out, jobs, force)
-    root = out if out is not None else options.results_root / spec.name / "compare"
-    key = run_key({"compare": [folder_key(v) for v in variants]})
-    folder = ResultsFolder(root, key, solution_key(spec), force)
-    folder.claim()
     reporter = _RichReporter()
-    if folder.archived_to is not None:
-        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
-    from datetime import datetime, timezone
-
-    started = datetime.now(timezone.utc)
-    rows, outcomes = [], []
-    for variant in variants:
-        method_options = RunOptions(out=root / variant.desensitize.method, jobs=options.jobs,
-                                    force=force)
-        outcome = run_sweep(variant, method_options, reporter, command="compare",
-                            with_montecarlo=True, source=str(problem))
-        rows += compare_rows(outcome)
-        outcomes.append(outcome)
-    frame = pd.DataFrame(rows)
-    write_csv(frame, root / "compare.csv")
-    plot_compare(root / "compare.png", spec.display_title, frame)
-    write_run_file(folder, spec, "compare", options, started, {}, finished=True)
+    frame, outcomes, root = run_compare(spec, chosen, _options(out, jobs, force), reporter,
+                                        str(problem))
     _print_compare(frame, reporter.tables)
     reporter.note(f"wrote {root}/compare.csv, {root}/compare.png and one folder per method")
     failed = [(o.study.spec.desensitize.method, s) for o in outcomes for s in o.failed]
@@ -477,14 +443,7 @@ def frontier(problem: Path = ProblemArg,
                                       "results/<name>/frontier]."),
              segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
     """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
-    import pandas as pd
-
-    from .frontier import bounds_from_sweep, solve_frontier
-    from .plots import plot_frontier
-    from .runs import folder_key, solution_key, write_run_file
-    from .store import ResultsFolder, run_key
-    from .study import Study
-    from .tables import sweep_frame, write_csv
+    from .runs import run_frontier
 
     if bound not in ("sensitivity", "cost"):
         raise InputError("command line", "--bound", f"expected sensitivity or cost, got "
@@ -492,35 +451,12 @@ def frontier(problem: Path = ProblemArg,
     if not 2 <= points <= 500:
         raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
-    study = Study(spec, str(problem))
-    root = out if out is not None else Path("results") / spec.name / "frontier"
-    key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
-    folder = ResultsFolder(root, key, solution_key(spec), force)
-    folder.claim()
     reporter = _RichReporter()
-    if folder.archived_to is not None:
-        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
-    from datetime import datetime, timezone
-
-    started = datetime.now(timezone.utc)
-    with reporter.progress(f"{spec.name}: alpha sweep", len(set(spec.alphas))) as advance:
-        sweep_solutions = study.sweep(spec.alphas, cache=folder,
-                                      on_solution=lambda done: advance(1))
-    bounds = bounds_from_sweep(sweep_solutions, points, bound)
-    if bounds.size == 0:
-        _fail("the alpha sweep has no solved point with a positive sensitivity to span", 1)
-    with reporter.progress(f"{spec.name}: frontier, {len(bounds)} bounds", len(bounds)) as adv:
-        front = solve_frontier(study, sweep_solutions, bounds, bound, adv)
-    name = "D" if bound == "sensitivity" else "J_bar"
-    frame = pd.DataFrame({name: [p.bound for p in front], "J": [p.J for p in front],
-                          "J_c": [p.J_c for p in front], "status": [p.status for p in front]})
-    sweep_table = sweep_frame(study, sweep_solutions)
-    write_csv(frame, root / "frontier.csv")
-    write_csv(sweep_table, root / "sweep.csv")
-    plot_frontier(root / "frontier.png", spec.display_title, frame, sweep_table, bound)
-    write_run_file(folder, spec, "frontier", _options(out), started, {}, finished=True,
-                   solutions=sweep_solutions)
+    frame, front, root = run_frontier(spec, bound, points, _options(out, force=force),
+                                      reporter, str(problem))
     reporter.note(f"wrote {root}/frontier.csv, {root}/sweep.csv and {root}/frontier.png")
+    if not front:
+        _fail("the alpha sweep has no solved point with a positive sensitivity to span", 1)
     failed = [p for p in front if p.status != "solved"]
     if failed:
         _fail(f"{len(failed)} of {len(front)} frontier points not solved", 1)

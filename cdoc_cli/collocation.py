@@ -157,26 +157,24 @@ class Mesh:
 
     def state_values(self, nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Evaluate the piecewise state polynomial with node values `nodes` (rows, N d + 1)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.empty((nodes.shape[0], t.size))
         d = self.degree
-        index = self.segment_of(t)
-        for k in np.unique(index):
-            mask = index == k
-            s = (t[mask] - self.boundaries[k]) / self.h[k]
-            out[:, mask] = nodes[:, k * d:k * d + d + 1] @ self.basis.state_at(s).T
-        return out
+        return self._piecewise(lambda k: nodes[:, k * d:k * d + d + 1], self.basis.state_at,
+                               nodes.shape[0], t)
 
     def control_values(self, values: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Evaluate the piecewise control polynomial with Radau-point values (rows, N d)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.empty((values.shape[0], t.size))
         d = self.degree
+        return self._piecewise(lambda k: values[:, k * d:(k + 1) * d], self.basis.control_at,
+                               values.shape[0], t)
+
+    def _piecewise(self, coefficients, basis, rows: int, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.empty((rows, t.size))
         index = self.segment_of(t)
         for k in np.unique(index):
             mask = index == k
             s = (t[mask] - self.boundaries[k]) / self.h[k]
-            out[:, mask] = values[:, k * d:(k + 1) * d] @ self.basis.control_at(s).T
+            out[:, mask] = coefficients(k) @ basis(s).T
         return out
 
     def fine_times(self, per_segment: int = 10) -> np.ndarray:

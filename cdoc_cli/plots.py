@@ -228,7 +228,7 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
         ax.scatter(row["sensitivity"], row["J"], color=colours[row["alpha"]], zorder=3,
                    label=f"alpha sweep, {_alpha_label(row['alpha'])}")
     ax.set_xscale("log")
-    ax.set_xlabel("sensitivity cost J_c = ∫ Σ w_q μ_q² dt")
+    ax.set_xlabel("sensitivity cost J_c (the sweep's sensitivity column)")
     ax.set_ylabel("cost J")
     ax.set_title("Cost-desensitization frontier and the α sweep")
     ax.grid(alpha=0.3, which="both")

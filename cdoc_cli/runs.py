@@ -287,3 +287,81 @@ def compare_rows(outcome: Outcome) -> list[dict]:
         row["status"] = solution.status
         rows.append(row)
     return rows
+
+
+def claim_folder(root: Path, key: str, spec: ProblemSpec, force: bool,
+                 reporter: Reporter) -> ResultsFolder:
+    """Claim an output folder for `key`, saying where another run's files went."""
+    folder = ResultsFolder(Path(root), key, solution_key(spec), force)
+    folder.claim()
+    if folder.archived_to is not None:
+        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
+    return folder
+
+
+def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
+                reporter: Reporter, source: str) -> tuple[object, list[Outcome], Path]:
+    """Each method's sweep and Monte-Carlo on the same draws, in <root>/<method>/;
+    compare.csv and compare.png in <root>. Returns (table, outcomes, root)."""
+    import pandas as pd
+
+    from .plots import plot_compare
+    from .tables import write_csv
+
+    variants = [method_variant(spec, method) for method in methods]
+    root = options.out if options.out is not None else \
+        options.results_root / spec.name / "compare"
+    key = run_key({"compare": [folder_key(v) for v in variants]})
+    folder = claim_folder(root, key, spec, options.force, reporter)
+    started = datetime.now(timezone.utc)
+    rows, outcomes = [], []
+    for variant in variants:
+        method_options = RunOptions(out=Path(root) / variant.desensitize.method,
+                                    jobs=options.jobs, force=options.force,
+                                    scheduler=options.scheduler)
+        outcome = run_sweep(variant, method_options, reporter, command="compare",
+                            with_montecarlo=True, source=source)
+        rows += compare_rows(outcome)
+        outcomes.append(outcome)
+    frame = pd.DataFrame(rows)
+    write_csv(frame, folder.path("compare.csv"))
+    plot_compare(folder.path("compare.png"), spec.display_title, frame)
+    write_run_file(folder, spec, "compare", options, started, {}, finished=True)
+    return frame, outcomes, Path(root)
+
+
+def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions,
+                 reporter: Reporter, source: str):
+    """The alpha sweep, then Problem 1 (bound = "sensitivity") or 2 ("cost") over bounds
+    spanning it; frontier.csv, sweep.csv, frontier.png. Returns (table, points, root)."""
+    import pandas as pd
+
+    from .frontier import bounds_from_sweep, solve_frontier
+    from .plots import plot_frontier
+    from .tables import sweep_frame, write_csv
+
+    study = Study(spec, source)
+    root = options.out if options.out is not None else \
+        options.results_root / spec.name / "frontier"
+    key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
+    folder = claim_folder(root, key, spec, options.force, reporter)
+    started = datetime.now(timezone.utc)
+    alphas = sorted(set(spec.alphas))
+    with reporter.progress(f"{spec.name}: alpha sweep", len(alphas)) as advance:
+        solutions = study.sweep(alphas, cache=folder, on_solution=lambda done: advance(1))
+    bounds = bounds_from_sweep(solutions, points, bound)
+    front = []
+    if bounds.size:
+        with reporter.progress(f"{spec.name}: frontier, {len(bounds)} bounds",
+                               len(bounds)) as advance:
+            front = solve_frontier(study, solutions, bounds, bound, advance)
+    name = "D" if bound == "sensitivity" else "J_bar"
+    frame = pd.DataFrame({name: [p.bound for p in front], "J": [p.J for p in front],
+                          "J_c": [p.J_c for p in front], "status": [p.status for p in front]})
+    sweep_table = sweep_frame(study, solutions)
+    write_csv(frame, folder.path("frontier.csv"))
+    write_csv(sweep_table, folder.path("sweep.csv"))
+    plot_frontier(folder.path("frontier.png"), spec.display_title, frame, sweep_table, bound)
+    write_run_file(folder, spec, "frontier", options, started, {}, finished=True,
+                   solutions=solutions)
+    return frame, front, Path(root)

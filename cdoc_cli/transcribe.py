@@ -198,12 +198,9 @@ class Transcription:
         model, mesh, spec = self.model, self.mesh, self.model.spec
         lbz = np.full((self.nz, mesh.node_count), -np.inf)
         ubz = np.full((self.nz, mesh.node_count), np.inf)
+        _path_bounds(lbz, ubz, [spec.states[name] for name in model.states])
         for i, name in enumerate(model.states):
             state = spec.states[name]
-            if state.lower is not None:
-                lbz[i, :] = state.lower
-            if state.upper is not None:
-                ubz[i, :] = state.upper
             if state.initial is not None:
                 lbz[i, 0] = ubz[i, 0] = state.initial
             if state.final is not None:
@@ -212,12 +209,7 @@ class Transcription:
             lbz[model.n + index, 0] = ubz[model.n + index, 0] = value
         lbu = np.full((model.m, mesh.collocation_count), -np.inf)
         ubu = np.full((model.m, mesh.collocation_count), np.inf)
-        for i, name in enumerate(model.controls):
-            control = spec.controls[name]
-            if control.lower is not None:
-                lbu[i, :] = control.lower
-            if control.upper is not None:
-                ubu[i, :] = control.upper
+        _path_bounds(lbu, ubu, [spec.controls[name] for name in model.controls])
         self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F")])
         self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F")])
 
@@ -342,6 +334,15 @@ class Transcription:
     def controls_at(self, solution: Solution, t) -> np.ndarray:
         """Controls at times t through the segments' control polynomials."""
         return self.mesh.control_values(solution.U, t)
+
+
+def _path_bounds(lower: np.ndarray, upper: np.ndarray, entries) -> None:
+    """Fill rows of bound arrays with each entry's lower and upper bounds, where given."""
+    for i, entry in enumerate(entries):
+        if entry.lower is not None:
+            lower[i, :] = entry.lower
+        if entry.upper is not None:
+            upper[i, :] = entry.upper
 
 
 def _or(value, default):
