@@ -212,7 +212,8 @@ def solve(problem: Path = ProblemArg,
                         command="solve", source=str(problem))
     solution = outcome.solutions[0]
     mu0 = outcome.study.mu0(solution)
-    mu_text = ", ".join(f"mu_{q}(t0) = {v:.10g}"
+    label = "mu_{}(t0)" if outcome.study.augmented.has_costates else "dJ/d{} (replayed)"
+    mu_text = ", ".join(f"{label.format(q)} = {v:.10g}"
                         for q, v in zip(outcome.study.model.parameters, mu0))
     typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
     typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
@@ -477,6 +478,9 @@ def main() -> None:
         sys.exit(2)
     except KeyboardInterrupt:
         _interrupted()
+    except OSError as error:  # disk full, permissions: one line, not a traceback
+        typer.echo(f"cdoc: {error}", err=True)
+        sys.exit(1)
     except Exception as error:
         if type(error).__name__ == "Abort":
             _interrupted()

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .errors import InputError
 from .transcribe import Solution
 
 CACHE = ".cache"
@@ -80,7 +81,7 @@ class ResultsFolder:
         """Make the folder ours: archive another run's outputs; on --force drop ours."""
         folder = self.folder
         if folder.exists() and not folder.is_dir():
-            raise FileExistsError(f"{folder} exists and is not a folder")
+            raise InputError("command line", "--out", f"{folder} exists and is not a folder")
         outputs = ([p for p in folder.iterdir() if p.name not in (ARCHIVE, CACHE)]
                    if folder.exists() else [])
         previous = read_key(folder) if outputs else None

@@ -75,3 +75,12 @@ def test_subprocess_shows_no_traceback(tmp_path):
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "dynamics.x1" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_out_that_is_a_file_is_refused(cli, tmp_path):
+    problem = Path(__file__).parent.parent / "problems" / "zermelo.yaml"
+    target = tmp_path / "a-file"
+    target.write_text("keep me")
+    code, _, err = cli("solve", problem, "--out", target)
+    assert code == 2 and "--out" in err and len(err.strip().splitlines()) == 1
+    assert target.read_text() == "keep me"
