@@ -215,3 +215,20 @@ def test_no_partial_files_are_left_behind(cli, tmp_path):
                  and p.parent != out / ".cache"]
     assert not [p for p in leftovers if p.name.startswith(".") and p.suffix in (".csv", ".png")]
 
+
+
+def test_check_passes_on_a_problem_with_every_feature(cli, tmp_path):
+    # Two parameters (one in phi, so mu(tf) = dphi/dp != 0; one in L), t0 != 0, a
+    # time-varying weight, path and terminal constraints, two controls, normal draws.
+    problem = Path(__file__).parent / "problems" / "features.yaml"
+    code, _, err = cli("check", problem, "--times", "5", "--out", tmp_path / "o")
+    assert code == 0, err
+    frame = pd.read_csv(tmp_path / "o" / "check.csv")
+    assert set(frame.costate_name) == {"mu_k", "mu_c", "lambda_x", "lambda_v"}
+    assert (frame.rel_error < 1e-3).all()
+    at_start = frame[(frame.t == 1.0) & (frame.costate_name == "mu_c")]
+    assert (at_start.costate.abs() > 1e-5).all()  # a real sensitivity, not a zero
+    code, _, err = cli("montecarlo", problem, "--out", tmp_path / "o", "--no-plots")
+    assert code == 0, err
+    summary = pd.read_csv(tmp_path / "o" / "montecarlo_summary.csv")
+    assert (summary.samples == 50).all() and summary.J_std.notna().all()
