@@ -236,3 +236,32 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
     figure.suptitle(title, fontsize="medium")
     _save(figure, path)
     return path
+
+
+def plot_montecarlo_trajectories(path: Path, title: str, states, t: np.ndarray,
+                                 paths: dict, nominal: pd.DataFrame) -> Path:
+    """State trajectories of some Monte-Carlo draws per alpha (as the paper's LQR
+    figures): thin lines, one colour per alpha, the nominal solution in black."""
+    shown = list(states)[:4]
+    figure, axes = plt.subplots(len(shown), 1, figsize=(7, 2.6 + 2.2 * len(shown)),
+                                squeeze=False)
+    colours = _colours(sorted(paths))
+    for row, state in enumerate(shown):
+        ax = axes[row, 0]
+        for alpha in sorted(paths):
+            x = paths[alpha][row]
+            for j in range(x.shape[0]):
+                ax.plot(t, x[j], color=colours[alpha], alpha=0.35, linewidth=0.8,
+                        label=_alpha_label(alpha) if j == 0 else None)
+            frame = nominal[nominal["alpha"] == alpha]
+            ax.plot(frame["t"], frame[state], color="k", linewidth=0.9,
+                    linestyle="--", label="nominal (p = p0)" if alpha == min(paths) else None)
+        ax.set_xlabel("t")
+        ax.set_ylabel(state)
+        ax.grid(alpha=0.3)
+        if row == 0:
+            ax.legend(fontsize="x-small")
+    axes[0, 0].set_title("Monte-Carlo simulations: the open-loop control on perturbed models")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, path)
+    return path

@@ -192,11 +192,30 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         m = study.model
         outcome.written += plot_study(folder.folder, spec.display_title, m.states, m.controls,
                                       m.parameters, trajectory, samples_frame, outcome.summary)
+        if with_montecarlo and outcome.finals:
+            outcome.written.append(_plot_draws(study, solutions, draws, trajectory, folder))
         timings["plots_s"] = time.perf_counter() - clock
     write_run_file(folder, spec, command, options, started, timings, finished=True,
                    solutions=solutions)
     outcome.written.append(folder.path(RUN_FILE))
     return outcome
+
+
+def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
+                folder: ResultsFolder, count: int = 25) -> Path:
+    """montecarlo_trajectories.png: the first `count` draws replayed on a fine grid."""
+    from .plots import plot_montecarlo_trajectories
+    from .simulate import Replayer
+
+    replayer = Replayer(study.model, study.mesh, rtol=1e-8, atol=1e-10)  # for the eye
+    paths = {}
+    for solution in solutions:
+        if solution.solved:
+            t, x = replayer.trajectories(solution.U, draws[:, :count])
+            paths[solution.alpha] = x
+    return plot_montecarlo_trajectories(folder.path("montecarlo_trajectories.png"),
+                                        study.spec.display_title, study.model.states, t,
+                                        paths, trajectory)
 
 
 @contextmanager

@@ -68,14 +68,32 @@ class Replayer:
             a, b = max(mesh.boundaries[k], t_start), min(mesh.boundaries[k + 1], t_end)
             if b - a <= 0:
                 continue
-            y = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P)
+            y = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P)[:, :, -1]
         return y
+
+    def trajectories(self, U: np.ndarray, P: np.ndarray, per_segment: int = 10):
+        """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
+        mesh (`per_segment` points a segment and tf), from x(t0)."""
+        model, mesh = self.model, self.mesh
+        P = self._columns(P)
+        samples, d = P.shape[1], mesh.degree
+        y = np.vstack([np.tile(model.x0[:, None], (1, samples)), np.zeros((1, samples))])
+        pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
+        for k in range(mesh.segments):
+            a, b = mesh.boundaries[k], mesh.boundaries[k + 1]
+            grid = a + (b - a) * np.arange(1, per_segment + 1) / per_segment
+            path = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P, grid)
+            pieces.append(path[:-1])
+            times.append(grid)
+            y = path[:, :, -1]
+        return np.concatenate(times), np.concatenate(pieces, axis=2)
 
     def _columns(self, P) -> np.ndarray:
         P = np.atleast_2d(np.asarray(P, dtype=float))
         return P if P.shape[0] == self.model.l else P.reshape(self.model.l, -1)
 
-    def _segment(self, y, values, k, a, b, P):
+    def _segment(self, y, values, k, a, b, P, t_eval=None):
+        """[x; running cost] of every draw at t_eval (default: b only), (n + 1, S, T)."""
         mesh, ode = self.mesh, self.ode
         shape = y.shape
         start, width = mesh.boundaries[k], mesh.h[k]
@@ -91,7 +109,7 @@ class Replayer:
         from scipy.integrate import solve_ivp  # 0.2 s to import: only when replaying
 
         result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
-                           atol=self.atol)
+                           atol=self.atol, t_eval=[b] if t_eval is None else t_eval)
         if not result.success:
             raise FloatingPointError(f"replay failed on segment {k}: {result.message}")
-        return result.y[:, -1].reshape(shape)
+        return result.y.reshape(*shape, -1)

@@ -97,7 +97,7 @@ def test_smoke_batch_outputs(cli, tmp_path):
             numbers = frame.select_dtypes("number").to_numpy()
             assert np.isfinite(numbers).all()
         for png in ["summary.png", "trajectories.png", "mu2.png", "controls.png",
-                    "montecarlo.png", "cost.png", "tradeoff.png"]:
+                    "montecarlo.png", "cost.png", "tradeoff.png", "montecarlo_trajectories.png"]:
             with Image.open(folder / png) as image:
                 image.verify()
                 assert image.size[0] > 300 and image.size[1] > 200
