@@ -23,7 +23,7 @@ from .fastreplay import FastReplayer, choose_substeps, probe_columns
 from .model import Model, build_model
 from .simulate import Replayer
 from .spec import ProblemSpec
-from .transcribe import Solution, Transcription
+from .transcribe import Solution, Transcription, check_ipopt_options
 
 CHUNK = 2000  # draws per replay task
 
@@ -34,6 +34,10 @@ class Study:
     """One problem on one mesh: the model, the C-DOC problem and its NLP, built once."""
 
     def __init__(self, spec: ProblemSpec, source: str | None = None):
+        if spec.solver.ipopt:
+            refused = check_ipopt_options(spec.solver.ipopt)
+            if refused:
+                raise InputError(source or spec.name, "solver.ipopt", refused)
         self.spec = spec
         self.model: Model = build_model(spec)
         self.augmented = desensitize(self.model)

@@ -48,6 +48,26 @@ IPOPT_STATUS = {
 }
 
 
+def check_ipopt_options(options: dict) -> str | None:
+    """Why IPOPT refuses the pass-through options (solver.ipopt), or None if it takes them.
+
+    Tried on a one-variable problem: IPOPT rejects an unknown name when the solver is
+    built and a bad value (say an unavailable linear solver) only when it starts."""
+    x = cs.SX.sym("x")
+    settings = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+                "error_on_fail": False, "ipopt.max_iter": 1,
+                **{f"ipopt.{key}": value for key, value in options.items()}}
+    try:
+        solver = cs.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2}, settings)
+    except RuntimeError as error:
+        lines = [line for line in str(error).splitlines() if "IPOPT option" in line]
+        return lines[-1].split(": ", 1)[-1] if lines else "IPOPT refused the options"
+    solver(x0=0)
+    if solver.stats().get("return_status") == "Invalid_Option":
+        return "IPOPT refused a value among these options"
+    return None
+
+
 @dataclass
 class Solution:
     """One solved alpha: node values and what the sweep table reports."""
