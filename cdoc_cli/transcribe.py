@@ -11,7 +11,10 @@ alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar)
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import casadi as cs
@@ -51,21 +54,38 @@ IPOPT_STATUS = {
 def check_ipopt_options(options: dict) -> str | None:
     """Why IPOPT refuses the pass-through options (solver.ipopt), or None if it takes them.
 
-    Tried on a one-variable problem: IPOPT rejects an unknown name when the solver is
-    built and a bad value (say an unavailable linear solver) only when it starts."""
+    Tried on a one-variable problem, with IPOPT's own complaints (printed on the C
+    stdout) silenced: an unknown name or a bad value fails when the solver is built."""
     x = cs.SX.sym("x")
     settings = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                 "error_on_fail": False, "ipopt.max_iter": 1,
                 **{f"ipopt.{key}": value for key, value in options.items()}}
     try:
-        solver = cs.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2}, settings)
+        with _quiet_stdout():
+            solver = cs.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2}, settings)
+            solver(x0=0)
     except RuntimeError as error:
-        lines = [line for line in str(error).splitlines() if "IPOPT option" in line]
-        return lines[-1].split(": ", 1)[-1] if lines else "IPOPT refused the options"
-    solver(x0=0)
+        unknown = [line for line in str(error).splitlines() if "No such IPOPT option" in line]
+        if unknown:
+            return unknown[-1].split(": ", 1)[-1]
+        return "IPOPT refused a value among " + ", ".join(f"{k}: {v}" for k, v in options.items())
     if solver.stats().get("return_status") == "Invalid_Option":
-        return "IPOPT refused a value among these options"
+        return "IPOPT refused a value among " + ", ".join(f"{k}: {v}" for k, v in options.items())
     return None
+
+
+@contextmanager
+def _quiet_stdout():
+    """Send file descriptor 1 (where IPOPT prints) to /dev/null for a moment."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 @dataclass
