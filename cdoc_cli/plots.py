@@ -48,14 +48,19 @@ def _draw_states(ax, trajectory, states, colours):
         ax.set_ylabel(states[1])
         ax.set_title("Optimal trajectories")
     else:
-        for alpha, frame in _by_alpha(trajectory):
-            for index, state in enumerate(states):
-                ax.plot(frame["t"], frame[state], color=colours[alpha],
-                        linestyle=["-", "--", ":", "-."][index % 4],
-                        label=_alpha_label(alpha) if index == 0 else None)
-        ax.set_xlabel("t")
+        _draw_against_time(ax, trajectory, states, colours)
         ax.set_ylabel(", ".join(states) if len(states) < 4 else "states")
         ax.set_title("Optimal state trajectories")
+
+
+def _draw_against_time(ax, trajectory, columns, colours):
+    """Each column against t, one colour per alpha, one line style per column."""
+    for alpha, frame in _by_alpha(trajectory):
+        for index, column in enumerate(columns):
+            ax.plot(frame["t"], frame[column], color=colours[alpha],
+                    linestyle=["-", "--", ":", "-."][index % 4],
+                    label=_alpha_label(alpha) if index == 0 else None)
+    ax.set_xlabel("t")
 
 
 def _draw_mu2(ax, trajectory, parameters, colours):
@@ -74,12 +79,7 @@ def _draw_mu2(ax, trajectory, parameters, colours):
 
 
 def _draw_controls(ax, trajectory, controls, colours):
-    for alpha, frame in _by_alpha(trajectory):
-        for index, control in enumerate(controls):
-            ax.plot(frame["t"], frame[control], color=colours[alpha],
-                    linestyle=["-", "--", ":", "-."][index % 4],
-                    label=_alpha_label(alpha) if index == 0 else None)
-    ax.set_xlabel("t")
+    _draw_against_time(ax, trajectory, controls, colours)
     ax.set_ylabel(", ".join(controls))
     ax.set_title("Optimal control u*(t)")
 
