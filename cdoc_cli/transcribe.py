@@ -202,7 +202,6 @@ class Transcription:
 
         w = cs.veccat(Z, U)
         parameters = cs.vertcat(alpha, P)
-        self._split = cs.Function("split", [w], [Z, U])
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
         self._constraint_function = cs.Function("g", [w, parameters], [cs.vertcat(*constraints)])
         self.lbg = np.concatenate(lower)
@@ -295,16 +294,24 @@ class Transcription:
         if return_status == "User_Requested_Stop":
             raise KeyboardInterrupt  # Ctrl-C inside IPOPT: not a result to record
         status = IPOPT_STATUS.get(return_status, return_status.lower())
-        cost, objective, sensitivity = (float(v) for v in self._report(w, par))
+        cost, objective, sensitivity = (float(v) for v in self._report(result["x"],
+                                                                          cs.DM(par)))
         if status == "solved" and not np.all(np.isfinite(w)):
             status = "nan_or_inf"
-        Z, U = (np.asarray(v) for v in self._split(w))
+        Z, U = self._split(w)
         message = "" if status == "solved" else self.diagnose(w, par)
         return Solution(alpha=float(alpha), status=status, Z=Z, U=U, J=cost, J_s=objective,
                         sensitivity=sensitivity, iterations=int(stats.get("iter_count", 0)),
                         solve_s=elapsed, return_status=return_status, message=message,
                         warm={"x": w, "lam_x": np.asarray(result["lam_x"]).ravel(),
                               "lam_g": np.asarray(result["lam_g"]).ravel()})
+
+    def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
+        count = self.nz * self.mesh.node_count
+        Z = w[:count].reshape((self.nz, self.mesh.node_count), order="F")
+        U = w[count:].reshape((self.model.m, self.mesh.collocation_count), order="F")
+        return Z, U
 
     def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:
         """A hint for a failed solve: the worst constraint, and any runaway variable."""
@@ -329,7 +336,7 @@ class Transcription:
         """(YAML path, message) of the first expression that is not finite at the guess."""
         model, mesh = self.model, self.mesh
         guess = self.initial_guess()
-        Z, U = (np.asarray(v) for v in self._split(guess))
+        Z, U = self._split(guess)
         X, times = Z[:model.n, 1:], mesh.collocation_times
         P = np.tile(model.p0[:, None], (1, times.size))
         arguments = [model.x, model.u, model.p, model.t]
