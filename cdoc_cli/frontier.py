@@ -61,7 +61,7 @@ def solve_frontier(study: Study, sweep: list[Solution], bounds: np.ndarray,
     for value in bounds:
         feasible = [s for s in solved if measure(s) <= value]
         start = (max(feasible, key=measure) if feasible else min(solved, key=measure))
-        solution = transcription.solve(float(value), start=start.warm["x"])
+        solution = transcription.solve(float(value), start=np.asarray(start.warm["x"]).ravel())
         result.append(FrontierPoint(bound=float(value), solution=solution))
         if progress:
             progress(1)

@@ -147,8 +147,8 @@ class ResultsFolder:
                          sensitivity=solution.sensitivity, iterations=solution.iterations,
                          solve_s=solution.solve_s, return_status=solution.return_status,
                          message=solution.message,
-                         warm_x=solution.warm.get("x", np.zeros(0)),
-                         warm_lam_x=solution.warm.get("lam_x", np.zeros(0)),
-                         warm_lam_g=solution.warm.get("lam_g", np.zeros(0)))
+                         **{f"warm_{key}": np.asarray(solution.warm.get(key, np.zeros(0)),
+                                                      dtype=float).ravel()
+                            for key in ("x", "lam_x", "lam_g")})
 
         write_atomic(self._solution_path(solution.alpha), writer)

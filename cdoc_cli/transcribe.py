@@ -104,7 +104,7 @@ class Solution:
     return_status: str = ""
     message: str = ""  # for a failed solve: where it went wrong
     from_cache: bool = False  # read back from the results folder, not solved in this run
-    warm: dict = field(default_factory=dict, repr=False)
+    warm: dict = field(default_factory=dict, repr=False)  # x, lam_x, lam_g to restart from
 
     @property
     def solved(self) -> bool:
@@ -303,8 +303,9 @@ class Transcription:
         return Solution(alpha=float(alpha), status=status, Z=Z, U=U, J=cost, J_s=objective,
                         sensitivity=sensitivity, iterations=int(stats.get("iter_count", 0)),
                         solve_s=elapsed, return_status=return_status, message=message,
-                        warm={"x": w, "lam_x": np.asarray(result["lam_x"]).ravel(),
-                              "lam_g": np.asarray(result["lam_g"]).ravel()})
+                        # CasADi DMs, handed back to IPOPT as they are by the next solve
+                        warm={"x": result["x"], "lam_x": result["lam_x"],
+                              "lam_g": result["lam_g"]})
 
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
