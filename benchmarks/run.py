@@ -282,7 +282,7 @@ def main() -> None:
         add(f"solve_ratio_{name}", ratio, "cdoc/baseline", "<= 1.1", ratio <= 1.1,
             f"{ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms")
     for name in ["zermelo", "lqr_a_stable"]:
-        ratio, warm, cold = warm_speedup(name, repeats)
+        ratio, warm, cold = warm_speedup(name, 2 * repeats + 1)
         add(f"warm_sweep_speedup_{name}", ratio, "cold/warm", ">= 2", ratio >= 2,
             f"20 alpha: {warm:.3f} s warm vs {cold:.3f} s cold")
     for name in ["zermelo", "lqr_a_stable"]:

@@ -190,10 +190,11 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         from .plots import plot_study
 
         m = study.model
+        frame = trajectory.to_frame()
         outcome.written += plot_study(folder.folder, spec.display_title, m.states, m.controls,
-                                      m.parameters, trajectory, samples_frame, outcome.summary)
+                                      m.parameters, frame, samples_frame, outcome.summary)
         if with_montecarlo and outcome.finals:
-            outcome.written.append(_plot_draws(study, solutions, draws, trajectory, folder))
+            outcome.written.append(_plot_draws(study, solutions, draws, frame, folder))
         timings["plots_s"] = time.perf_counter() - clock
     write_run_file(folder, spec, command, options, started, timings, finished=True,
                    solutions=solutions)
@@ -247,9 +248,13 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    options: RunOptions, started: datetime, timings: dict,
                    finished: bool, solutions: list[Solution] | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
-    import casadi
-    import numpy
-    import pandas
+    from importlib.metadata import PackageNotFoundError, version
+
+    def installed(package: str) -> str:
+        try:  # read from the package metadata: importing pandas here would cost 0.2 s
+            return version(package)
+        except PackageNotFoundError:
+            return "not installed"
 
     record = {
         "key": folder.key,
@@ -265,8 +270,8 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "versions": {"cdoc": __version__, "python": platform.python_version(),
-                     "casadi": casadi.__version__, "numpy": numpy.__version__,
-                     "pandas": pandas.__version__},
+                     **{package: installed(package) for package in
+                        ("casadi", "numpy", "scipy", "pandas", "pydantic", "joblib")}},
         "problem": spec.model_dump(mode="json"),
     }
     write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
@@ -380,7 +385,8 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     sweep_table = sweep_frame(study, solutions)
     write_csv(frame, folder.path("frontier.csv"))
     write_csv(sweep_table, folder.path("sweep.csv"))
-    plot_frontier(folder.path("frontier.png"), spec.display_title, frame, sweep_table, bound)
+    plot_frontier(folder.path("frontier.png"), spec.display_title, frame,
+                  sweep_table.to_frame(), bound)
     write_run_file(folder, spec, "frontier", options, started, {}, finished=True,
                    solutions=solutions)
     return frame, front, Path(root)

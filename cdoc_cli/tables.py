@@ -1,18 +1,54 @@
-"""Result tables (pandas) with the column names fixed by the format document."""
+"""Result tables with the column names fixed by the format document.
+
+The tables every command writes (sweep, trajectory) are plain `Table`s written with the
+csv module, so `cdoc solve` never pays for importing pandas; the Monte-Carlo tables and
+everything that is grouped or plotted are pandas DataFrames. Both are written the same
+way: floats as %.15g, missing values empty.
+"""
 
 from __future__ import annotations
 
+import csv
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from .store import write_atomic
 from .study import MonteCarlo, Study
 from .transcribe import Solution
 
+FLOAT_FORMAT = "%.15g"
 
-def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
+
+@dataclass
+class Table:
+    """Named columns over rows: a list of row lists, or a 2-D numeric array."""
+
+    columns: list[str]
+    rows: list | np.ndarray
+
+    def to_frame(self):
+        import pandas as pd
+
+        return pd.DataFrame(list(self.rows) if isinstance(self.rows, list) else self.rows,
+                            columns=self.columns)
+
+    def write(self, handle) -> None:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(self.columns)
+        for row in self.rows:
+            writer.writerow([_cell(value) for value in row])
+
+
+def _cell(value):
+    if isinstance(value, (float, np.floating)):
+        return "" if math.isnan(value) else FLOAT_FORMAT % value
+    return value
+
+
+def sweep_frame(study: Study, solutions: list[Solution]) -> Table:
     """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations."""
     parameters = study.model.parameters
     rows = []
@@ -26,11 +62,11 @@ def sweep_frame(study: Study, solutions: list[Solution]) -> pd.DataFrame:
         rows.append(row)
     columns = ["alpha", "status", "J", "J_s", "sensitivity",
                *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message"]
-    return pd.DataFrame(rows, columns=columns)
+    return Table(columns, [[row[c] for c in columns] for row in rows])
 
 
 def trajectory_frame(study: Study, solutions: list[Solution],
-                     per_segment: int = 10) -> pd.DataFrame:
+                     per_segment: int = 10) -> Table:
     """Long format on a fine grid through the collocation polynomials, solved alphas only:
     alpha, t, states, controls, the method's added states (lambda_<s>, mu_<q> for C-DOC),
     then `penalty`, the integrand of the sensitivity cost before alpha."""
@@ -49,14 +85,14 @@ def trajectory_frame(study: Study, solutions: list[Solution],
         penalty = np.asarray(dynamics(z, u, P, t[None, :])[2]).reshape(1, -1)
         data = np.vstack([np.full(t.size, solution.alpha), t, z[:model.n], u, z[model.n:],
                           penalty])
-        frames.append(pd.DataFrame(data.T, columns=columns))
-    if not frames:
-        return pd.DataFrame(columns=columns)
-    return pd.concat(frames, ignore_index=True)
+        frames.append(data.T)
+    return Table(columns, np.vstack(frames) if frames else np.zeros((0, len(columns))))
 
 
-def montecarlo_frame(study: Study, result: MonteCarlo) -> pd.DataFrame:
+def montecarlo_frame(study: Study, result: MonteCarlo):
     """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final."""
+    import pandas as pd
+
     model = study.model
     samples = result.draws.shape[1]
     frames = []
@@ -72,13 +108,14 @@ def montecarlo_frame(study: Study, result: MonteCarlo) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[columns]
 
 
-def montecarlo_summary(study: Study, solutions: list[Solution],
-                       result: MonteCarlo) -> pd.DataFrame:
+def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCarlo):
     """One row per alpha with the spread of J, and the first-order prediction from mu(t0).
 
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
     """
+    import pandas as pd
+
     variance = np.var(result.draws, axis=1, ddof=1) if result.draws.shape[1] > 1 else \
         np.zeros(result.draws.shape[0])
     rows = []
@@ -104,6 +141,13 @@ def montecarlo_summary(study: Study, solutions: list[Solution],
     return pd.DataFrame(rows, columns=columns)
 
 
-def write_csv(frame: pd.DataFrame, path: Path) -> None:
-    """Write a table atomically, full precision."""
-    write_atomic(path, lambda p: frame.to_csv(p, index=False, float_format="%.15g"))
+def write_csv(table, path: Path) -> None:
+    """Write a Table or a DataFrame atomically, floats as %.15g."""
+    if isinstance(table, Table):
+        def writer(target: Path):
+            with open(target, "w", newline="", encoding="utf-8") as handle:
+                table.write(handle)
+    else:
+        def writer(target: Path):
+            table.to_csv(target, index=False, float_format=FLOAT_FORMAT)
+    write_atomic(path, writer)
