@@ -20,7 +20,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from .errors import InputError
 from .runs import Overrides, resolve
-from .spec import Number, ProblemSpec, _message, load_spec
+from .spec import Number, ProblemSpec, _message, _path, first_error, load_spec
 from .yamlfile import read_yaml
 
 
@@ -66,8 +66,8 @@ def load_batch(path: str | Path, extra: Overrides | None = None
     try:
         config = BatchConfig.model_validate(data)
     except ValidationError as error:
-        first = error.errors()[0]
-        raise InputError(str(path), ".".join(map(str, first["loc"])), _message(first)) \
+        first = first_error(error)
+        raise InputError(str(path), _path(first["loc"]), _message(first, BatchConfig)) \
             from None
     specs, names = [], {}
     for index, entry in enumerate(config.problems):

@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from . import __version__
 from .errors import InputError
-from .spec import ProblemSpec, _message, check_semantics
+from .spec import ProblemSpec, _message, check_semantics, first_error
 from .store import RUN_FILE, ResultsFolder, run_key, write_text
 from .study import Study, draw_parameters, montecarlo
 from .transcribe import Solution
@@ -66,7 +66,7 @@ def resolve(spec: ProblemSpec, overrides: Overrides, source: str) -> ProblemSpec
     try:
         resolved = ProblemSpec.model_validate(data)
     except ValidationError as error:
-        first = error.errors()[0]
+        first = first_error(error)
         location = tuple(first["loc"])
         option = next((f"--{key}" for key, path in _OVERRIDE_PATHS.items()
                        if location[:2] == path), ".".join(map(str, location)))

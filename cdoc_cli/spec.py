@@ -8,9 +8,12 @@ inconsistent bounds, and expressions outside the grammar. Every failure is an
 
 from __future__ import annotations
 
+import difflib
 import keyword
 import math
 import re
+import types
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -204,16 +207,59 @@ class ProblemSpec(_Strict):
 
 
 def _path(location: tuple) -> str:
-    return ".".join(str(part) for part in location)
+    """YAML path as the user writes it: keys joined by dots, list items as [i]."""
+    text = ""
+    for part in location:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
 
 
-def _message(error: dict) -> str:
+def first_error(error: ValidationError) -> dict:
+    """The error to show: a misspelt key before the 'missing' that it causes."""
+    errors = error.errors()
+    return next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+
+
+def _allowed_keys(location: tuple, root: type[BaseModel]) -> list[str]:
+    """The keys the schema `root` allows beside the last part of `location`."""
+    model: Any = root
+    for part in location[:-1]:
+        while typing.get_origin(model) in (typing.Union, types.UnionType):
+            model = next(a for a in typing.get_args(model) if a is not type(None))
+        if typing.get_origin(model) is dict:  # `part` is the user's own key
+            model = typing.get_args(model)[1]
+        elif typing.get_origin(model) is list:  # `part` is an index
+            model = typing.get_args(model)[0]
+        elif isinstance(model, type) and issubclass(model, BaseModel) and \
+                part in model.model_fields:
+            model = model.model_fields[part].annotation
+        else:
+            return []
+    while typing.get_origin(model) in (typing.Union, types.UnionType):
+        model = next(a for a in typing.get_args(model) if a is not type(None))
+    if isinstance(model, type) and issubclass(model, BaseModel):
+        return list(model.model_fields)
+    return []
+
+
+def _unknown_key(location: tuple, root: type[BaseModel]) -> str:
+    allowed = _allowed_keys(location, root)
+    close = difflib.get_close_matches(str(location[-1]), allowed, n=1)
+    if close:
+        return f"unknown key; did you mean '{close[0]}'?"
+    if allowed:
+        return f"unknown key (allowed here: {', '.join(allowed)})"
+    return "unknown key"
+
+
+def _message(error: dict, root: type[BaseModel] | None = None) -> str:
+    """One line for a pydantic error; `root` is the schema (default: the problem file)."""
     message = error["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         if message.startswith(prefix):
             message = message[len(prefix):]
     if error["type"] == "extra_forbidden":
-        return "unknown key (misspelt?)"
+        return _unknown_key(tuple(error["loc"]), root or ProblemSpec)
     if error["type"] == "missing":
         return "required key is missing"
     if error["type"] == "string_pattern_mismatch":
@@ -226,7 +272,7 @@ def parse_spec(data: dict, source: str) -> ProblemSpec:
     try:
         spec = ProblemSpec.model_validate(data)
     except ValidationError as error:
-        first = error.errors()[0]
+        first = first_error(error)
         raise InputError(source, _path(first["loc"]), _message(first)) from None
     check_semantics(spec, source)
     return spec

@@ -84,3 +84,25 @@ def test_out_that_is_a_file_is_refused(cli, tmp_path):
     code, _, err = cli("solve", problem, "--out", target)
     assert code == 2 and "--out" in err and len(err.strip().splitlines()) == 1
     assert target.read_text() == "keep me"
+
+
+@pytest.mark.parametrize("text, line", [
+    ("dynamcs: {}", "dynamcs: unknown key; did you mean 'dynamics'?"),
+    ("time: {final: 1, strt: 0}", "time.strt: unknown key (allowed here: initial, final)"),
+    ("solver: {maxiter: 3}", "solver.maxiter: unknown key; did you mean 'max_iter'?"),
+])
+def test_misspelt_keys_get_a_suggestion(cli, tmp_path, text, line):
+    base = (Path(__file__).parent.parent / "problems" / "zermelo.yaml").read_text()
+    base = base.replace("time:\n  initial: 0.0\n  final: 1.0\n", "") if "time" in text else base
+    path = tmp_path / "misspelt.yaml"
+    path.write_text(base + "\n" + text + "\n")
+    code, _, err = cli("solve", path, "--out", tmp_path / "o")
+    assert code == 2 and err.strip().endswith(line), err
+
+
+def test_batch_config_errors_name_the_config_path(cli, tmp_path):
+    path = tmp_path / "run.yaml"
+    path.write_text("problems:\n  - {fil: x.yaml}\n")
+    code, _, err = cli("batch", path)
+    assert code == 2
+    assert err.strip().endswith("problems[0].fil: unknown key; did you mean 'file'?")
