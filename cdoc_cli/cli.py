@@ -28,6 +28,8 @@ SegmentsOpt = typer.Option(None, "--segments", help="Mesh intervals (overrides t
 DegreeOpt = typer.Option(None, "--degree", help="Collocation points per interval.")
 JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo replays.")
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
+MeshCheckOpt = typer.Option(False, "--mesh-check", help="Also solve with degree + 2 and "
+                            "report J_mesh_error, mu0_mesh_error: the digits the mesh gives.")
 BackendOpt = typer.Option("loky", "--backend", help="Where Monte-Carlo replays run: loky "
                           "(local processes) or dask (a dask.distributed cluster).")
 SchedulerOpt = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
@@ -112,11 +114,12 @@ def _load(problem: Path, **overrides):
     return resolve(spec, Overrides(**overrides), str(problem))
 
 
-def _options(out, jobs=1, force=False, plots=True, backend="loky", scheduler=None):
+def _options(out, jobs=1, force=False, plots=True, backend="loky", scheduler=None,
+             mesh_check=False):
     from .runs import RunOptions
 
     return RunOptions(out=out, jobs=_check_jobs(jobs), force=force, plots=plots,
-                      scheduler=_scheduler(backend, scheduler))
+                      scheduler=_scheduler(backend, scheduler), mesh_check=mesh_check)
 
 
 def _scheduler(backend: str, scheduler: str | None) -> str | None:
@@ -198,7 +201,8 @@ def solve(problem: Path = ProblemArg,
           alpha: float = typer.Option(None, "--alpha", help="Weight [default: first in file]."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
           force: bool = ForceOpt,
-          plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures.")):
+          plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures."),
+          mesh_check: bool = MeshCheckOpt):
     """Solve one alpha; write sweep.csv (one row) and trajectory.csv."""
     from .runs import run_sweep
     from .spec import load_spec
@@ -208,8 +212,8 @@ def solve(problem: Path = ProblemArg,
     first = [alpha] if alpha is not None else load_spec(problem).alphas[:1]
     spec = _load(problem, alpha=first, segments=segments, degree=degree)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, force=force, plots=plots), reporter,
-                        command="solve", source=str(problem))
+    outcome = run_sweep(spec, _options(out, force=force, plots=plots, mesh_check=mesh_check),
+                        reporter, command="solve", source=str(problem))
     solution = outcome.solutions[0]
     mu0 = outcome.study.mu0(solution)
     label = "mu_{}(t0)" if outcome.study.augmented.has_costates else "dJ/d{} (replayed)"
@@ -229,14 +233,15 @@ def sweep(problem: Path = ProblemArg,
                                     "0,10,100 [default: the file's]."),
           jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
           degree: int = DegreeOpt, force: bool = ForceOpt,
-          plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures.")):
+          plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
+          mesh_check: bool = MeshCheckOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
     from .runs import run_sweep
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, jobs, force, plots), reporter, command="sweep",
-                        source=str(problem))
+    outcome = run_sweep(spec, _options(out, jobs, force, plots, mesh_check=mesh_check),
+                        reporter, command="sweep", source=str(problem))
     _print_sweep(outcome, reporter.tables)
     _finish(outcome, reporter)
 

@@ -83,6 +83,7 @@ class RunOptions:
     plots: bool = True
     results_root: Path = Path("results")
     scheduler: str | None = None  # a dask.distributed scheduler address (--backend dask)
+    mesh_check: bool = False  # also solve on a finer mesh and report the differences
 
 
 @dataclass
@@ -100,6 +101,18 @@ class Outcome:
     @property
     def failed(self) -> list[Solution]:
         return [s for s in self.solutions if not s.solved]
+
+
+def finer_mesh(spec: ProblemSpec) -> ProblemSpec:
+    """The problem on the mesh a mesh check compares with: degree + 2 (at most 40), or
+    twice the segments where the degree is at its limit."""
+    data = spec.model_dump(mode="python")
+    mesh = data["transcription"]
+    if mesh["degree"] + 2 <= 40:
+        mesh["degree"] += 2
+    else:
+        mesh["segments"] *= 2
+    return ProblemSpec.model_validate(data)
 
 
 def solution_key(spec: ProblemSpec) -> str:
@@ -156,12 +169,20 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
 
         solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
     timings["solve_s"] = time.perf_counter() - clock
+    refined, refined_study = None, None
+    if options.mesh_check:
+        refined_study = Study(finer_mesh(spec), source)
+        with reporter.progress(f"{spec.name}: mesh check, degree "
+                               f"{refined_study.spec.transcription.degree}",
+                               len(alphas)) as advance:
+            finer = refined_study.sweep(alphas, on_solution=lambda done: advance(1))
+        refined = {s.alpha: s for s in finer}
     outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
     reused = [s.alpha for s in solutions if s.from_cache]
     if reused:
         reporter.note(f"{spec.name}: reused {len(reused)} cached alpha, solved "
                       f"{len(solutions) - len(reused)} (--force recomputes)")
-    write_csv(sweep_frame(study, solutions), folder.path("sweep.csv"))
+    write_csv(sweep_frame(study, solutions, refined, refined_study), folder.path("sweep.csv"))
     trajectory = trajectory_frame(study, solutions)
     write_csv(trajectory, folder.path("trajectory.csv"))
     outcome.written += [folder.path("sweep.csv"), folder.path("trajectory.csv")]
@@ -262,7 +283,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "command": command,
         "complete": finished,
         "options": {"jobs": options.jobs, "force": options.force, "plots": options.plots,
-                    "scheduler": options.scheduler},
+                    "scheduler": options.scheduler, "mesh_check": options.mesh_check},
         "started": started.isoformat(timespec="seconds"),
         "finished": datetime.now(timezone.utc).isoformat(timespec="seconds") if finished
         else None,

@@ -48,8 +48,12 @@ def _cell(value):
     return value
 
 
-def sweep_frame(study: Study, solutions: list[Solution]) -> Table:
-    """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations."""
+def sweep_frame(study: Study, solutions: list[Solution],
+                refined: dict[float, Solution] | None = None,
+                refined_study: Study | None = None) -> Table:
+    """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations,
+    message; with `refined` (the same alphas on a finer mesh) also J_mesh_error and
+    mu0_mesh_error, the differences to it (absolute for J, largest relative for mu0)."""
     parameters = study.model.parameters
     rows = []
     for solution in solutions:
@@ -59,10 +63,24 @@ def sweep_frame(study: Study, solutions: list[Solution]) -> Table:
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
                     "message": solution.message})
+        if refined is not None:
+            row.update(_mesh_errors(solution, mu0, refined.get(solution.alpha), refined_study))
         rows.append(row)
     columns = ["alpha", "status", "J", "J_s", "sensitivity",
                *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message"]
+    if refined is not None:
+        columns += ["J_mesh_error", "mu0_mesh_error"]
     return Table(columns, [[row[c] for c in columns] for row in rows])
+
+
+def _mesh_errors(solution: Solution, mu0: np.ndarray, finer: Solution | None,
+                 refined_study: Study) -> dict:
+    if finer is None or not (solution.solved and finer.solved):
+        return {"J_mesh_error": math.nan, "mu0_mesh_error": math.nan}
+    mu0_finer = refined_study.mu0(finer)
+    relative = np.abs(mu0 - mu0_finer) / np.maximum(np.abs(mu0_finer), 1e-300)
+    return {"J_mesh_error": abs(solution.J - finer.J),
+            "mu0_mesh_error": float(np.max(relative)) if relative.size else math.nan}
 
 
 def trajectory_frame(study: Study, solutions: list[Solution],

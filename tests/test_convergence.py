@@ -1,6 +1,7 @@
 """Spectral convergence in the degree at a fixed number of segments (alpha = 0)."""
 
 import numpy as np
+import pytest
 from conftest import riccati_cost, study
 from test_optima import zermelo_analytic_x1
 
@@ -41,3 +42,19 @@ def test_single_segment_converges_spectrally_not_algebraically():
     slope_linear = np.polyfit(degrees, np.log(e), 1, full=True)[1][0]
     slope_loglog = np.polyfit(np.log(degrees), np.log(e), 1, full=True)[1][0]
     assert slope_linear < slope_loglog
+
+
+def test_mesh_check_estimates_the_true_error(cli, tmp_path):
+    # On a coarse mesh the difference to degree + 2 is the error itself, to a few per cent:
+    # the finer solution is far more accurate (spectral convergence).
+    import pandas as pd
+    from conftest import PROBLEMS
+
+    code, _, err = cli("solve", PROBLEMS / "zermelo.yaml", "--segments", "4", "--degree", "3",
+                       "--mesh-check", "--out", tmp_path / "o")
+    assert code == 0, err
+    row = pd.read_csv(tmp_path / "o" / "sweep.csv").iloc[0]
+    true_error = abs(row.J + zermelo_analytic_x1())
+    assert true_error > 1e-5
+    assert row.J_mesh_error == pytest.approx(true_error, rel=0.05)
+    assert 0 < row.mu0_mesh_error < 1e-3
