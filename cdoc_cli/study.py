@@ -3,8 +3,9 @@
 The sweep runs in order of increasing alpha, each solve warm-started from the last
 solved one (a failed warm start is retried cold once). It is sequential on purpose: its
 results must not depend on the number of workers. Monte-Carlo draws are made up front
-from the seed and replayed in fixed-size chunks, so any number of joblib workers gives
-the same numbers.
+from the seed, the same for every alpha, and each alpha is one task whose numbers depend
+only on its control and the draws, so any number of workers (local or on a dask
+cluster) gives the same files.
 """
 
 from __future__ import annotations
@@ -25,13 +26,16 @@ from .simulate import Replayer
 from .spec import ProblemSpec
 from .transcribe import Solution, Transcription, check_ipopt_options
 
-CHUNK = 2000  # draws per replay task
+CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
 
 Progress = Callable[[int], None]
 
 
 class Study:
-    """One problem on one mesh: the model, the C-DOC problem and its NLP, built once."""
+    """One problem on one mesh: the model, its desensitized problem and NLP, built once.
+
+    Refuses (InputError) IPOPT options that IPOPT rejects and expressions that are not
+    finite at the initial guess, before anything is solved or written."""
 
     def __init__(self, spec: ProblemSpec, source: str | None = None):
         if spec.solver.ipopt:
