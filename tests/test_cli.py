@@ -64,3 +64,39 @@ def test_solve_options_override_the_file(cli, tmp_path):
     assert sweep.alpha.tolist() == [100]
     trajectory = pd.read_csv(tmp_path / "o" / "trajectory.csv")
     assert len(trajectory) == 10 * 10 + 1  # ten fine points per segment and tf
+
+
+def test_run_yaml_reproduces_the_run(cli, tmp_path):
+    import yaml
+
+    from cdoc_cli.spec import ProblemSpec
+
+    code, _, err = cli("sweep", ZERMELO, "--alpha", "0,10", "--segments", "10", "--out",
+                       tmp_path / "o", "--no-plots")
+    assert code == 0, err
+    record = yaml.safe_load((tmp_path / "o" / "run.yaml").read_text())
+    assert record["complete"] and record["command"] == "sweep"
+    assert set(record["versions"]) >= {"cdoc", "python", "casadi", "numpy", "pandas"}
+    problem = ProblemSpec.model_validate(record["problem"])  # the resolved problem
+    assert problem.alphas == [0.0, 10.0] and problem.transcription.segments == 10
+    assert record["alphas_solved"] == [0.0, 10.0] and record["alphas_reused"] == []
+    # Solving the recorded problem file gives the same table.
+    again = tmp_path / "again.yaml"
+    again.write_text(yaml.safe_dump(record["problem"]))
+    code, _, err = cli("sweep", again, "--out", tmp_path / "again", "--no-plots")
+    assert code == 0, err
+    first = pd.read_csv(tmp_path / "o" / "sweep.csv").drop(columns="solve_s")
+    second = pd.read_csv(tmp_path / "again" / "sweep.csv").drop(columns="solve_s")
+    pd.testing.assert_frame_equal(first, second)
+
+
+@pytest.mark.parametrize("method, count", [("sensitivity-matrix", "(n + l)^2 + n + l = 12"),
+                                           ("sensitivity-function", "n + n l = 4")])
+def test_show_prints_other_methods(cli, tmp_path, method, count):
+    text = ZERMELO.read_text().replace("  weights: {p: 1.0}",
+                                       f"  method: {method}\n  weights: {{p: 1.0}}")
+    path = tmp_path / "variant.yaml"
+    path.write_text(text)
+    code, out, err = cli("show", path)
+    assert code == 0, err
+    assert f"method: {method}" in out and count in out
