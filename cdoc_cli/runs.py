@@ -125,13 +125,6 @@ def folder_key(spec: ProblemSpec) -> str:
     return run_key({"problem": spec.model_dump(mode="json"), "cdoc": __version__})
 
 
-def open_folder(spec: ProblemSpec, options: RunOptions) -> ResultsFolder:
-    out = options.out if options.out is not None else options.results_root / spec.name
-    folder = ResultsFolder(Path(out), folder_key(spec), solution_key(spec), options.force)
-    folder.claim()
-    return folder
-
-
 def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
               command: str = "sweep", with_montecarlo: bool = False,
               source: str | None = None, study: Study | None = None) -> Outcome:
@@ -150,9 +143,8 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     clock = time.perf_counter()
     study = study if study is not None else Study(spec, source)
     timings["build_s"] = time.perf_counter() - clock
-    folder = open_folder(spec, options)
-    if folder.archived_to is not None:
-        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
+    out = options.out if options.out is not None else options.results_root / spec.name
+    folder = claim_folder(out, folder_key(spec), spec, options.force, reporter)
     write_run_file(folder, spec, command, options, started, timings, finished=False)
 
     clock = time.perf_counter()
