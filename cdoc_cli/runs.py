@@ -104,11 +104,11 @@ class Outcome:
 
 
 def finer_mesh(spec: ProblemSpec) -> ProblemSpec:
-    """The problem on the mesh a mesh check compares with: degree + 2 (at most 40), or
+    """The problem on the mesh a mesh check compares with: degree + 2 (at most 60), or
     twice the segments where the degree is at its limit."""
     data = spec.model_dump(mode="python")
     mesh = data["transcription"]
-    if mesh["degree"] + 2 <= 40:
+    if mesh["degree"] + 2 <= 60:
         mesh["degree"] += 2
     else:
         mesh["segments"] *= 2

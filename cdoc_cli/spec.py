@@ -141,13 +141,13 @@ class DesensitizeSpec(_Strict):
 class MonteCarloSpec(_Strict):
     samples: int = Field(default=100, ge=1, le=10_000_000)
     distribution: Literal["uniform", "normal"] = "uniform"
-    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+    seed: int = Field(default=0, ge=-(2**63), le=2**64 - 1)  # any 64-bit integer
 
 
 class TranscriptionSpec(_Strict):
     method: Literal["radau"] = "radau"
-    segments: int = Field(default=20, ge=1, le=5000)
-    degree: int = Field(default=4, ge=1, le=40)
+    segments: int = Field(default=20, ge=1, le=20000)
+    degree: int = Field(default=4, ge=1, le=60)
 
 
 def _ipopt_value(value: Any) -> str | int | float:
@@ -175,7 +175,7 @@ class SolverSpec(_Strict):
 class ProblemSpec(_Strict):
     format: Literal[1] = 1
     name: str = Field(pattern=NAME_PATTERN, max_length=64)
-    title: str | None = Field(default=None, max_length=200)
+    title: str | None = Field(default=None, max_length=2000)
     time: TimeSpec
     states: dict[str, StateSpec] = Field(min_length=1)
     controls: dict[str, ControlSpec] = Field(min_length=1)

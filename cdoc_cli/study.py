@@ -97,8 +97,9 @@ class Study:
 
 
 def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
-    """Independent draws per parameter, (l, samples), from one seeded generator."""
-    rng = np.random.default_rng(seed)
+    """Independent draws per parameter, (l, samples), from one seeded generator
+    (numpy's default_rng(seed); a negative seed s stands for 2^64 + s)."""
+    rng = np.random.default_rng(seed if seed >= 0 else 2**64 + seed)
     draws = []
     for parameter in spec.parameters.values():
         if spec.montecarlo.distribution == "uniform":

@@ -102,3 +102,16 @@ def test_smoke_batch_outputs(cli, tmp_path):
                 image.verify()
                 assert image.size[0] > 300 and image.size[1] > 200
         assert (folder / "run.yaml").exists()
+
+
+def test_any_integer_seed_is_a_seed(cli, tmp_path):
+    # montecarlo.seed is "int" in the format: a negative one must load and be reproducible.
+    text = (PROBLEMS / "zermelo.yaml").read_text().replace("  seed: 0", "  seed: -5")
+    path = tmp_path / "negative-seed.yaml"
+    path.write_text(text)
+    for out in ("a", "b"):
+        code, _, err = cli("montecarlo", path, "--alpha", "0", "--samples", "20", "--out",
+                           tmp_path / out, "--no-plots")
+        assert code == 0, err
+    assert (tmp_path / "a" / "montecarlo.csv").read_bytes() == \
+        (tmp_path / "b" / "montecarlo.csv").read_bytes()
