@@ -17,7 +17,7 @@ import numpy as np
 
 from .collocation import Mesh
 from .model import Model
-from .simulate import Replayer
+from .simulate import Replay, Replayer
 
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
 TOLERANCE = 1e-10  # on J, relative to max(1, |J|)
@@ -31,12 +31,13 @@ class FastReplayer:
         self.model, self.mesh, self.substeps = model, mesh, substeps
         self.function = _build(model, mesh, substeps)
 
-    def run(self, U: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(J (S,), x_final (n, S)) for parameter columns P (l, S)."""
+    def run(self, U: np.ndarray, P: np.ndarray) -> Replay:
+        """The replay for parameter columns P (l, S), as the adaptive Replayer returns it."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
         mapped = self.function.map(P.shape[1])
-        J, x_final = mapped(cs.DM(U.ravel(order="F")), cs.DM(P))
-        return np.asarray(J).reshape(-1), np.asarray(x_final)
+        J, x_final, running = mapped(cs.DM(U.ravel(order="F")), cs.DM(P))
+        return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
+                      J=np.asarray(J).reshape(-1))
 
 
 def _build(model: Model, mesh: Mesh, substeps: int) -> cs.Function:
@@ -68,7 +69,7 @@ def _build(model: Model, mesh: Mesh, substeps: int) -> cs.Function:
                     mesh.boundaries[k])
     x_final = y[:n]
     J = model.terminal_function()(x_final, Pall) + y[n]
-    return cs.Function("fast_replay", [U, Pall], [J, x_final])
+    return cs.Function("fast_replay", [U, Pall], [J, x_final, y[n]])
 
 
 def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
@@ -91,25 +92,27 @@ def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
     return table[-1][-1]
 
 
-def choose_substeps(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
-                    tolerance: float = TOLERANCE) -> int | None:
-    """Smallest power-of-two step count K per segment whose J on the probe columns is
-    within `tolerance`: it must agree with 2 K steps (whose error is 2^12 times smaller)
-    and with the adaptive replay. None when MAX_SUBSTEPS does not get there (a stiff or
-    rough problem: the caller falls back to the adaptive replay)."""
+def choose_fast_replayer(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
+                         tolerance: float = TOLERANCE) -> FastReplayer | None:
+    """The fast replay with the smallest power-of-two step count K per segment whose J on
+    the probe columns is within `tolerance`: it must agree with 2 K steps (whose error is
+    2^12 times smaller) and with the adaptive replay. None when MAX_SUBSTEPS does not get
+    there (a stiff or rough problem: the caller falls back to the adaptive replay)."""
     reference = Replayer(model, mesh).run(U, probes).J
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
-    substeps, change = 1, np.inf
-    coarse, _ = FastReplayer(model, mesh, substeps).run(U, probes)
-    while substeps <= MAX_SUBSTEPS:
-        fine, _ = FastReplayer(model, mesh, 2 * substeps).run(U, probes)
-        difference = np.max(np.abs(coarse - fine) / allowed) if np.all(np.isfinite(fine)) \
-            else np.inf
-        if difference <= 1.0 and np.all(np.abs(coarse - reference) <= 10 * allowed):
-            return substeps
-        if substeps >= 4 and not difference < change / 8:
+    change = np.inf
+    coarse = FastReplayer(model, mesh, 1)
+    coarse_J = coarse.run(U, probes).J
+    while coarse.substeps <= MAX_SUBSTEPS:
+        fine = FastReplayer(model, mesh, 2 * coarse.substeps)
+        fine_J = fine.run(U, probes).J
+        difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
+            if np.all(np.isfinite(fine_J)) else np.inf
+        if difference <= 1.0 and np.all(np.abs(coarse_J - reference) <= 10 * allowed):
+            return coarse
+        if coarse.substeps >= 4 and not difference < change / 8:
             return None  # not converging at order 12: stability-limited (stiff)
-        substeps, coarse, change = 2 * substeps, fine, difference
+        coarse, coarse_J, change = fine, fine_J, difference
     return None
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from .collocation import Mesh
 from .desensitize import desensitize
 from .errors import InputError
-from .fastreplay import FastReplayer, choose_substeps, probe_columns
+from .fastreplay import choose_fast_replayer, probe_columns
 from .model import Model, build_model
 from .simulate import Replayer
 from .spec import ProblemSpec
@@ -118,36 +118,28 @@ def _model_and_mesh(spec_json: str) -> tuple[Model, Mesh]:
     return model, Mesh(model.t0, model.tf, t.segments, t.degree)
 
 
-@lru_cache(maxsize=16)
-def _replayer(spec_json: str, substeps: int | None):
-    model, mesh = _model_and_mesh(spec_json)
-    if substeps is None:
-        return Replayer(model, mesh)
-    return FastReplayer(model, mesh, substeps)
+@lru_cache(maxsize=8)
+def _adaptive_replayer(spec_json: str) -> Replayer:
+    return Replayer(*_model_and_mesh(spec_json))
 
 
 def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray):
     """Worker task: one alpha's control replayed at p0 and on every draw.
 
-    Chooses the fast replay's step count on probe draws (None: the adaptive replay),
-    then replays in fixed chunks. Every number depends only on the alpha's control and
-    the draws, never on the worker that computes it. Returns (J, x_final, J at p0, steps).
+    Uses the fast replay validated on probe draws, or the adaptive one where that does not
+    converge, and replays in fixed chunks. Every number depends only on the alpha's control
+    and the draws, never on the worker that computes it.
+    Returns (J, x_final, J at p0, fast replay steps per segment or None).
     """
     model, mesh = _model_and_mesh(spec_json)
-    substeps = choose_substeps(model, mesh, U, probe_columns(model.p0, draws))
-    replayer = _replayer(spec_json, substeps)
-
-    def replay(P):
-        if substeps is None:
-            result = replayer.run(U, P)
-            return result.J, result.x_final
-        return replayer.run(U, P)
-
-    nominal, _ = replay(model.p0.reshape(-1, 1))
-    parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
-    J = np.concatenate([part[0] for part in parts])
-    x_final = np.hstack([part[1] for part in parts])
-    return J, x_final, float(nominal[0]), substeps
+    fast = choose_fast_replayer(model, mesh, U, probe_columns(model.p0, draws))
+    replayer = fast if fast is not None else _adaptive_replayer(spec_json)
+    nominal = replayer.run(U, model.p0.reshape(-1, 1)).J
+    parts = [replayer.run(U, draws[:, start:start + CHUNK])
+             for start in range(0, draws.shape[1], CHUNK)]
+    J = np.concatenate([part.J for part in parts])
+    x_final = np.hstack([part.x_final for part in parts])
+    return J, x_final, float(nominal[0]), None if fast is None else fast.substeps
 
 
 @dataclass

@@ -5,7 +5,7 @@ import pytest
 import yaml
 from conftest import PAPER, study, sweep
 
-from cdoc_cli.fastreplay import FastReplayer, choose_substeps, probe_columns
+from cdoc_cli.fastreplay import FastReplayer, choose_fast_replayer, probe_columns
 from cdoc_cli.simulate import Replayer
 from cdoc_cli.study import Study, draw_parameters, montecarlo
 
@@ -16,9 +16,11 @@ def test_fast_replay_agrees_with_adaptive_replay(name):
     draws = draw_parameters(s.spec, 30, 11)
     adaptive = Replayer(s.model, s.mesh)
     for solution in sweep(name):
-        steps = choose_substeps(s.model, s.mesh, solution.U, probe_columns(s.model.p0, draws))
-        assert steps is not None
-        J, x_final = FastReplayer(s.model, s.mesh, steps).run(solution.U, draws)
+        fast = choose_fast_replayer(s.model, s.mesh, solution.U,
+                                    probe_columns(s.model.p0, draws))
+        assert fast is not None
+        replay = fast.run(solution.U, draws)
+        J, x_final = replay.J, replay.x_final
         reference = adaptive.run(solution.U, draws)
         scale = np.maximum(1.0, np.abs(reference.J))
         assert np.all(np.abs(J - reference.J) <= 1e-9 * scale), (name, solution.alpha)
@@ -31,7 +33,7 @@ def test_the_order_of_the_fast_replay_is_twelve():
     solution = sweep("lqr_a_stable")[1]
     P = s.model.p0.reshape(-1, 1) * np.array([[0.8, 1.2]])
     reference = Replayer(s.model, s.mesh).run(solution.U, P).J
-    errors = [np.max(np.abs(FastReplayer(s.model, s.mesh, k).run(solution.U, P)[0] - reference))
+    errors = [np.max(np.abs(FastReplayer(s.model, s.mesh, k).run(solution.U, P).J - reference))
               for k in (1, 2)]
     assert errors[0] > 1e-9
     assert 2**10 < errors[0] / errors[1] < 2**14
