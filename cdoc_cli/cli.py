@@ -278,11 +278,7 @@ def check(problem: Path = ProblemArg,
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
           force: bool = ForceOpt):
     """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
-    import pandas as pd
-
-    from .runs import run_sweep
-    from .tables import write_csv
-    from .verify import check_costates, check_times
+    from .runs import run_check
 
     if not 1 <= times <= 1000:
         raise InputError("command line", "--times", f"must be between 1 and 1000, got {times}")
@@ -293,20 +289,8 @@ def check(problem: Path = ProblemArg,
         raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
                          f"method {spec.desensitize.method} carries none")
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, force=force, plots=False), reporter,
-                        command="check", source=str(problem))
-    study = outcome.study
-    rows = []
-    solved = [s for s in outcome.solutions if s.solved]
-    with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
-        for solution in solved:
-            rows += check_costates(study, solution, check_times(study, times))
-            advance(1)
-    columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
-               "costate_name"]
-    frame = pd.DataFrame(rows, columns=columns)
-    frame["passed"] = frame["rel_error"] <= tol
-    write_csv(frame, outcome.folder.path("check.csv"))
+    frame, outcome = run_check(spec, times, tol, _options(out, force=force, plots=False),
+                               reporter, str(problem))
     _print_check(frame, tol, reporter.tables)
     reporter.note(f"wrote {outcome.folder.path('check.csv')}")
     worst = frame.loc[frame["rel_error"].idxmax()] if len(frame) else None

@@ -403,3 +403,28 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     write_run_file(folder, spec, "frontier", options, started, {}, finished=True,
                    solutions=solutions)
     return frame, front, Path(root)
+
+
+def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
+              reporter: Reporter, source: str):
+    """The sweep, then Theorem 1 at `times` times for every solved alpha; check.csv.
+    Returns (table, sweep outcome)."""
+    import pandas as pd
+
+    from .tables import write_csv
+    from .verify import check_costates, check_times
+
+    outcome = run_sweep(spec, options, reporter, command="check", source=source)
+    study = outcome.study
+    rows = []
+    solved = [s for s in outcome.solutions if s.solved]
+    with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
+        for solution in solved:
+            rows += check_costates(study, solution, check_times(study, times))
+            advance(1)
+    columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
+               "costate_name"]
+    frame = pd.DataFrame(rows, columns=columns)
+    frame["passed"] = frame["rel_error"] <= tol
+    write_csv(frame, outcome.folder.path("check.csv"))
+    return frame, outcome
