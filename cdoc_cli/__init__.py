@@ -1,3 +1,3 @@
 """cdoc: batch studies of co-state desensitized optimal control (C-DOC)."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

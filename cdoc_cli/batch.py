@@ -20,7 +20,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from .errors import InputError
 from .runs import Overrides, resolve
-from .spec import Number, ProblemSpec, _message, _path, first_error, load_spec
+from .spec import Number, ProblemSpec, error_message, first_error, load_spec, yaml_path
 from .yamlfile import read_yaml
 
 
@@ -67,9 +67,10 @@ def load_batch(path: str | Path, extra: Overrides | None = None
         config = BatchConfig.model_validate(data)
     except ValidationError as error:
         first = first_error(error)
-        raise InputError(str(path), _path(first["loc"]), _message(first, BatchConfig)) \
+        raise InputError(str(path), yaml_path(first["loc"]), error_message(first, BatchConfig)) \
             from None
     specs, names = [], {}
+    from_command_line = set(extra.changes()) if extra is not None else set()
     for index, entry in enumerate(config.problems):
         file = (path.parent / entry.file)
         if not file.exists():
@@ -78,7 +79,15 @@ def load_batch(path: str | Path, extra: Overrides | None = None
         overrides = config.overrides.merged(entry)
         if extra is not None:
             overrides = Overrides(**{**overrides.changes(), **extra.changes()})
-        spec = resolve(load_spec(file), overrides, str(file))
+
+        def blame(key, index=index, entry=entry):
+            if key in from_command_line:
+                return "command line", f"--{key}"
+            if getattr(entry, key) is not None:
+                return str(path), f"problems[{index}].{key}"
+            return str(path), f"overrides.{key}"
+
+        spec = resolve(load_spec(file), overrides, str(file), blame)
         if spec.name in names:
             raise InputError(str(path), f"problems[{index}].file", f"problem name "
                              f"'{spec.name}' is already used by problems[{names[spec.name]}]; "

@@ -8,6 +8,7 @@ exit code 1 after the rest of the study has run.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 import typer
 
 from . import __version__
-from .errors import InputError
+from .errors import InputError, printable
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -30,6 +31,10 @@ JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo repla
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
 MeshCheckOpt = typer.Option(False, "--mesh-check", help="Also solve with degree + 2 and "
                             "report J_mesh_error, mu0_mesh_error: the digits the mesh gives.")
+OversubscribeOpt = typer.Option(False, "--oversubscribe", help="Start all --jobs workers even "
+                                "when there are more than cores.")
+AllowOpt = typer.Option(False, "--allow-other-files", help="Write into an --out folder that "
+                        "holds files cdoc did not write (they are never moved or deleted).")
 BackendOpt = typer.Option("loky", "--backend", help="Where Monte-Carlo replays run: loky "
                           "(local processes) or dask (a dask.distributed cluster).")
 SchedulerOpt = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
@@ -37,7 +42,7 @@ SchedulerOpt = typer.Option(None, "--scheduler", help="Dask scheduler address, e
 
 
 def _fail(message: str, code: int = 2):
-    typer.echo(f"cdoc: {message}", err=True)
+    typer.echo(printable(f"cdoc: {message}"), err=True)
     raise typer.Exit(code)
 
 
@@ -100,9 +105,23 @@ def _alphas(text: str | None) -> list[float] | None:
     return values
 
 
-def _check_jobs(jobs: int) -> int:
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
+    """The number of workers: 1..256, and no more than the cores here unless asked."""
     if not 1 <= jobs <= 256:
         raise InputError("command line", "--jobs", f"must be between 1 and 256, got {jobs}")
+    cores = _cores()
+    if jobs > cores and not oversubscribe:
+        if reporter is not None:
+            reporter.note(f"--jobs {jobs} is more than the {cores} core(s) here: using {cores} "
+                          "(--oversubscribe to start them all)")
+        return cores
     return jobs
 
 
@@ -115,11 +134,13 @@ def _load(problem: Path, **overrides):
 
 
 def _options(out, jobs=1, force=False, plots=True, backend="loky", scheduler=None,
-             mesh_check=False):
+             mesh_check=False, allow_other_files=False, reporter=None, oversubscribe=False):
     from .runs import RunOptions
 
-    return RunOptions(out=out, jobs=_check_jobs(jobs), force=force, plots=plots,
-                      scheduler=_scheduler(backend, scheduler), mesh_check=mesh_check)
+    return RunOptions(out=out, jobs=_check_jobs(jobs, reporter, oversubscribe), force=force,
+                      plots=plots,
+                      scheduler=_scheduler(backend, scheduler), mesh_check=mesh_check,
+                      allow_other_files=allow_other_files)
 
 
 def _scheduler(backend: str, scheduler: str | None) -> str | None:
@@ -138,11 +159,16 @@ def _scheduler(backend: str, scheduler: str | None) -> str | None:
     except ImportError:
         raise InputError("command line", "--backend", "dask.distributed is not installed: "
                          "pip install 'cdoc-cli[dask]'") from None
+    from .study import reach_scheduler
+
+    refused = reach_scheduler(scheduler)
+    if refused:
+        raise InputError("command line", "--scheduler", refused)
     return scheduler
 
 
 def _finish(outcome, reporter) -> None:
-    """Say where the results are; exit 1 when any alpha failed."""
+    """Say where the results are; exit 1 when any alpha failed or any draw did not replay."""
     folder = outcome.folder.folder
     reporter.note(f"wrote {len(outcome.written)} files to {folder}/")
     failed = outcome.failed
@@ -152,6 +178,17 @@ def _finish(outcome, reporter) -> None:
     if failed:
         listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
         _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
+    _finish_draws([outcome])
+
+
+def _finish_draws(outcomes) -> None:
+    """Exit 1 when a Monte-Carlo draw did not replay (the others are written and counted)."""
+    listing = [f"{o.study.spec.name} alpha={alpha:g}: "
+               + ", ".join(f"{count} {kind}" for kind, count in kinds.items())
+               for o in outcomes for alpha, kinds in o.failed_draws.items()]
+    if listing:
+        _fail("some Monte-Carlo draws did not replay (status in montecarlo.csv; statistics "
+              f"over the others): {'; '.join(listing)}", 1)
 
 
 def _print_sweep(outcome, console) -> None:
@@ -202,7 +239,7 @@ def solve(problem: Path = ProblemArg,
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
           force: bool = ForceOpt,
           plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures."),
-          mesh_check: bool = MeshCheckOpt):
+          mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve one alpha; write sweep.csv (one row) and trajectory.csv."""
     from .runs import run_sweep
     from .spec import load_spec
@@ -212,8 +249,9 @@ def solve(problem: Path = ProblemArg,
     first = [alpha] if alpha is not None else load_spec(problem).alphas[:1]
     spec = _load(problem, alpha=first, segments=segments, degree=degree)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, force=force, plots=plots, mesh_check=mesh_check),
-                        reporter, command="solve", source=str(problem))
+    options = _options(out, force=force, plots=plots, mesh_check=mesh_check,
+                       allow_other_files=allow_other_files)
+    outcome = run_sweep(spec, options, reporter, command="solve", source=str(problem))
     solution = outcome.solutions[0]
     mu0 = outcome.study.mu0(solution)
     label = "mu_{}(t0)" if outcome.study.augmented.has_costates else "dJ/d{} (replayed)"
@@ -234,14 +272,15 @@ def sweep(problem: Path = ProblemArg,
           jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
           degree: int = DegreeOpt, force: bool = ForceOpt,
           plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
-          mesh_check: bool = MeshCheckOpt):
+          mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
     from .runs import run_sweep
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
     reporter = _RichReporter()
-    outcome = run_sweep(spec, _options(out, jobs, force, plots, mesh_check=mesh_check),
-                        reporter, command="sweep", source=str(problem))
+    options = _options(out, jobs, force, plots, mesh_check=mesh_check,
+                       allow_other_files=allow_other_files, reporter=reporter)
+    outcome = run_sweep(spec, options, reporter, command="sweep", source=str(problem))
     _print_sweep(outcome, reporter.tables)
     _finish(outcome, reporter)
 
@@ -254,14 +293,17 @@ def montecarlo(problem: Path = ProblemArg,
                jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
                degree: int = DegreeOpt, force: bool = ForceOpt,
                plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
-               backend: str = BackendOpt, scheduler: str = SchedulerOpt):
+               backend: str = BackendOpt, scheduler: str = SchedulerOpt,
+               allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
     from .runs import run_sweep
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
                  samples=samples, seed=seed)
-    options = _options(out, jobs, force, plots, backend, scheduler)
     reporter = _RichReporter()
+    options = _options(out, jobs, force, plots, backend, scheduler,
+                       allow_other_files=allow_other_files, reporter=reporter,
+                       oversubscribe=oversubscribe)
     outcome = run_sweep(spec, options, reporter,
                         command="montecarlo", with_montecarlo=True, source=str(problem))
     _print_sweep(outcome, reporter.tables)
@@ -276,7 +318,7 @@ def check(problem: Path = ProblemArg,
           times: int = typer.Option(5, "--times", help="Check times spread over [t0, tf)."),
           tol: float = typer.Option(1e-3, "--tol", help="Largest relative error accepted."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
-          force: bool = ForceOpt):
+          force: bool = ForceOpt, allow_other_files: bool = AllowOpt):
     """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
     from .runs import run_check
 
@@ -289,17 +331,23 @@ def check(problem: Path = ProblemArg,
         raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
                          f"method {spec.desensitize.method} carries none")
     reporter = _RichReporter()
-    frame, outcome = run_check(spec, times, tol, _options(out, force=force, plots=False),
-                               reporter, str(problem))
+    options = _options(out, force=force, plots=False, allow_other_files=allow_other_files)
+    frame, outcome = run_check(spec, times, tol, options, reporter, str(problem))
     _print_check(frame, tol, reporter.tables)
-    reporter.note(f"wrote {outcome.folder.path('check.csv')}")
-    worst = frame.loc[frame["rel_error"].idxmax()] if len(frame) else None
-    if worst is not None and worst["rel_error"] > tol:
+    reporter.note(f"wrote {outcome.folder.folder / 'check.csv'}")
+    if len(frame) and not frame["passed"].all():
+        worst = _worst(frame)
         failing = int((~frame["passed"]).sum())
-        _fail(f"{failing} co-state check(s) above tol {tol:g}; worst {worst['costate_name']} "
-              f"at alpha={worst['alpha']:g}, t={worst['t']:.4g}: rel_error "
-              f"{worst['rel_error']:.3g}", 1)
+        _fail(f"{failing} co-state check(s) failed (above tol {tol:g}, or no finite "
+              f"difference); worst {worst['costate_name']} at alpha={worst['alpha']:g}, "
+              f"t={worst['t']:.4g}: rel_error {worst['rel_error']:.3g}", 1)
     _finish(outcome, reporter)
+
+
+def _worst(frame):
+    """The row with the largest relative error, a check that could not be made (NaN)
+    counting as the worst."""
+    return frame.loc[frame["rel_error"].fillna(float("inf")).idxmax()]
 
 
 def _print_check(frame, tol, console) -> None:
@@ -311,7 +359,7 @@ def _print_check(frame, tol, console) -> None:
                    "max rel_error", "ok"]:
         table.add_column(column, justify="right")
     for (alpha, name), group in frame.groupby(["alpha", "costate_name"], sort=False):
-        worst = group.loc[group["rel_error"].idxmax()]
+        worst = _worst(group)
         table.add_row(f"{alpha:g}", name, f"{worst['t']:.4g}", f"{worst['costate']:.6g}",
                       f"{worst['finite_difference']:.6g}", f"{worst['rel_error']:.2e}",
                       "yes" if group["passed"].all() else "NO")
@@ -327,50 +375,30 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                                     "problem."),
           segments: int = SegmentsOpt, degree: int = DegreeOpt,
           jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
-          force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt):
+          force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt,
+          allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Several problems as one study: sweep, Monte-Carlo and figures for each."""
     from .batch import load_batch
-    from .runs import Overrides, RunOptions, run_sweep
-    from .tables import write_csv
+    from .runs import Overrides, run_batch
 
     extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
                       degree=degree)
     settings, specs = load_batch(config, extra)
     root = out if out is not None else Path(settings.out)
-    workers = _check_jobs(jobs if jobs is not None else settings.jobs)
-    cluster = _scheduler(backend, scheduler)
-    # Every problem is built and its guess checked before anything is written.
-    from .study import Study
-
-    studies = [Study(spec, source) for spec, source in specs]
     reporter = _RichReporter()
-    outcomes = []
-    for (spec, source), study in zip(specs, studies):
-        options = RunOptions(out=root / spec.name, jobs=workers, force=force,
-                             plots=settings.plots, scheduler=cluster)
-        outcome = run_sweep(spec, options, reporter, command="batch", with_montecarlo=True,
-                            source=source, study=study)
-        _print_sweep(outcome, reporter.tables)
-        _print_montecarlo(outcome.summary, reporter.tables)
-        outcomes.append(outcome)
-    frame = _batch_frame(outcomes)
-    write_csv(frame, root / "batch_summary.csv")
+    options = _options(root, jobs if jobs is not None else settings.jobs, force,
+                       settings.plots, backend, scheduler,
+                       allow_other_files=allow_other_files, reporter=reporter,
+                       oversubscribe=oversubscribe)
+    outcomes = run_batch(specs, options, reporter,
+                         on_problem=lambda o: (_print_sweep(o, reporter.tables),
+                                               _print_montecarlo(o.summary, reporter.tables)))
     reporter.note(f"wrote {root}/batch_summary.csv and one folder per problem under {root}/")
+    _finish_draws(outcomes)
     failed = [(o.study.spec.name, s) for o in outcomes for s in o.failed]
     if failed:
         listing = ", ".join(f"{name} alpha={s.alpha:g}: {s.status}" for name, s in failed)
         _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
-
-
-def _batch_frame(outcomes):
-    import pandas as pd
-
-    frames = []
-    for outcome in outcomes:
-        frame = outcome.summary.copy()
-        frame.insert(0, "problem", outcome.study.spec.name)
-        frames.append(frame)
-    return pd.concat(frames, ignore_index=True)
 
 
 @app.command()
@@ -383,7 +411,8 @@ def compare(problem: Path = ProblemArg,
             jobs: int = JobsOpt,
             out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                      "results/<name>/compare]."),
-            segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
+            segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt,
+            allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
     from .runs import run_compare
     from .spec import METHODS
@@ -398,8 +427,9 @@ def compare(problem: Path = ProblemArg,
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
                  samples=samples, seed=seed)
     reporter = _RichReporter()
-    frame, outcomes, root = run_compare(spec, chosen, _options(out, jobs, force), reporter,
-                                        str(problem))
+    options = _options(out, jobs, force, allow_other_files=allow_other_files,
+                       reporter=reporter, oversubscribe=oversubscribe)
+    frame, outcomes, root = run_compare(spec, chosen, options, reporter, str(problem))
     _print_compare(frame, reporter.tables)
     reporter.note(f"wrote {root}/compare.csv, {root}/compare.png and one folder per method")
     failed = [(o.study.spec.desensitize.method, s) for o in outcomes for s in o.failed]
@@ -431,7 +461,8 @@ def frontier(problem: Path = ProblemArg,
                                        "bounds [default: the file's]."),
              out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                       "results/<name>/frontier]."),
-             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt):
+             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt,
+             allow_other_files: bool = AllowOpt):
     """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
     from .runs import run_frontier
 
@@ -442,8 +473,8 @@ def frontier(problem: Path = ProblemArg,
         raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
     reporter = _RichReporter()
-    frame, front, root = run_frontier(spec, bound, points, _options(out, force=force),
-                                      reporter, str(problem))
+    options = _options(out, force=force, allow_other_files=allow_other_files)
+    frame, front, root = run_frontier(spec, bound, points, options, reporter, str(problem))
     reporter.note(f"wrote {root}/frontier.csv, {root}/sweep.csv and {root}/frontier.png")
     if not front:
         _fail("the alpha sweep has no solved point with a positive sensitivity to span", 1)
@@ -468,7 +499,9 @@ def main() -> None:
     except KeyboardInterrupt:
         _interrupted()
     except OSError as error:  # disk full, permissions: one line, not a traceback
-        typer.echo(f"cdoc: {error}", err=True)
+        where = f"{error.filename}: " if error.filename else ""
+        typer.echo(printable(f"cdoc: cannot write results: {where}"
+                             f"{error.strerror or error}"), err=True)
         sys.exit(1)
     except Exception as error:
         if type(error).__name__ == "Abort":
@@ -476,7 +509,7 @@ def main() -> None:
         if not _is_usage_error(error):
             raise
         message = " ".join(error.format_message().split())
-        typer.echo(f"cdoc: {message} (see cdoc --help)", err=True)
+        typer.echo(printable(f"cdoc: {message} (see cdoc --help)"), err=True)
         sys.exit(2)
     if code == 130:  # typer turns KeyboardInterrupt into exit code 130
         _interrupted()

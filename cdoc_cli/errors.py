@@ -3,6 +3,14 @@
 from __future__ import annotations
 
 
+def printable(text: str) -> str:
+    """`text` with every control character (newlines, terminal escapes) shown escaped, so
+    a message stays one line and a crafted key cannot drive the user's terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class InputError(Exception):
     """Bad input: names the file (or option) and the YAML path, and says what was expected."""
 
@@ -14,4 +22,4 @@ class InputError(Exception):
 
     def __str__(self) -> str:
         where = f"{self.source}: {self.path}" if self.path else self.source
-        return f"{where}: {self.message}"
+        return printable(f"{where}: {self.message}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 from collections.abc import Callable, Mapping
 
 import casadi as cs
@@ -65,6 +66,8 @@ _BINARY = {
     ast.Pow: lambda a, b: a**b,
 }
 
+DECIMAL = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
+
 _COMPARISONS = {ast.LtE: "<=", ast.GtE: ">=", ast.Eq: "=="}
 
 
@@ -74,15 +77,25 @@ def _parse(text: str) -> ast.expr:
                               f"{MAX_LENGTH} are allowed")
     if not text.strip():
         raise ExpressionError("expression is empty")
+    if not text.isascii() or not text.isprintable():
+        # Python folds fullwidth and other compatibility letters onto ASCII names (NFKC),
+        # so `ｘ1` would silently mean x1: the grammar is printable ASCII only.
+        bad = next(c for c in text if not (c.isascii() and c.isprintable()))
+        raise ExpressionError(f"character {bad!r} is not allowed in an expression "
+                              "(printable ASCII only)")
     try:
         # `^` is a synonym of `**` with its precedence; strings are not in the grammar,
         # so a textual replacement cannot change the meaning of anything else.
-        tree = ast.parse(text.strip().replace("^", "**"), mode="eval")
+        tree = ast.parse(_source(text), mode="eval")
     except SyntaxError as error:
         raise ExpressionError(f"not a valid expression: {text!r} ({error.msg})") from None
     except (RecursionError, MemoryError):
         raise ExpressionError(f"expression nested too deeply (at most {MAX_DEPTH})") from None
     return tree.body
+
+
+def _source(text: str) -> str:
+    return text.strip().replace("^", "**")
 
 
 def _describe(node: ast.AST) -> str:
@@ -93,15 +106,18 @@ def _describe(node: ast.AST) -> str:
 
 
 class _Converter:
-    def __init__(self, symbols: Mapping[str, object], text: str):
+    def __init__(self, symbols: Mapping[str, object], text: str, source: str):
         self.symbols = symbols
         self.text = text
+        self.source = source  # what ast parsed, for the spelling of number literals
         self.names: set[str] = set()
 
     def fail(self, node: ast.AST, what: str) -> ExpressionError:
         return ExpressionError(f"{what} in {self.text!r}: `{_describe(node)}`")
 
     def convert(self, node: ast.AST, depth: int = 0):
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            return self.binary_chain(node, depth)
         if depth > MAX_DEPTH:
             raise ExpressionError(f"expression nested too deeply (at most {MAX_DEPTH}) "
                                   f"in {self.text[:60]!r}")
@@ -109,6 +125,10 @@ class _Converter:
             value = node.value
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise self.fail(node, "only numbers are allowed as constants")
+            literal = ast.get_source_segment(self.source, node)
+            if literal is not None and not DECIMAL.fullmatch(literal):
+                raise ExpressionError("numbers are written in decimal (no 0x, 0o, 0b or _) in "
+                                      f"{self.text!r}: `{literal}`")
             try:
                 number = float(value)
             except OverflowError:
@@ -123,19 +143,6 @@ class _Converter:
                 raise self.fail(node, f"undeclared name '{node.id}'")
             self.names.add(node.id)
             return self.symbols[node.id]
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            left = self.convert(node.left, depth + 1)
-            right = self.convert(node.right, depth + 1)
-            if isinstance(node.op, ast.Div) and isinstance(right, float) and right == 0.0:
-                raise self.fail(node, "division by zero")
-            try:
-                result = _BINARY[type(node.op)](left, right)
-            except (OverflowError, ZeroDivisionError, ValueError):
-                raise self.fail(node, "constant arithmetic is undefined or overflows") from None
-            if isinstance(result, complex) or (isinstance(result, float)
-                                               and not math.isfinite(result)):
-                raise self.fail(node, "constant arithmetic is undefined or overflows")
-            return result
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
             operand = self.convert(node.operand, depth + 1)
             return -operand if isinstance(node.op, ast.USub) else operand
@@ -150,6 +157,31 @@ class _Converter:
         if isinstance(node, ast.Compare):
             raise self.fail(node, "comparisons are only allowed in constraints")
         raise self.fail(node, f"{type(node).__name__} is not allowed")
+
+    def binary_chain(self, node: ast.BinOp, depth: int):
+        """A left-leaning chain `a + b - c * ...` converted without recursing down its
+        left spine, so a flat sum of many terms counts as one level of nesting."""
+        chain = []
+        while isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            chain.append(node)
+            node = node.left
+        result = self.convert(node, depth + 1)
+        for link in reversed(chain):
+            right = self.convert(link.right, depth + 1)
+            result = self.apply(link, result, right)
+        return result
+
+    def apply(self, node: ast.BinOp, left, right):
+        if isinstance(node.op, ast.Div) and isinstance(right, float) and right == 0.0:
+            raise self.fail(node, "division by zero")
+        try:
+            result = _BINARY[type(node.op)](left, right)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            raise self.fail(node, "constant arithmetic is undefined or overflows") from None
+        if isinstance(result, complex) or (isinstance(result, float)
+                                           and not math.isfinite(result)):
+            raise self.fail(node, "constant arithmetic is undefined or overflows")
+        return result
 
     def call(self, node: ast.Call, depth: int):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
@@ -184,7 +216,7 @@ def parse_with_names(text: str | int | float, symbols: Mapping[str, object]):
         if not math.isfinite(text):
             raise ExpressionError("numbers must be finite")
         return float(text), set()
-    converter = _Converter(symbols, text)
+    converter = _Converter(symbols, text, _source(text))
     return converter.convert(_parse(text)), converter.names
 
 
@@ -198,5 +230,6 @@ def split_relation(text: str, allowed: tuple[str, ...]) -> tuple[str, str, str]:
             or _COMPARISONS[type(node.ops[0])] not in allowed):
         raise ExpressionError(f"expected a relation `lhs {' or '.join(allowed)} rhs`, "
                               f"got {text!r}")
-    return (ast.unparse(node.left), _COMPARISONS[type(node.ops[0])],
-            ast.unparse(node.comparators[0]))
+    source = _source(text)
+    return (ast.get_source_segment(source, node.left), _COMPARISONS[type(node.ops[0])],
+            ast.get_source_segment(source, node.comparators[0]))

@@ -31,11 +31,13 @@ class FastReplayer:
         self.model, self.mesh, self.substeps = model, mesh, substeps
         self.function = _build(model, mesh, substeps)
 
-    def run(self, U: np.ndarray, P: np.ndarray) -> Replay:
-        """The replay for parameter columns P (l, S), as the adaptive Replayer returns it."""
+    def run(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None) -> Replay:
+        """The replay for parameter columns P (l, S) from x_start (default x(t0)), as the
+        adaptive Replayer returns it; a draw that blows up gives NaN or inf."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
+        x0 = self.model.x0 if x_start is None else np.asarray(x_start, dtype=float)
         mapped = self.function.map(P.shape[1])
-        J, x_final, running = mapped(cs.DM(U.ravel(order="F")), cs.DM(P))
+        J, x_final, running = mapped(cs.DM(U.ravel(order="F")), cs.DM(P), cs.DM(x0))
         return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
                       J=np.asarray(J).reshape(-1))
 
@@ -63,13 +65,14 @@ def _build(model: Model, mesh: Mesh, substeps: int) -> cs.Function:
 
     U = cs.SX.sym("U", m * d * mesh.segments)
     Pall = cs.SX.sym("P", l)
-    y = cs.DM(np.concatenate([np.nan_to_num(model.x0), [0.0]]))
+    x0 = cs.SX.sym("x0", n)
+    y = cs.vertcat(x0, 0.0)
     for k in range(mesh.segments):
         y = segment(y, cs.reshape(U[k * m * d:(k + 1) * m * d], m, d), Pall,
                     mesh.boundaries[k])
     x_final = y[:n]
     J = model.terminal_function()(x_final, Pall) + y[n]
-    return cs.Function("fast_replay", [U, Pall], [J, x_final, y[n]])
+    return cs.Function("fast_replay", [U, Pall, x0], [J, x_final, y[n]])
 
 
 def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
@@ -93,19 +96,25 @@ def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
 
 
 def choose_fast_replayer(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
-                         tolerance: float = TOLERANCE) -> FastReplayer | None:
+                         tolerance: float = TOLERANCE, x_start: np.ndarray | None = None
+                         ) -> FastReplayer | None:
     """The fast replay with the smallest power-of-two step count K per segment whose J on
     the probe columns is within `tolerance`: it must agree with 2 K steps (whose error is
     2^12 times smaller) and with the adaptive replay. None when MAX_SUBSTEPS does not get
     there (a stiff or rough problem: the caller falls back to the adaptive replay)."""
-    reference = Replayer(model, mesh).run(U, probes).J
+    replay, failed = Replayer(model, mesh).run_each(U, probes, x_start)
+    reference = replay.J
+    finite = ~failed & np.isfinite(reference)
+    if not finite.any():
+        return None  # no probe replays at all: leave every draw to the adaptive replay
+    probes, reference = probes[:, finite], reference[finite]
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
     change = np.inf
     coarse = FastReplayer(model, mesh, 1)
-    coarse_J = coarse.run(U, probes).J
+    coarse_J = coarse.run(U, probes, x_start).J
     while coarse.substeps <= MAX_SUBSTEPS:
         fine = FastReplayer(model, mesh, 2 * coarse.substeps)
-        fine_J = fine.run(U, probes).J
+        fine_J = fine.run(U, probes, x_start).J
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
             if np.all(np.isfinite(fine_J)) else np.inf
         if difference <= 1.0 and np.all(np.abs(coarse_J - reference) <= 10 * allowed):

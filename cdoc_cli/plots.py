@@ -3,6 +3,7 @@ per alpha, titled with the problem's title, axes labelled."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -17,6 +18,12 @@ from .store import write_atomic  # noqa: E402
 DPI = 110
 
 
+def _literal(text: str) -> str:
+    """Text drawn as written: `$` would start matplotlib's mathtext, which fails on an
+    unbalanced or unknown `$...$` in a user's title."""
+    return text.replace("\\$", "$").replace("$", "\\$")
+
+
 def _alpha_label(alpha: float) -> str:
     return f"α = {alpha:g}"
 
@@ -28,6 +35,8 @@ def _colours(alphas) -> dict[float, tuple]:
 
 
 def _save(figure, path: Path) -> None:
+    for text in figure.texts + [ax.title for ax in figure.axes]:
+        text.set_text(_literal(text.get_text()))  # free text: a `$` is a dollar sign
     figure.tight_layout()
     write_atomic(path, lambda p: figure.savefig(p, dpi=DPI, format="png"))
     plt.close(figure)
@@ -86,7 +95,8 @@ def _draw_controls(ax, trajectory, controls, colours):
 
 def _draw_spread(ax, samples, colours):
     alphas = sorted(colours)
-    data = [samples.loc[samples["alpha"] == a, "J"].to_numpy() for a in alphas]
+    finite = samples[np.isfinite(samples["J"])]  # failed draws are counted in the summary
+    data = [finite.loc[finite["alpha"] == a, "J"].to_numpy() for a in alphas]
     positions = np.arange(len(alphas))
     parts = ax.boxplot(data, positions=positions, widths=0.6, patch_artist=True,
                        showfliers=False)
@@ -110,11 +120,10 @@ def _legend(ax):
         ax.legend(fontsize="small", title="weight", title_fontsize="small")
 
 
-def plot_study(folder: Path, title: str, states, controls, parameters,
+def plot_study(where: Callable[[str], Path], title: str, states, controls, parameters,
                trajectory: pd.DataFrame, samples: pd.DataFrame | None = None,
                summary: pd.DataFrame | None = None) -> list[Path]:
-    """Write the study's figures into `folder`; returns their paths."""
-    folder = Path(folder)
+    """Write the study's figures to `where(name)` for each file name; returns their paths."""
     written = []
     if trajectory.empty:
         return written
@@ -126,8 +135,8 @@ def plot_study(folder: Path, title: str, states, controls, parameters,
         ax.grid(alpha=0.3)
         _legend(ax)
         figure.suptitle(title, fontsize="medium")
-        _save(figure, folder / name)
-        written.append(folder / name)
+        _save(figure, where(name))
+        written.append(where(name))
 
     single("trajectories.png", _draw_states, trajectory, states, colours)
     single("mu2.png", _draw_mu2, trajectory, parameters, colours)
@@ -147,15 +156,16 @@ def plot_study(folder: Path, title: str, states, controls, parameters,
         ax.grid(alpha=0.3)
     _legend(axes[0, 0])
     figure.suptitle(f"{title}: results for different levels of desensitization")
-    _save(figure, folder / "summary.png")
-    written.append(folder / "summary.png")
+    _save(figure, where("summary.png"))
+    written.append(where("summary.png"))
 
     if summary is not None and summary["J_std"].notna().any():
-        written += _plot_cost(folder, title, summary, colours)
+        written += _plot_cost(where, title, summary, colours)
     return written
 
 
-def _plot_cost(folder: Path, title: str, summary: pd.DataFrame, colours) -> list[Path]:
+def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
+               colours) -> list[Path]:
     summary = summary[summary["J_std"].notna()].sort_values("alpha")
     alphas = summary["alpha"].to_list()
     positions = np.arange(len(alphas))
@@ -177,7 +187,7 @@ def _plot_cost(folder: Path, title: str, summary: pd.DataFrame, colours) -> list
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize="small")
     figure.suptitle(title, fontsize="medium")
-    _save(figure, folder / "cost.png")
+    _save(figure, where("cost.png"))
 
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(summary["J_std"], summary["J_nominal"], "-", color="0.6", zorder=1)
@@ -190,8 +200,8 @@ def _plot_cost(folder: Path, title: str, summary: pd.DataFrame, colours) -> list
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     figure.suptitle(title, fontsize="medium")
-    _save(figure, folder / "tradeoff.png")
-    return [folder / "cost.png", folder / "tradeoff.png"]
+    _save(figure, where("tradeoff.png"))
+    return [where("cost.png"), where("tradeoff.png")]
 
 
 def plot_compare(path: Path, title: str, frame: pd.DataFrame) -> Path:

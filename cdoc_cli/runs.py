@@ -8,6 +8,7 @@ import platform
 import signal
 import threading
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -19,7 +20,7 @@ from pydantic import ValidationError
 
 from . import __version__
 from .errors import InputError
-from .spec import ProblemSpec, _message, check_semantics, first_error
+from .spec import ProblemSpec, check_semantics, error_message, first_error
 from .store import RUN_FILE, ResultsFolder, run_key, write_text
 from .study import Study, draw_parameters, montecarlo
 from .transcribe import Solution
@@ -57,10 +58,15 @@ _OVERRIDE_PATHS = {
 }
 
 
-def resolve(spec: ProblemSpec, overrides: Overrides, source: str) -> ProblemSpec:
-    """The problem with the command line's overrides applied and validated again."""
+def resolve(spec: ProblemSpec, overrides: Overrides, source: str,
+            blame: Callable[[str], tuple[str, str]] | None = None) -> ProblemSpec:
+    """The problem with the overrides applied and validated again. An override that is
+    refused is reported where `blame(key)` says it came from: (file, YAML path), by
+    default the command line's --<key>."""
+    blame = blame or (lambda key: ("command line", f"--{key}"))
     data = spec.model_dump(mode="python")
-    for key, value in overrides.changes().items():
+    changes = overrides.changes()
+    for key, value in changes.items():
         section, name = _OVERRIDE_PATHS[key]
         data[section][name] = value
     try:
@@ -68,9 +74,10 @@ def resolve(spec: ProblemSpec, overrides: Overrides, source: str) -> ProblemSpec
     except ValidationError as error:
         first = first_error(error)
         location = tuple(first["loc"])
-        option = next((f"--{key}" for key, path in _OVERRIDE_PATHS.items()
-                       if location[:2] == path), ".".join(map(str, location)))
-        raise InputError("command line", option, _message(first)) from None
+        key = next((key for key, path in _OVERRIDE_PATHS.items()
+                    if location[:2] == path and key in changes), None)
+        where = blame(key) if key else (source, ".".join(map(str, location)))
+        raise InputError(*where, error_message(first)) from None
     check_semantics(resolved, source)
     return resolved
 
@@ -84,6 +91,7 @@ class RunOptions:
     results_root: Path = Path("results")
     scheduler: str | None = None  # a dask.distributed scheduler address (--backend dask)
     mesh_check: bool = False  # also solve on a finer mesh and report the differences
+    allow_other_files: bool = False  # write into a folder that holds files cdoc did not write
 
 
 @dataclass
@@ -97,6 +105,7 @@ class Outcome:
     summary: object = None  # Monte-Carlo summary frame, when there is one
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
+    failed_draws: dict = field(default_factory=dict)  # alpha -> {nan: k, diverged: k}
 
     @property
     def failed(self) -> list[Solution]:
@@ -127,8 +136,34 @@ def folder_key(spec: ProblemSpec) -> str:
 
 def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
               command: str = "sweep", with_montecarlo: bool = False,
-              source: str | None = None, study: Study | None = None) -> Outcome:
-    """Solve every alpha of the resolved problem (and replay it when asked); write all."""
+              source: str | None = None, study: Study | None = None,
+              then: Callable[[Outcome], None] | None = None) -> Outcome:
+    """Solve every alpha of the resolved problem (and replay it when asked); write all.
+
+    The results folder is locked for the whole run; `then(outcome)` runs inside it, before
+    the final run.yaml (cdoc check writes its table there)."""
+    reporter = reporter or Reporter()
+    started = datetime.now(timezone.utc)
+    timings = {}
+    clock = time.perf_counter()
+    study = study if study is not None else Study(spec, source)
+    timings["build_s"] = time.perf_counter() - clock
+    out = options.out if options.out is not None else options.results_root / spec.name
+    with claim_folder(out, folder_key(spec), options, reporter, solution_key(spec)) as folder:
+        outcome = _sweep_into(folder, study, options, reporter, command, with_montecarlo,
+                              started, timings)
+        if then is not None:
+            then(outcome)
+        write_run_file(folder, spec, command, options, started, timings, finished=True,
+                       solutions=outcome.solutions)
+        outcome.written.append(folder.path(RUN_FILE))
+    return outcome
+
+
+def _sweep_into(folder: ResultsFolder, study: Study, options: RunOptions, reporter: Reporter,
+                command: str, with_montecarlo: bool, started: datetime,
+                timings: dict) -> Outcome:
+    """The body of run_sweep, in a claimed folder: solve, replay, tables, figures."""
     from .tables import (
         montecarlo_frame,
         montecarlo_summary,
@@ -137,14 +172,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         write_csv,
     )
 
-    reporter = reporter or Reporter()
-    started = datetime.now(timezone.utc)
-    timings = {}
-    clock = time.perf_counter()
-    study = study if study is not None else Study(spec, source)
-    timings["build_s"] = time.perf_counter() - clock
-    out = options.out if options.out is not None else options.results_root / spec.name
-    folder = claim_folder(out, folder_key(spec), spec, options.force, reporter)
+    spec = study.spec
     write_run_file(folder, spec, command, options, started, timings, finished=False)
 
     clock = time.perf_counter()
@@ -163,7 +191,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     timings["solve_s"] = time.perf_counter() - clock
     refined, refined_study = None, None
     if options.mesh_check:
-        refined_study = Study(finer_mesh(spec), source)
+        refined_study = Study(finer_mesh(spec), study.source)
         with reporter.progress(f"{spec.name}: mesh check, degree "
                                f"{refined_study.spec.transcription.degree}",
                                len(alphas)) as advance:
@@ -192,6 +220,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
                                 options.scheduler)
         samples_frame = montecarlo_frame(study, result)
         outcome.finals = result.x_final
+        outcome.failed_draws = result.failed_draws()
         outcome.summary = montecarlo_summary(study, solutions, result)
         write_csv(samples_frame, folder.path("montecarlo.csv"))
         write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
@@ -204,14 +233,11 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
 
         m = study.model
         frame = trajectory.to_frame()
-        outcome.written += plot_study(folder.folder, spec.display_title, m.states, m.controls,
+        outcome.written += plot_study(folder.path, spec.display_title, m.states, m.controls,
                                       m.parameters, frame, samples_frame, outcome.summary)
         if with_montecarlo and outcome.finals:
             outcome.written.append(_plot_draws(study, solutions, draws, frame, folder))
         timings["plots_s"] = time.perf_counter() - clock
-    write_run_file(folder, spec, command, options, started, timings, finished=True,
-                   solutions=solutions)
-    outcome.written.append(folder.path(RUN_FILE))
     return outcome
 
 
@@ -222,14 +248,34 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
     from .simulate import Replayer
 
     replayer = Replayer(study.model, study.mesh, rtol=1e-8, atol=1e-10)  # for the eye
-    paths = {}
+    paths, t = {}, None
     for solution in solutions:
         if solution.solved:
-            t, x = replayer.trajectories(solution.U, draws[:, :count])
+            try:
+                t, x = replayer.trajectories(solution.U, draws[:, :count],
+                                             x_start=study.initial_state(solution))
+            except FloatingPointError:  # a draw that blows up: drawn one by one, or left out
+                t, x = _trajectories_each(replayer, solution.U, draws[:, :count],
+                                          study.initial_state(solution))
             paths[solution.alpha] = x
     return plot_montecarlo_trajectories(folder.path("montecarlo_trajectories.png"),
                                         study.spec.display_title, study.model.states, t,
                                         paths, trajectory)
+
+
+def _trajectories_each(replayer, U, draws, x0):
+    """Replayed paths of the draws that replay; the others are left out of the figure."""
+    t, kept = None, []
+    for j in range(draws.shape[1]):
+        try:
+            t, x = replayer.trajectories(U, draws[:, j:j + 1], x_start=x0)
+            kept.append(x)
+        except FloatingPointError:
+            pass
+    if not kept:
+        t, x = replayer.trajectories(U, draws[:, :0], x_start=x0)
+        return t, x
+    return t, np.concatenate(kept, axis=1)
 
 
 @contextmanager
@@ -326,14 +372,55 @@ def compare_rows(outcome: Outcome) -> list[dict]:
     return rows
 
 
-def claim_folder(root: Path, key: str, spec: ProblemSpec, force: bool,
-                 reporter: Reporter) -> ResultsFolder:
-    """Claim an output folder for `key`, saying where another run's files went."""
-    folder = ResultsFolder(Path(root), key, solution_key(spec), force)
-    folder.claim()
+def claim_folder(root: Path, key: str, options: RunOptions, reporter: Reporter,
+                 solution_key: str | None = None) -> ResultsFolder:
+    """Claim (and lock) an output folder for `key`, saying where another run's files went;
+    with `solution_key`, the folder also caches solved alphas."""
+    folder = ResultsFolder(Path(root), key, solution_key, options.force,
+                           options.allow_other_files, reporter.note).claim()
     if folder.archived_to is not None:
         reporter.note(f"earlier results of another run moved to {folder.archived_to}")
     return folder
+
+
+def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
+              reporter: Reporter | None = None,
+              on_problem: Callable[[Outcome], object] | None = None) -> list[Outcome]:
+    """Every problem of a run configuration: sweep, Monte-Carlo and figures, each in
+    <out>/<name>/, and batch_summary.csv in <out>. Every problem is built and its guess
+    checked before anything is written."""
+    import pandas as pd
+
+    from .tables import write_csv
+
+    reporter = reporter or Reporter()
+    studies = [Study(spec, source) for spec, source in specs]
+    root = Path(options.out if options.out is not None else options.results_root)
+    key = run_key({"batch": [folder_key(spec) for spec, _ in specs]})
+    started = datetime.now(timezone.utc)
+    outcomes = []
+    with claim_folder(root, key, options, reporter) as folder:
+        for (spec, source), study in zip(specs, studies):
+            problem_options = RunOptions(out=root / spec.name, jobs=options.jobs,
+                                         force=options.force, plots=options.plots,
+                                         scheduler=options.scheduler,
+                                         allow_other_files=options.allow_other_files)
+            outcome = run_sweep(spec, problem_options, reporter, command="batch",
+                                with_montecarlo=True, source=source, study=study)
+            if on_problem is not None:
+                on_problem(outcome)
+            outcomes.append(outcome)
+        frames = []
+        for outcome in outcomes:
+            frame = outcome.summary.copy()
+            frame.insert(0, "problem", outcome.study.spec.name)
+            frames.append(frame)
+        write_csv(pd.concat(frames, ignore_index=True), folder.path("batch_summary.csv"))
+        record = {"key": key, "command": "batch", "complete": True,
+                  "started": started.isoformat(timespec="seconds"),
+                  "problems": [spec.name for spec, _ in specs]}
+        write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
+    return outcomes
 
 
 def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
@@ -349,21 +436,22 @@ def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
     root = options.out if options.out is not None else \
         options.results_root / spec.name / "compare"
     key = run_key({"compare": [folder_key(v) for v in variants]})
-    folder = claim_folder(root, key, spec, options.force, reporter)
     started = datetime.now(timezone.utc)
     rows, outcomes = [], []
-    for variant in variants:
-        method_options = RunOptions(out=Path(root) / variant.desensitize.method,
-                                    jobs=options.jobs, force=options.force,
-                                    scheduler=options.scheduler)
-        outcome = run_sweep(variant, method_options, reporter, command="compare",
-                            with_montecarlo=True, source=source)
-        rows += compare_rows(outcome)
-        outcomes.append(outcome)
-    frame = pd.DataFrame(rows)
-    write_csv(frame, folder.path("compare.csv"))
-    plot_compare(folder.path("compare.png"), spec.display_title, frame)
-    write_run_file(folder, spec, "compare", options, started, {}, finished=True)
+    with claim_folder(root, key, options, reporter) as folder:
+        for variant in variants:
+            method_options = RunOptions(out=Path(root) / variant.desensitize.method,
+                                        jobs=options.jobs, force=options.force,
+                                        scheduler=options.scheduler,
+                                        allow_other_files=options.allow_other_files)
+            outcome = run_sweep(variant, method_options, reporter, command="compare",
+                                with_montecarlo=True, source=source)
+            rows += compare_rows(outcome)
+            outcomes.append(outcome)
+        frame = pd.DataFrame(rows)
+        write_csv(frame, folder.path("compare.csv"))
+        plot_compare(folder.path("compare.png"), spec.display_title, frame)
+        write_run_file(folder, spec, "compare", options, started, {}, finished=True)
     return frame, outcomes, Path(root)
 
 
@@ -381,27 +469,28 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     root = options.out if options.out is not None else \
         options.results_root / spec.name / "frontier"
     key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
-    folder = claim_folder(root, key, spec, options.force, reporter)
     started = datetime.now(timezone.utc)
     alphas = sorted(set(spec.alphas))
-    with reporter.progress(f"{spec.name}: alpha sweep", len(alphas)) as advance:
-        solutions = study.sweep(alphas, cache=folder, on_solution=lambda done: advance(1))
-    bounds = bounds_from_sweep(solutions, points, bound)
-    front = []
-    if bounds.size:
-        with reporter.progress(f"{spec.name}: frontier, {len(bounds)} bounds",
-                               len(bounds)) as advance:
-            front = solve_frontier(study, solutions, bounds, bound, advance)
-    name = "D" if bound == "sensitivity" else "J_bar"
-    frame = pd.DataFrame({name: [p.bound for p in front], "J": [p.J for p in front],
-                          "J_c": [p.J_c for p in front], "status": [p.status for p in front]})
-    sweep_table = sweep_frame(study, solutions)
-    write_csv(frame, folder.path("frontier.csv"))
-    write_csv(sweep_table, folder.path("sweep.csv"))
-    plot_frontier(folder.path("frontier.png"), spec.display_title, frame,
-                  sweep_table.to_frame(), bound)
-    write_run_file(folder, spec, "frontier", options, started, {}, finished=True,
-                   solutions=solutions)
+    with claim_folder(root, key, options, reporter, solution_key(spec)) as folder:
+        with reporter.progress(f"{spec.name}: alpha sweep", len(alphas)) as advance:
+            solutions = study.sweep(alphas, cache=folder, on_solution=lambda done: advance(1))
+        bounds = bounds_from_sweep(solutions, points, bound)
+        front = []
+        if bounds.size:
+            with reporter.progress(f"{spec.name}: frontier, {len(bounds)} bounds",
+                                   len(bounds)) as advance:
+                front = solve_frontier(study, solutions, bounds, bound, advance)
+        name = "D" if bound == "sensitivity" else "J_bar"
+        frame = pd.DataFrame({name: [p.bound for p in front], "J": [p.J for p in front],
+                              "J_c": [p.J_c for p in front],
+                              "status": [p.status for p in front]})
+        sweep_table = sweep_frame(study, solutions)
+        write_csv(frame, folder.path("frontier.csv"))
+        write_csv(sweep_table, folder.path("sweep.csv"))
+        plot_frontier(folder.path("frontier.png"), spec.display_title, frame,
+                      sweep_table.to_frame(), bound)
+        write_run_file(folder, spec, "frontier", options, started, {}, finished=True,
+                       solutions=solutions)
     return frame, front, Path(root)
 
 
@@ -414,17 +503,23 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
     from .tables import write_csv
     from .verify import check_costates, check_times
 
-    outcome = run_sweep(spec, options, reporter, command="check", source=source)
-    study = outcome.study
-    rows = []
-    solved = [s for s in outcome.solutions if s.solved]
-    with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
-        for solution in solved:
-            rows += check_costates(study, solution, check_times(study, times))
-            advance(1)
-    columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
-               "costate_name"]
-    frame = pd.DataFrame(rows, columns=columns)
-    frame["passed"] = frame["rel_error"] <= tol
-    write_csv(frame, outcome.folder.path("check.csv"))
-    return frame, outcome
+    tables = []
+
+    def check(outcome: Outcome) -> None:
+        study = outcome.study
+        rows = []
+        solved = [s for s in outcome.solutions if s.solved]
+        with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
+            for solution in solved:
+                rows += check_costates(study, solution, check_times(study, times))
+                advance(1)
+        columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
+                   "costate_name"]
+        frame = pd.DataFrame(rows, columns=columns)
+        frame["passed"] = frame["rel_error"] <= tol  # NaN (a failed replay) does not pass
+        write_csv(frame, outcome.folder.path("check.csv"))
+        outcome.written.append(outcome.folder.path("check.csv"))
+        tables.append(frame)
+
+    outcome = run_sweep(spec, options, reporter, command="check", source=source, then=check)
+    return tables[0], outcome

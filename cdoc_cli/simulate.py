@@ -71,13 +71,38 @@ class Replayer:
             y = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P)[:, :, -1]
         return y
 
-    def trajectories(self, U: np.ndarray, P: np.ndarray, per_segment: int = 10):
+    def run_each(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None
+                 ) -> tuple[Replay, np.ndarray]:
+        """Like `run`, but a draw whose replay fails does not take the others with it:
+        (replay with NaN for failed draws, a boolean mask of the draws that failed)."""
+        P = self._columns(P)
+        try:
+            return self.run(U, P, x_start), np.zeros(P.shape[1], dtype=bool)
+        except (FloatingPointError, ValueError, OverflowError):
+            pass
+        n, samples = self.model.n, P.shape[1]
+        replay = Replay(x_final=np.full((n, samples), np.nan), running=np.full(samples, np.nan),
+                        J=np.full(samples, np.nan))
+        failed = np.zeros(samples, dtype=bool)
+        for j in range(samples):
+            try:
+                one = self.run(U, P[:, j:j + 1], x_start)
+            except (FloatingPointError, ValueError, OverflowError):
+                failed[j] = True
+                continue
+            replay.x_final[:, j], replay.running[j], replay.J[j] = \
+                one.x_final[:, 0], one.running[0], one.J[0]
+        return replay, failed
+
+    def trajectories(self, U: np.ndarray, P: np.ndarray, per_segment: int = 10,
+                     x_start: np.ndarray | None = None):
         """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
-        mesh (`per_segment` points a segment and tf), from x(t0)."""
+        mesh (`per_segment` points a segment and tf), from x_start (default x(t0))."""
         model, mesh = self.model, self.mesh
         P = self._columns(P)
         samples, d = P.shape[1], mesh.degree
-        y = np.vstack([np.tile(model.x0[:, None], (1, samples)), np.zeros((1, samples))])
+        x0 = model.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        y = np.vstack([np.tile(x0.reshape(-1, 1), (1, samples)), np.zeros((1, samples))])
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         for k in range(mesh.segments):
             a, b = mesh.boundaries[k], mesh.boundaries[k + 1]
@@ -108,8 +133,11 @@ class Replayer:
 
         from scipy.integrate import solve_ivp  # 0.2 s to import: only when replaying
 
-        result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
-                           atol=self.atol, t_eval=[b] if t_eval is None else t_eval)
-        if not result.success:
+        if not np.all(np.isfinite(y)):
+            raise FloatingPointError(f"replay diverged before segment {k}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
+                               atol=self.atol, t_eval=[b] if t_eval is None else t_eval)
+        if not result.success or not np.all(np.isfinite(result.y)):
             raise FloatingPointError(f"replay failed on segment {k}: {result.message}")
         return result.y.reshape(*shape, -1)

@@ -29,9 +29,10 @@ from pydantic import (
 
 from .errors import InputError
 from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
+from .ipopt_options import check_option as check_ipopt_option
 from .yamlfile import read_yaml
 
-IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # used with fullmatch: no trailing newline
 NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
 MAX_IDENTIFIER = 64
 
@@ -206,7 +207,7 @@ class ProblemSpec(_Strict):
         return 1.0 if weights is None else weights.get(state, 0.0)
 
 
-def _path(location: tuple) -> str:
+def yaml_path(location: tuple) -> str:
     """YAML path as the user writes it: keys joined by dots, list items as [i]."""
     text = ""
     for part in location:
@@ -252,7 +253,7 @@ def _unknown_key(location: tuple, root: type[BaseModel]) -> str:
     return "unknown key"
 
 
-def _message(error: dict, root: type[BaseModel] | None = None) -> str:
+def error_message(error: dict, root: type[BaseModel] | None = None) -> str:
     """One line for a pydantic error; `root` is the schema (default: the problem file)."""
     message = error["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
@@ -273,7 +274,7 @@ def parse_spec(data: dict, source: str) -> ProblemSpec:
         spec = ProblemSpec.model_validate(data)
     except ValidationError as error:
         first = first_error(error)
-        raise InputError(source, _path(first["loc"]), _message(first)) from None
+        raise InputError(source, yaml_path(first["loc"]), error_message(first)) from None
     check_semantics(spec, source)
     return spec
 
@@ -296,7 +297,7 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     for group in ("states", "controls", "parameters", "constants"):
         for name in getattr(spec, group):
             path = f"{group}.{name}"
-            if not IDENTIFIER.match(name) or len(name) > MAX_IDENTIFIER:
+            if not IDENTIFIER.fullmatch(name) or len(name) > MAX_IDENTIFIER:
                 fail(path, "a name must be an identifier (letters, digits, _; at most "
                      f"{MAX_IDENTIFIER} characters)")
             if keyword.iskeyword(name):
@@ -324,6 +325,8 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
             if not low <= parameter.nominal <= high:
                 fail(f"{path}.range", f"must satisfy low <= nominal <= high, got [{low}, "
                      f"{high}] with nominal {parameter.nominal}")
+            if not math.isfinite(high - low):
+                fail(f"{path}.range", f"the width of [{low}, {high}] overflows a double")
         if parameter.std is not None and parameter.std < 0:
             fail(f"{path}.std", "must be >= 0")
         if spec.montecarlo.distribution == "uniform" and parameter.range is None:
@@ -356,8 +359,59 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     if desensitize.method != "sensitivity-function" and desensitize.final_only:
         fail("desensitize.final_only", "only used with method sensitivity-function")
 
+    for name, value in spec.solver.ipopt.items():
+        refused = check_ipopt_option(name, value)
+        if refused:
+            fail(f"solver.ipopt.{name}", refused)
+
     _check_expressions(spec, fail)
     _check_columns(spec, fail)
+    _check_sizes(spec, fail)
+
+
+MAX_ALPHA = 1e12
+MAX_NLP_SIZE = 1_000_000  # variables + constraints: about 10 GB and minutes to build
+MAX_TABLE_CELLS = 50_000_000  # montecarlo.csv: about 1 GB of text
+
+
+def nlp_size(spec: ProblemSpec) -> tuple[int, int]:
+    """(states of the NLP per node, variables + constraints), estimated from the file alone,
+    before anything is allocated."""
+    n, m, l = len(spec.states), len(spec.controls), len(spec.parameters)
+    method = spec.desensitize.method
+    extra = {"costate": n + l, "sensitivity-matrix": (n + l) ** 2,
+             "sensitivity-function": n * l}[method]
+    nz = n + extra
+    t = spec.transcription
+    points = t.segments * t.degree
+    variables = nz * (points + 1) + m * points
+    constraints = nz * points + extra + len(spec.constraints.terminal) + \
+        len(spec.constraints.path) * points
+    return nz, variables + constraints
+
+
+def _check_sizes(spec: ProblemSpec, fail) -> None:
+    """Refuse, with the estimate, what would exhaust memory before it is allocated."""
+    for index, alpha in enumerate(spec.desensitize.alpha):
+        if alpha > MAX_ALPHA:
+            fail(f"desensitize.alpha[{index}]", f"{alpha:g} is above {MAX_ALPHA:g}: there "
+                 "alpha * J_c outweighs J beyond what IPOPT's tolerance resolves, and the "
+                 "solution no longer depends on J (scale the weights instead)")
+    nz, size = nlp_size(spec)
+    if size > MAX_NLP_SIZE:
+        t = spec.transcription
+        paths = len(spec.constraints.path)
+        fail("transcription", f"the NLP would have about {size:,} variables and constraints "
+             f"({nz} states per node, {t.segments} segments x degree {t.degree}"
+             f"{f', {paths} path constraints' if paths else ''}), more than the "
+             f"{MAX_NLP_SIZE:,} cdoc builds; use fewer segments, a lower degree or fewer "
+             "constraints")
+    cells = spec.montecarlo.samples * len(set(spec.desensitize.alpha)) * \
+        (4 + len(spec.parameters) + len(spec.states))
+    if cells > MAX_TABLE_CELLS:
+        fail("montecarlo.samples", f"{spec.montecarlo.samples:,} draws x "
+             f"{len(set(spec.desensitize.alpha))} alpha make a montecarlo.csv of about "
+             f"{cells:,} cells, more than {MAX_TABLE_CELLS:,}; use fewer draws or alphas")
 
 
 def _within(value, lower, upper) -> bool:
@@ -417,17 +471,36 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
         parse(path, right, everything)
 
 
+# Fixed columns of the tables that also hold the declared names (sweep, trajectory,
+# montecarlo): a declared name must differ from them.
+TAKEN_COLUMNS = frozenset({
+    "alpha", "t", "sample", "status", "J", "J_s", "sensitivity", "solve_s", "iterations",
+    "samples", "message", "penalty", "J_mesh_error", "mu0_mesh_error",
+})
+
+
 def _check_columns(spec: ProblemSpec, fail) -> None:
-    """Output columns must be unique: a state called `J` would shadow the cost column."""
-    taken = {"alpha", "t", "sample", "status", "J", "J_s", "sensitivity", "solve_s",
-             "iterations", "samples"}
-    generated = ([f"lambda_{s}" for s in spec.states] + [f"mu_{q}" for q in spec.parameters]
-                 + [f"d{s}_d{q}" for s in spec.states for q in spec.parameters]
-                 + [f"Phi_{a}_{b}" for a in [*spec.states, *spec.parameters]
-                    for b in [*spec.states, *spec.parameters]]
-                 + [f"mu0_{q}" for q in spec.parameters] + [f"{s}_final" for s in spec.states])
+    """Output columns must be unique: a state called `J` would shadow the cost column, a
+    control called `lambda_x` the co-state of x. Linear in the number of names: generated
+    names are recognised by their pattern, never listed."""
+    states, parameters = set(spec.states), set(spec.parameters)
+    augmented = states | parameters
+
+    def split_pair(rest: str, first: set, second: set, separator: str) -> bool:
+        return any(rest[:i] in first and rest[i + len(separator):] in second
+                   for i in range(len(rest)) if rest.startswith(separator, i))
+
+    def generated(name: str) -> bool:
+        return ((name.startswith("lambda_") and name[7:] in states)
+                or (name.startswith("mu_") and name[3:] in parameters)
+                or (name.startswith("mu0_") and name[4:] in parameters)
+                or (name.endswith("_final") and name[:-6] in states)
+                or (name.endswith("_final_std") and name[:-10] in states)
+                or (name.startswith("Phi_") and split_pair(name[4:], augmented, augmented, "_"))
+                or (name.startswith("d") and split_pair(name[1:], states, parameters, "_d")))
+
     for group in ("states", "controls", "parameters"):
         for name in getattr(spec, group):
-            if name in taken or name in generated:
+            if name in TAKEN_COLUMNS or generated(name):
                 fail(f"{group}.{name}", f"'{name}' clashes with an output column of the same "
                      "name; choose another name")

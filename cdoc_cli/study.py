@@ -27,6 +27,7 @@ from .spec import ProblemSpec
 from .transcribe import Solution, Transcription, check_ipopt_options
 
 CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
+SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
 
 Progress = Callable[[int], None]
 
@@ -43,6 +44,7 @@ class Study:
             if refused:
                 raise InputError(source or spec.name, "solver.ipopt", refused)
         self.spec = spec
+        self.source = source
         self.model: Model = build_model(spec)
         self.augmented = desensitize(self.model)
         self.transcription = Transcription(self.augmented)
@@ -69,8 +71,16 @@ class Study:
                 p = p0.copy()
                 p[q] += sign * steps[q]
                 columns.append(p)
-        J = Replayer(self.model, self.mesh).run(solution.U, np.array(columns).T).J
+        replay, _ = Replayer(self.model, self.mesh).run_each(solution.U, np.array(columns).T,
+                                                             self.initial_state(solution))
+        J = replay.J
         return (J[0::2] - J[1::2]) / (2 * steps)
+
+    def initial_state(self, solution: Solution) -> np.ndarray:
+        """x(t0) of the solution: the file's value where fixed, the solved one where free
+        (a replay starts where the solution starts)."""
+        x0 = self.model.x0
+        return np.where(np.isnan(x0), solution.Z[:self.model.n, 0], x0)
 
     def sweep(self, alphas: Iterable[float], cache=None,
               on_solution: Callable[[list[Solution]], None] | None = None) -> list[Solution]:
@@ -123,23 +133,80 @@ def _adaptive_replayer(spec_json: str) -> Replayer:
     return Replayer(*_model_and_mesh(spec_json))
 
 
-def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray):
-    """Worker task: one alpha's control replayed at p0 and on every draw.
+DRAW_OK, DRAW_NAN, DRAW_DIVERGED = "ok", "nan", "diverged"
+
+
+def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray) -> np.ndarray:
+    """Per draw: `ok`, `nan` (the cost is not a number) or `diverged` (the replay failed or
+    ran off to infinity)."""
+    status = np.full(J.shape, DRAW_OK, dtype=object)
+    infinite = ~np.isfinite(J) | ~np.all(np.isfinite(x_final), axis=0)
+    status[infinite] = DRAW_DIVERGED
+    status[np.isnan(J) & ~failed] = DRAW_NAN
+    status[failed] = DRAW_DIVERGED
+    return status
+
+
+def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray, x0: np.ndarray,
+                 parent: int | None = None):
+    """Worker task: one alpha's control replayed from x0 at p0 and on every draw.
 
     Uses the fast replay validated on probe draws, or the adaptive one where that does not
     converge, and replays in fixed chunks. Every number depends only on the alpha's control
-    and the draws, never on the worker that computes it.
-    Returns (J, x_final, J at p0, fast replay steps per segment or None).
+    and the draws, never on the worker that computes it; a draw that fails is marked, not
+    raised. `parent`, for a local worker process, is the pid whose death ends it.
+    Returns (J, x_final, J at p0, fast replay steps per segment or None, draw status).
     """
+    if parent is not None:
+        _end_with_parent(parent)
     model, mesh = _model_and_mesh(spec_json)
-    fast = choose_fast_replayer(model, mesh, U, probe_columns(model.p0, draws))
-    replayer = fast if fast is not None else _adaptive_replayer(spec_json)
-    nominal = replayer.run(U, model.p0.reshape(-1, 1)).J
-    parts = [replayer.run(U, draws[:, start:start + CHUNK])
-             for start in range(0, draws.shape[1], CHUNK)]
-    J = np.concatenate([part.J for part in parts])
-    x_final = np.hstack([part.x_final for part in parts])
-    return J, x_final, float(nominal[0]), None if fast is None else fast.substeps
+    fast = choose_fast_replayer(model, mesh, U, probe_columns(model.p0, draws), x_start=x0)
+    adaptive = _adaptive_replayer(spec_json)
+
+    def replay(P):
+        if fast is not None:
+            with np.errstate(all="ignore"):
+                return fast.run(U, P, x0), np.zeros(P.shape[1], dtype=bool)
+        return adaptive.run_each(U, P, x0)
+
+    nominal = replay(model.p0.reshape(-1, 1))[0].J
+    parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
+    J = np.concatenate([part.J for part, _ in parts])
+    x_final = np.hstack([part.x_final for part, _ in parts])
+    failed = np.concatenate([mask for _, mask in parts])
+    status = draw_status(J, x_final, failed)
+    J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
+    return (J, x_final, float(nominal[0]), None if fast is None else fast.substeps,
+            status)
+
+
+_watched: set[int] = set()
+
+
+def _end_with_parent(parent: int) -> None:
+    """In a local worker process: exit as soon as the cdoc process that started the
+    workers is gone (killed with SIGKILL it cannot stop them itself)."""
+    import os
+    import threading
+    import time
+
+    if parent in _watched or os.getpid() == parent:
+        return
+    _watched.add(parent)
+
+    def watch():
+        while True:
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+            if os.getppid() == 1:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="cdoc-parent-watch", daemon=True).start()
 
 
 @dataclass
@@ -152,6 +219,16 @@ class MonteCarlo:
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
     substeps: dict[float, int | None]  # alpha -> fast replay steps per segment (None: adaptive)
+    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan, diverged
+
+    def failed_draws(self) -> dict[float, dict[str, int]]:
+        """alpha -> {status: count} of the draws that did not replay, where any did not."""
+        failed = {}
+        for alpha, status in self.status.items():
+            kinds, counts = np.unique(status[status != DRAW_OK], return_counts=True)
+            if counts.size:
+                failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
+        return failed
 
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
@@ -161,11 +238,15 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
     dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
     """
+    import os
+
     spec_json = study.spec.model_dump_json()
     solved = [s for s in solutions if s.solved]
-    tasks = [(spec_json, s.U, draws) for s in solved]
+    local_pool = scheduler is None and jobs > 1 and len(solved) > 1
+    parent = os.getpid() if local_pool else None
+    tasks = [(spec_json, s.U, draws, study.initial_state(s), parent) for s in solved]
     results = []
-    if scheduler is None and (jobs <= 1 or len(tasks) <= 1):
+    if not local_pool and scheduler is None:
         for task in tasks:
             results.append(replay_alpha(*task))
             if progress:
@@ -180,7 +261,41 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       J={a: r[0] for a, r in zip(alphas, results)},
                       x_final={a: r[1] for a, r in zip(alphas, results)},
                       J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
-                      substeps={a: r[3] for a, r in zip(alphas, results)})
+                      substeps={a: r[3] for a, r in zip(alphas, results)},
+                      status={a: r[4] for a, r in zip(alphas, results)})
+
+
+def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:
+    """Why the dask scheduler at `address` cannot be used, or None when it answers its
+    identity within `timeout` seconds. Asked before any solve, so a bad address costs no
+    work; the whole exchange is under the deadline (a server that accepts and never
+    answers, or speaks another protocol, is refused, not waited for)."""
+    import asyncio
+
+    async def identity():
+        from distributed.comm import connect
+
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(identity())
+    except (asyncio.TimeoutError, TimeoutError):
+        return f"no dask scheduler answered at {address} within {timeout:g} s"
+    except MemoryError:  # what the dask framing makes of, say, an HTTP reply
+        return f"{address} does not speak the dask protocol"
+    except Exception as error:  # refused, malformed address, another protocol
+        text = " ".join(str(error).split())[:160] or type(error).__name__
+        return f"cannot use {address} as a dask scheduler ({text})"
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        return f"{address} answered, but not as a dask scheduler"
+    if not reply.get("workers"):
+        return f"the dask scheduler at {address} has no workers (start some with dask worker)"
+    return None
 
 
 def _parallel(tasks, jobs: int, scheduler: str | None):
@@ -189,10 +304,10 @@ def _parallel(tasks, jobs: int, scheduler: str | None):
 
     calls = (delayed(replay_alpha)(*task) for task in tasks)
     if scheduler is None:
-        yield from Parallel(n_jobs=jobs, return_as="generator")(calls)
+        yield from Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator")(calls)
         return
     from distributed import Client  # the cdoc-cli[dask] extra
 
-    with Client(scheduler, set_as_default=False) as client, \
+    with Client(scheduler, set_as_default=False, timeout=SCHEDULER_TIMEOUT) as client, \
             parallel_config(backend="dask", client=client):
         yield from Parallel(n_jobs=-1, return_as="generator")(calls)

@@ -108,7 +108,8 @@ def trajectory_frame(study: Study, solutions: list[Solution],
 
 
 def montecarlo_frame(study: Study, result: MonteCarlo):
-    """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final."""
+    """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final, status
+    (`ok`, `nan` or `diverged`; J is empty where the draw did not replay)."""
     import pandas as pd
 
     model = study.model
@@ -119,8 +120,10 @@ def montecarlo_frame(study: Study, result: MonteCarlo):
         data.update({q: result.draws[i] for i, q in enumerate(model.parameters)})
         data["J"] = result.J[alpha]
         data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(model.states)})
+        data["status"] = result.status[alpha]
         frames.append(pd.DataFrame(data))
-    columns = ["alpha", "sample", *model.parameters, "J", *[f"{s}_final" for s in model.states]]
+    columns = ["alpha", "sample", *model.parameters, "J", *[f"{s}_final" for s in model.states],
+               "status"]
     if not frames:
         return pd.DataFrame(columns=columns)
     return pd.concat(frames, ignore_index=True)[columns]
@@ -131,6 +134,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
 
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
+    The statistics are over the draws that replayed (`draws_ok`); `draws_failed` counts
+    the others (status `nan` or `diverged` in montecarlo.csv).
     """
     import pandas as pd
 
@@ -142,11 +147,16 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
                "J_nominal": solution.J}
         costs = result.J.get(solution.alpha)
         if costs is not None:
+            costs = costs[np.isfinite(costs)]  # over the draws that replayed
+            row.update(draws_ok=int(costs.size),
+                       draws_failed=int(result.draws.shape[1] - costs.size))
+        if costs is not None and costs.size:
             row.update(J_mean=float(np.mean(costs)),
                        J_std=float(np.std(costs, ddof=1)) if costs.size > 1 else 0.0,
                        J_min=float(np.min(costs)), J_max=float(np.max(costs)),
                        J_p05=float(np.percentile(costs, 5)),
                        J_p95=float(np.percentile(costs, 95)))
+        if costs is not None:
             mu0 = study.mu0(solution)
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
@@ -155,7 +165,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
         row["status"] = solution.status
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
-               "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status"]
+               "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
+               "draws_failed"]
     return pd.DataFrame(rows, columns=columns)
 
 

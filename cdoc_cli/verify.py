@@ -24,6 +24,9 @@ def check_times(study: Study, count: int) -> np.ndarray:
 
 
 def relative_error(estimate: float, reference: float, floor: float) -> float:
+    """NaN when either value is not finite: a check that cannot be made does not pass."""
+    if not (np.isfinite(estimate) and np.isfinite(reference)):
+        return float("nan")
     return abs(estimate - reference) / max(abs(estimate), abs(reference), floor)
 
 
@@ -41,7 +44,11 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
     for t in times:
         z = study.transcription.states_at(solution, t)[:, 0]
         costates = np.concatenate([z[2 * n:], z[n:2 * n]])
-        x_t = replayer.integrate(solution.U, p0[:, None], None, None, t)[:n, 0]
+        x0 = study.initial_state(solution)
+        try:
+            x_t = replayer.integrate(solution.U, p0[:, None], x0, None, t)[:n, 0]
+        except FloatingPointError:  # the nominal replay itself fails: nothing to compare
+            x_t = np.full(n, np.nan)
         columns_x, columns_p, steps = [], [], []
         for index in range(l + n):
             base = p0[index] if index < l else x_t[index - l]
@@ -55,15 +62,31 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
                     x[index - l] += sign * step
                 columns_p.append(p)
                 columns_x.append(x)
-        replay = replayer.run(solution.U, np.array(columns_p).T, np.array(columns_x).T, t)
+        replay = _replay_each(replayer, solution.U, np.array(columns_p).T,
+                              np.array(columns_x).T, t)
         for index, name in enumerate(names):
-            difference = (replay.J[2 * index] - replay.J[2 * index + 1]) / (2 * steps[index])
+            difference = (replay[2 * index] - replay[2 * index + 1]) / (2 * steps[index])
             rows.append({"alpha": solution.alpha, "t": float(t), "name": name,
                          "costate": float(costates[index]),
                          "finite_difference": float(difference),
                          "costate_name": costate_names[index]})
     _add_errors(rows, solution.J)
     return rows
+
+
+def _replay_each(replayer: Replayer, U, P, X, t) -> np.ndarray:
+    """Costs-to-go J from (X[:, j], t) under P[:, j]; NaN where a replay fails."""
+    try:
+        return replayer.run(U, P, X, t).J
+    except FloatingPointError:
+        J = np.full(P.shape[1], np.nan)
+        for j in range(P.shape[1]):
+            if np.all(np.isfinite(X[:, j])):
+                try:
+                    J[j] = replayer.run(U, P[:, j:j + 1], X[:, j:j + 1], t).J[0]
+                except FloatingPointError:
+                    pass
+        return J
 
 
 def _add_errors(rows: list[dict], cost: float) -> None:
@@ -73,7 +96,7 @@ def _add_errors(rows: list[dict], cost: float) -> None:
     times, and 1e-6 of the cost (the finite difference's own resolution)."""
     largest: dict[str, float] = {}
     for row in rows:
-        size = max(abs(row["costate"]), abs(row["finite_difference"]))
+        size = np.nanmax([abs(row["costate"]), abs(row["finite_difference"]), 0.0])
         largest[row["name"]] = max(largest.get(row["name"], 0.0), size)
     for row in rows:
         floor = max(1e-3 * largest[row["name"]], 1e-6 * max(1.0, abs(cost)))

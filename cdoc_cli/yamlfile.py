@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import stat
 from pathlib import Path
 
 import yaml
@@ -10,10 +11,16 @@ import yaml
 from .errors import InputError
 
 MAX_BYTES = 1_000_000
+MAX_DIGITS = 40  # a seed has at most 20; Python refuses to read more than 4300
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys and reads `1e-8` as a float (YAML 1.2)."""
+    """SafeLoader with the YAML 1.2 core schema: no duplicate keys, and plain scalars
+    resolved as YAML 1.2 does (`1e-8` is a float; `1:30`, `0x10`, `1_000`, `yes`, `on`
+    and `<<` are strings, which the schema then refuses where a number or a boolean is
+    expected, instead of YAML 1.1's silent 90, 16, 1000, true)."""
+
+    yaml_implicit_resolvers: dict = {}
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
@@ -29,28 +36,49 @@ class _StrictLoader(yaml.SafeLoader):
                 seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
+    def construct_yaml_int(self, node):
+        value = self.construct_scalar(node)
+        if len(value.lstrip("+-")) > MAX_DIGITS:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer with more than {MAX_DIGITS} digits", node.start_mark)
+        return int(value)
 
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _StrictLoader.construct_yaml_int)
+for _tag, _pattern, _first in [
+    ("tag:yaml.org,2002:bool", r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    ("tag:yaml.org,2002:null", r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+    ("tag:yaml.org,2002:int", r"^[-+]?[0-9]+$", "-+0123456789"),
+    ("tag:yaml.org,2002:float",
+     r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+     r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$", "-+0123456789."),
+]:
+    _StrictLoader.add_implicit_resolver(_tag, re.compile(_pattern), list(_first))
 
 
 def read_yaml(path: str | Path, kind: str = "problem file"):
     """Load a YAML file of plain data, or raise InputError naming the file."""
     path = Path(path)
     source = str(path)
-    if not path.exists():
-        raise InputError(source, "", f"no such {kind}")
-    if path.is_dir():
-        raise InputError(source, "", f"is a folder, expected a {kind}")
     try:
-        raw = path.read_bytes()
+        info = path.stat()  # never opens it: a FIFO or a device must not block or stream
+    except FileNotFoundError:
+        raise InputError(source, "", f"no such {kind}") from None
+    except OSError as error:
+        raise InputError(source, "", f"cannot be read ({error.strerror})") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(source, "", f"is a folder, expected a {kind}")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(source, "", f"is not a regular file, expected a {kind}")
+    if info.st_size > MAX_BYTES:
+        raise InputError(source, "", f"is {info.st_size} bytes, larger than {MAX_BYTES}")
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_BYTES + 1)  # the file may have grown since stat
     except OSError as error:
         raise InputError(source, "", f"cannot be read ({error.strerror})") from None
     if len(raw) > MAX_BYTES:
-        raise InputError(source, "", f"is {len(raw)} bytes, larger than {MAX_BYTES}")
+        raise InputError(source, "", f"is larger than {MAX_BYTES} bytes")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as error:

@@ -86,7 +86,8 @@ def test_smoke_batch_outputs(cli, tmp_path):
         assert list(sweep_table.columns[:5]) == ["alpha", "status", "J", "J_s", "sensitivity"]
         samples = pd.read_csv(folder / "montecarlo.csv")
         assert list(samples.columns) == ["alpha", "sample", *parameters, "J",
-                                         *[f"{s}_final" for s in states]]
+                                         *[f"{s}_final" for s in states], "status"]
+        assert (samples.status == "ok").all()
         assert len(samples) == alphas * 40
         mc = pd.read_csv(folder / "montecarlo_summary.csv")
         assert list(mc.columns[:9]) == ["alpha", "samples", "J_nominal", "J_mean", "J_std",

@@ -47,7 +47,7 @@ def test_check_fails_on_a_wrong_costate(cli, tmp_path, monkeypatch):
     code, out, err = cli("check", ZERMELO, "--alpha", "0,100", "--times", "3", "--out",
                          tmp_path / "o")
     assert code == 1
-    assert "co-state check(s) above tol" in err and "mu_p" in err
+    assert "co-state check(s) failed" in err and "mu_p" in err
     frame = pd.read_csv(tmp_path / "o" / "check.csv")
     wrong = frame[frame.name == "p"]
     assert (wrong.rel_error > 1e-3).any()  # mu is off

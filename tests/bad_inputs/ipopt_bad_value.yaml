@@ -17,4 +17,4 @@ cost:
 desensitize:
   weights: {p: 1.0}
   alpha: [0, 10]
-solver: {ipopt: {linear_solver: no-such-solver}}
+solver: {ipopt: {bound_push: -1.0}}

@@ -1,4 +1,4 @@
-# expect: solver.ipopt: No such IPOPT option: no_such_option
+# expect: solver.ipopt.no_such_option: 'no_such_option' is not among the numerical IPOPT options
 format: 1
 name: bad
 time: {initial: 0.0, final: 1.0}
