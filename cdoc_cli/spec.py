@@ -402,7 +402,7 @@ def _check_sizes(spec: ProblemSpec, fail) -> None:
         t = spec.transcription
         paths = len(spec.constraints.path)
         fail("transcription", f"the NLP would have about {size:,} variables and constraints "
-             f"({nz} states per node, {t.segments} segments x degree {t.degree}"
+             f"({nz:,} states per node, {t.segments} segments x degree {t.degree}"
              f"{f', {paths} path constraints' if paths else ''}), more than the "
              f"{MAX_NLP_SIZE:,} cdoc builds; use fewer segments, a lower degree or fewer "
              "constraints")

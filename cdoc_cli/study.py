@@ -133,17 +133,17 @@ def _adaptive_replayer(spec_json: str) -> Replayer:
     return Replayer(*_model_and_mesh(spec_json))
 
 
-DRAW_OK, DRAW_NAN, DRAW_DIVERGED = "ok", "nan", "diverged"
+# "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
+DRAW_OK, DRAW_NAN, DRAW_DIVERGED = "ok", "nan_cost", "diverged"
 
 
 def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray) -> np.ndarray:
-    """Per draw: `ok`, `nan` (the cost is not a number) or `diverged` (the replay failed or
-    ran off to infinity)."""
+    """Per draw: `ok`; `diverged` when the replay failed or its final state is not finite
+    (a blow-up); `nan_cost` when the final state is finite but the cost is not (a cost
+    undefined at that draw, such as the log of a negative number)."""
     status = np.full(J.shape, DRAW_OK, dtype=object)
-    infinite = ~np.isfinite(J) | ~np.all(np.isfinite(x_final), axis=0)
-    status[infinite] = DRAW_DIVERGED
-    status[np.isnan(J) & ~failed] = DRAW_NAN
-    status[failed] = DRAW_DIVERGED
+    status[~np.isfinite(J)] = DRAW_NAN
+    status[np.isinf(J) | ~np.all(np.isfinite(x_final), axis=0) | failed] = DRAW_DIVERGED
     return status
 
 
@@ -219,7 +219,7 @@ class MonteCarlo:
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
     substeps: dict[float, int | None]  # alpha -> fast replay steps per segment (None: adaptive)
-    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan, diverged
+    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""

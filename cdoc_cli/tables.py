@@ -109,7 +109,7 @@ def trajectory_frame(study: Study, solutions: list[Solution],
 
 def montecarlo_frame(study: Study, result: MonteCarlo):
     """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final, status
-    (`ok`, `nan` or `diverged`; J is empty where the draw did not replay)."""
+    (`ok`, `nan_cost` or `diverged`; J is empty where the draw did not replay)."""
     import pandas as pd
 
     model = study.model
@@ -135,7 +135,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
     The statistics are over the draws that replayed (`draws_ok`); `draws_failed` counts
-    the others (status `nan` or `diverged` in montecarlo.csv).
+    the others (status `nan_cost` or `diverged` in montecarlo.csv).
     """
     import pandas as pd
 

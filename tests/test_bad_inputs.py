@@ -33,6 +33,7 @@ def test_bad_file_is_refused(cli, tmp_path, path, command):
     assert str(path) in lines[0]
     assert expectation(path) in lines[0]
     assert "Traceback" not in stderr + stdout
+    assert "\x1b" not in stderr  # a crafted key never reaches the terminal raw
     assert not out.exists()
     assert not (tmp_path / "results").exists()
 
