@@ -1,4 +1,4 @@
-"""Problem file -> validated specification (format 1 of shared/problem-format.md).
+"""Problem file -> validated specification (docs/problem-format.md: format 1 and extensions).
 
 The schema (pydantic, `extra="forbid"`, strict types) catches misspelt keys and bad
 types; `check_semantics` catches what a schema cannot: undeclared names, clashes,
