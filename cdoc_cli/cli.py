@@ -505,6 +505,11 @@ def main() -> None:
         sys.exit(1)
     except Exception as error:
         if type(error).__name__ == "Abort":
+            # Click turns both Ctrl-C and an EOFError into Abort: only the first is ours.
+            if isinstance(error.__cause__, EOFError):
+                typer.echo(printable(f"cdoc: unexpected end of a file ({error.__cause__})"),
+                           err=True)
+                sys.exit(1)
             _interrupted()
         if not _is_usage_error(error):
             raise
