@@ -19,8 +19,16 @@ from typing import Annotated, Any
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from .errors import InputError
-from .runs import Overrides, resolve
-from .spec import Number, ProblemSpec, error_message, first_error, load_spec, yaml_path
+from .spec import (
+    Number,
+    Overrides,
+    ProblemSpec,
+    error_message,
+    first_error,
+    load_spec,
+    resolve,
+    yaml_path,
+)
 from .yamlfile import read_yaml
 
 

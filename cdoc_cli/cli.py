@@ -126,8 +126,7 @@ def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
 
 
 def _load(problem: Path, **overrides):
-    from .runs import Overrides, resolve
-    from .spec import load_spec
+    from .spec import Overrides, load_spec, resolve
 
     spec = load_spec(problem)
     return resolve(spec, Overrides(**overrides), str(problem))
@@ -196,12 +195,12 @@ def _print_sweep(outcome, console) -> None:
 
     study = outcome.study
     table = Table(title=f"{study.spec.name}: sweep", title_justify="left")
-    parameters = study.model.parameters
+    parameters = study.problem.parameters
     for column in ["alpha", "status", "J", "J_s", "sensitivity",
                    *[f"mu0_{q}" for q in parameters], "iter", "solve_s"]:
         table.add_column(column, justify="right")
     for solution in outcome.solutions:
-        mu0 = study.mu0(solution)
+        mu0 = solution.mu0
         table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
                       *[f"{v:.6g}" for v in mu0], str(solution.iterations),
@@ -230,7 +229,7 @@ def show(problem: Path = ProblemArg):
     from .study import Study
 
     study = Study(_load(problem), str(problem))  # builds the NLP and checks the guess
-    typer.echo(describe(study.augmented))
+    typer.echo(describe(study.augmented, study.mesh, study.spec.alphas))
 
 
 @app.command()
@@ -253,10 +252,10 @@ def solve(problem: Path = ProblemArg,
                        allow_other_files=allow_other_files)
     outcome = run_sweep(spec, options, reporter, command="solve", source=str(problem))
     solution = outcome.solutions[0]
-    mu0 = outcome.study.mu0(solution)
+    mu0 = solution.mu0
     label = "mu_{}(t0)" if outcome.study.augmented.has_costates else "dJ/d{} (replayed)"
     mu_text = ", ".join(f"{label.format(q)} = {v:.10g}"
-                        for q, v in zip(outcome.study.model.parameters, mu0))
+                        for q, v in zip(outcome.study.problem.parameters, mu0))
     typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
     typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
                f"sensitivity = {solution.sensitivity:.6g}")
@@ -327,7 +326,9 @@ def check(problem: Path = ProblemArg,
     if not (math.isfinite(tol) and tol > 0):
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
-    if spec.desensitize.method != "costate":
+    from .desensitize import METHODS
+
+    if METHODS[spec.desensitize.method].dJ_dp != "costates":
         raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
                          f"method {spec.desensitize.method} carries none")
     reporter = _RichReporter()
@@ -379,7 +380,8 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
           allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Several problems as one study: sweep, Monte-Carlo and figures for each."""
     from .batch import load_batch
-    from .runs import Overrides, run_batch
+    from .runs import run_batch
+    from .spec import Overrides
 
     extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
                       degree=degree)
@@ -403,8 +405,9 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
 
 @app.command()
 def compare(problem: Path = ProblemArg,
-            methods: str = typer.Option("costate,sensitivity-matrix,sensitivity-function",
-                                        "--methods", help="Comma-separated methods."),
+            methods: str = typer.Option(None, "--methods", help="Comma-separated methods "
+                                        "[default: all, costate,sensitivity-matrix,"
+                                        "sensitivity-function]."),
             alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights."),
             samples: int = typer.Option(None, "--samples", help="Draws per alpha."),
             seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
@@ -414,9 +417,10 @@ def compare(problem: Path = ProblemArg,
             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt,
             allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
+    from .desensitize import METHODS
     from .runs import run_compare
-    from .spec import METHODS
 
+    methods = methods if methods is not None else ",".join(METHODS)
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for method in chosen:
         if method not in METHODS:

@@ -8,6 +8,8 @@ its control polynomial interpolates the d Radau points only.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.polynomial import legendre
 
@@ -110,33 +112,95 @@ class SegmentBasis:
         return lagrange_matrix(self.radau, s)
 
 
-class Mesh:
-    """hp mesh: `segments` equal intervals of [t0, tf], each with a degree-d Radau basis.
+@lru_cache(maxsize=64)
+def segment_basis(degree: int) -> SegmentBasis:
+    """The basis of one degree, built once (its matrices are never modified)."""
+    return SegmentBasis(degree)
 
-    State nodes: the segment starts and every Radau point, N d + 1 in all (the last
-    one is tf). Collocation points: the Radau points, N d in all.
+
+class Mesh:
+    """hp mesh on [t0, tf]: breakpoints t0 = b_0 < b_1 < ... < b_N = tf and a Radau degree
+    d_k for each segment (non-uniform and of mixed degree in general; `Mesh.uniform` makes
+    the equal-interval, single-degree one).
+
+    State nodes: t0 and every Radau point, sum(d_k) + 1 in all (the last one is tf), so
+    neighbouring segments share their boundary node. Collocation points: the Radau points,
+    sum(d_k) in all. Segment k owns collocation points `points(k)` and state nodes
+    `nodes(k)` (its start and its Radau points).
     """
 
-    def __init__(self, t0: float, tf: float, segments: int, degree: int):
-        self.t0, self.tf = float(t0), float(tf)
-        self.segments, self.degree = segments, degree
-        self.basis = SegmentBasis(degree)
-        self.boundaries = np.linspace(self.t0, self.tf, segments + 1)
-        self.h = np.diff(self.boundaries)
-        starts = self.boundaries[:-1, None]
-        self.collocation_times = (starts + self.h[:, None] * self.basis.radau[None, :]).ravel()
+    def __init__(self, breakpoints, degrees):
+        boundaries = np.asarray(breakpoints, dtype=float).ravel()
+        if boundaries.size < 2 or not np.all(np.diff(boundaries) > 0):
+            raise ValueError("breakpoints must be at least two increasing times")
+        segments = boundaries.size - 1
+        degrees = np.broadcast_to(np.asarray(degrees, dtype=int), (segments,)).copy()
+        if np.any(degrees < 1):
+            raise ValueError("degrees must be >= 1")
+        self.boundaries, self.degrees = boundaries, degrees
+        self.t0, self.tf = float(boundaries[0]), float(boundaries[-1])
+        self.segments = segments
+        self.h = np.diff(boundaries)
+        self.offsets = np.concatenate([[0], np.cumsum(degrees)])
+        self.collocation_times = np.concatenate(
+            [boundaries[k] + self.h[k] * self.basis(k).radau for k in range(segments)])
         self.node_times = np.concatenate([[self.t0], self.collocation_times])
         self.node_times[-1] = self.tf
         # Quadrature weights of the running cost at the collocation points.
-        self.quadrature = (self.h[:, None] * self.basis.weights[None, :]).ravel()
+        self.quadrature = np.concatenate([self.h[k] * self.basis(k).weights
+                                          for k in range(segments)])
+
+    @classmethod
+    def uniform(cls, t0: float, tf: float, segments: int, degree: int) -> Mesh:
+        """`segments` equal intervals of [t0, tf], each of degree `degree`."""
+        return cls(np.linspace(float(t0), float(tf), segments + 1), degree)
+
+    @classmethod
+    def from_record(cls, record: dict) -> Mesh:
+        return cls(record["breakpoints"], record["degrees"])
+
+    def record(self) -> dict:
+        """Breakpoints and degrees as plain lists (run.yaml, the cache, worker tasks)."""
+        return {"breakpoints": [float(b) for b in self.boundaries],
+                "degrees": [int(d) for d in self.degrees]}
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Mesh) and np.array_equal(self.boundaries, other.boundaries) \
+            and np.array_equal(self.degrees, other.degrees)
+
+    def __hash__(self) -> int:
+        return hash((self.boundaries.tobytes(), self.degrees.tobytes()))
+
+    @property
+    def uniform_degree(self) -> int | None:
+        """The degree of every segment, or None for a mixed-degree mesh."""
+        return int(self.degrees[0]) if np.all(self.degrees == self.degrees[0]) else None
+
+    def describe(self) -> str:
+        d = self.uniform_degree
+        shape = f"degree {d}" if d is not None else \
+            f"degrees {self.degrees.min()}..{self.degrees.max()}"
+        return (f"{self.segments} segments x {shape} = {self.collocation_count} collocation "
+                "points")
+
+    def basis(self, k: int) -> SegmentBasis:
+        return segment_basis(int(self.degrees[k]))
+
+    def points(self, k: int) -> slice:
+        """Indices of segment k's collocation points (and of its control values)."""
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+
+    def nodes(self, k: int) -> slice:
+        """Indices of segment k's state nodes: its start and its Radau points."""
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]) + 1)
 
     @property
     def collocation_count(self) -> int:
-        return self.segments * self.degree
+        return int(self.offsets[-1])
 
     @property
     def node_count(self) -> int:
-        return self.segments * self.degree + 1
+        return int(self.offsets[-1]) + 1
 
     def segment_of(self, t: np.ndarray) -> np.ndarray:
         """Index of the segment holding each time (a boundary belongs to the next one)."""
@@ -147,25 +211,29 @@ class Mesh:
         """Block matrix D, (collocation points) x (state nodes), as (rows, cols, values):
         (Z @ D.T)[:, i] is the derivative in s of the state polynomial of point i's
         segment, so collocation reads Z @ D.T = h_k f(Z_i) (dz/dt = dz/ds / h_k)."""
-        d = self.degree
-        block_rows, block_cols = np.meshgrid(np.arange(d), np.arange(d + 1), indexing="ij")
-        offsets = np.arange(self.segments)[:, None, None] * d
-        rows = (offsets + block_rows[None]).ravel()
-        cols = (offsets + block_cols[None]).ravel()
-        values = np.broadcast_to(self.basis.D, (self.segments, d, d + 1)).ravel()
-        return rows, cols, values
+        rows, cols, values = [], [], []
+        for k in range(self.segments):
+            D = self.basis(k).D
+            block_rows, block_cols = np.meshgrid(np.arange(D.shape[0]), np.arange(D.shape[1]),
+                                                 indexing="ij")
+            rows.append(self.offsets[k] + block_rows.ravel())
+            cols.append(self.offsets[k] + block_cols.ravel())
+            values.append(D.ravel())
+        return np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+
+    def step_sizes(self) -> np.ndarray:
+        """h_k at every collocation point (the factor of the collocation equations)."""
+        return np.repeat(self.h, self.degrees)
 
     def state_values(self, nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Evaluate the piecewise state polynomial with node values `nodes` (rows, N d + 1)."""
-        d = self.degree
-        return self._piecewise(lambda k: nodes[:, k * d:k * d + d + 1], self.basis.state_at,
-                               nodes.shape[0], t)
+        """Evaluate the piecewise state polynomial with node values `nodes` (rows, nodes)."""
+        return self._piecewise(lambda k: nodes[:, self.nodes(k)],
+                               lambda k, s: self.basis(k).state_at(s), nodes.shape[0], t)
 
     def control_values(self, values: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Evaluate the piecewise control polynomial with Radau-point values (rows, N d)."""
-        d = self.degree
-        return self._piecewise(lambda k: values[:, k * d:(k + 1) * d], self.basis.control_at,
-                               values.shape[0], t)
+        """Evaluate the piecewise control polynomial with Radau-point values (rows, points)."""
+        return self._piecewise(lambda k: values[:, self.points(k)],
+                               lambda k, s: self.basis(k).control_at(s), values.shape[0], t)
 
     def _piecewise(self, coefficients, basis, rows: int, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -174,7 +242,7 @@ class Mesh:
         for k in np.unique(index):
             mask = index == k
             s = (t[mask] - self.boundaries[k]) / self.h[k]
-            out[:, mask] = coefficients(k) @ basis(s).T
+            out[:, mask] = coefficients(k) @ basis(k, s).T
         return out
 
     def fine_times(self, per_segment: int = 10) -> np.ndarray:
@@ -182,3 +250,24 @@ class Mesh:
         s = np.arange(per_segment) / per_segment
         inner = (self.boundaries[:-1, None] + self.h[:, None] * s[None, :]).ravel()
         return np.concatenate([inner, [self.tf]])
+
+    def finer(self, extra_degree: int = 2, max_degree: int = 60) -> Mesh:
+        """The mesh a mesh check compares with: every degree raised by `extra_degree`, or,
+        where that passes `max_degree`, the segment split in two at its degree."""
+        breakpoints, degrees = [self.t0], []
+        for k in range(self.segments):
+            d = int(self.degrees[k])
+            if d + extra_degree <= max_degree:
+                degrees.append(d + extra_degree)
+            else:
+                breakpoints.append(self.boundaries[k] + self.h[k] / 2)
+                degrees += [d, d]
+            breakpoints.append(self.boundaries[k + 1])
+        return Mesh(breakpoints, degrees)
+
+    def interpolate(self, Z: np.ndarray, U: np.ndarray, other: Mesh
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Node values (Z on the state nodes, U on the collocation points) of this mesh's
+        piecewise polynomials at the nodes of `other`: a warm start on another mesh."""
+        return self.state_values(Z, other.node_times), \
+            self.control_values(U, np.clip(other.collocation_times, self.t0, self.tf))

@@ -1,4 +1,4 @@
-"""Model -> a desensitized optimal control problem, by one of three methods.
+"""Problem -> a desensitized optimal control problem, by one of three methods.
 
 `costate` (default) is the paper's C-DOC (section 3): the parameters p are elevated to
 states with p' = 0 held at p0, the co-states of x and p join the state vector,
@@ -22,22 +22,28 @@ only: n + n l states (p enters as a constant, not as a state).
 The collocation NLP carries z = [x, extra states] as variables and p as fixed NLP
 parameters (p' = 0, p(t0) = p0 makes them constants); `state_names` lists every state of
 the method's own count.
+
+`METHODS` is the registry: one `Method` entry per formulation holds its name, builder, the
+keys it accepts under `desensitize` (the schema refuses them under another method), its
+state count, how `show` describes it and how dJ/dp is obtained. Adding a method is one
+entry and its builder here, and its tests.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as cs
 
-from .model import Model
+from .problem import Problem
 
 
 @dataclass
 class Desensitized:
     """A desensitized problem: dynamic states z = [x, extra], parameters held at p0."""
 
-    model: Model
+    problem: Problem
     method: str
     extra: cs.SX  # the states added to x
     extra_dot: cs.SX
@@ -50,11 +56,11 @@ class Desensitized:
 
     @property
     def z(self) -> cs.SX:
-        return cs.vertcat(self.model.x, self.extra)
+        return cs.vertcat(self.problem.x, self.extra)
 
     @property
     def z_dot(self) -> cs.SX:
-        return cs.vertcat(self.model.f, self.extra_dot)
+        return cs.vertcat(self.problem.f, self.extra_dot)
 
     @property
     def costate_names(self) -> list[str]:
@@ -72,33 +78,26 @@ class Desensitized:
 
     @property
     def has_costates(self) -> bool:
-        return self.method == "costate"
+        return METHODS[self.method].dJ_dp == "costates"
 
     def dynamics_function(self) -> cs.Function:
         """(z, u, p, t) -> (z', L, penalty) at one time point."""
-        m = self.model
+        m = self.problem
         return cs.Function("desensitized_dynamics", [self.z, m.u, m.p, m.t],
                            [self.z_dot, m.running, self.penalty],
                            ["z", "u", "p", "t"], ["zdot", "L", "penalty"])
 
     def terminal_function(self) -> cs.Function:
         """(z(tf), p) -> (residual, terminal penalty)."""
-        return cs.Function("desensitized_terminal", [self.z, self.model.p],
+        return cs.Function("desensitized_terminal", [self.z, self.problem.p],
                            [self.terminal_residual, self.terminal_penalty])
 
 
-def desensitize(model: Model) -> Desensitized:
-    """The desensitized problem of the method the problem file names."""
-    method = model.spec.desensitize.method
-    return {"costate": augment, "sensitivity-matrix": sensitivity_matrix,
-            "sensitivity-function": sensitivity_function}[method](model)
-
-
-def _at_final_time(model: Model, expression):
+def _at_final_time(model: Problem, expression):
     return cs.substitute(expression, model.t, model.tf)
 
 
-def augment(model: Model) -> Desensitized:
+def augment(model: Problem, settings: dict | None = None) -> Desensitized:
     """C-DOC: the co-state equations and the penalty alpha * sum_q w_q mu_q^2."""
     lam = cs.vertcat(*[cs.SX.sym(f"lambda_{s}") for s in model.states])
     mu = cs.vertcat(*[cs.SX.sym(f"mu_{q}") for q in model.parameters])
@@ -106,7 +105,7 @@ def augment(model: Model) -> Desensitized:
     phi = _at_final_time(model, model.terminal)
     names = [f"lambda_{s}" for s in model.states] + [f"mu_{q}" for q in model.parameters]
     return Desensitized(
-        model=model, method="costate", extra=cs.vertcat(lam, mu),
+        problem=model, method="costate", extra=cs.vertcat(lam, mu),
         extra_dot=cs.vertcat(-cs.gradient(hamiltonian, model.x),
                              -cs.gradient(hamiltonian, model.p)),
         extra_names=names, penalty=cs.sum1(model.weights * mu**2),
@@ -116,11 +115,13 @@ def augment(model: Model) -> Desensitized:
         counted_states=[*model.states, *model.parameters, *names])
 
 
-def _state_weights(model: Model) -> cs.DM:
-    return cs.DM([model.spec.state_weight(s) for s in model.states])
+def _state_weights(model: Problem, settings: dict) -> cs.DM:
+    """Row weights r: 1 for every state unless some are named, then 0 for the others."""
+    weights = settings.get("state_weights")
+    return cs.DM([1.0 if weights is None else weights.get(s, 0.0) for s in model.states])
 
 
-def sensitivity_matrix(model: Model) -> Desensitized:
+def sensitivity_matrix(model: Problem, settings: dict) -> Desensitized:
     """Seywald and Kumar: Phi(tf, t) = dx~(tf)/dx~(t) backwards from the identity."""
     n, l = model.n, model.l
     names = [*model.states, *model.parameters]
@@ -129,35 +130,69 @@ def sensitivity_matrix(model: Model) -> Desensitized:
     x_tilde = cs.vertcat(model.x, model.p)
     A = cs.jacobian(cs.vertcat(model.f, cs.SX.zeros(l)), x_tilde)
     Phi_dot = -cs.mtimes(Phi, A)
-    spec = model.spec
-    rows = cs.vertcat(_state_weights(model), cs.DM.zeros(l))  # p(tf) rows are constant
-    columns = cs.vertcat(cs.DM([spec.desensitize.perturbation_weights.get(s, 0.0)
-                                for s in model.states]), model.weights)
+    rows = cs.vertcat(_state_weights(model, settings), cs.DM.zeros(l))  # p(tf) rows constant
+    perturbation = settings.get("perturbation_weights") or {}
+    columns = cs.vertcat(cs.DM([perturbation.get(s, 0.0) for s in model.states]),
+                         model.weights)
     penalty = cs.sum1(cs.sum2(cs.mtimes(cs.diag(rows), Phi**2) * cs.repmat(columns.T, size, 1)))
     flat = cs.vec(Phi)  # column-major: entry (i, j) at j * size + i
     extra_names = [f"Phi_{names[i]}_{names[j]}" for j in range(size) for i in range(size)]
     return Desensitized(
-        model=model, method="sensitivity-matrix", extra=flat, extra_dot=cs.vec(Phi_dot),
+        problem=model, method="sensitivity-matrix", extra=flat, extra_dot=cs.vec(Phi_dot),
         extra_names=extra_names, penalty=penalty, terminal_penalty=cs.SX(0.0),
         terminal_residual=flat - cs.vec(cs.DM.eye(size)),
         counted_states=[*names, *extra_names])
 
 
-def sensitivity_function(model: Model) -> Desensitized:
+def sensitivity_function(model: Problem, settings: dict) -> Desensitized:
     """Trajectory sensitivities S = dx/dp from S(t0) = 0, penalised along the path or at tf."""
     n, l = model.n, model.l
     S = cs.SX.sym("S", n, l)
     S_dot = cs.mtimes(cs.jacobian(model.f, model.x), S) + cs.jacobian(model.f, model.p)
-    weights = cs.mtimes(_state_weights(model), model.weights.T)  # r_i w_q(t)
+    weights = cs.mtimes(_state_weights(model, settings), model.weights.T)  # r_i w_q(t)
     weighted = cs.sum1(cs.sum2(weights * S**2))
     flat = cs.vec(S)
     extra_names = [f"d{model.states[i]}_d{model.parameters[q]}" for q in range(l)
                    for i in range(n)]
-    final_only = model.spec.desensitize.final_only
+    final_only = bool(settings.get("final_only"))
     terminal = _at_final_time(model, weighted) if final_only else cs.SX(0.0)
     return Desensitized(
-        model=model, method="sensitivity-function", extra=flat, extra_dot=cs.vec(S_dot),
+        problem=model, method="sensitivity-function", extra=flat, extra_dot=cs.vec(S_dot),
         extra_names=extra_names, penalty=cs.SX(0.0) if final_only else weighted,
         terminal_penalty=terminal, terminal_residual=cs.SX(0, 1),
         initial_values={i: 0.0 for i in range(n * l)},
         counted_states=[*model.states, *extra_names])  # the paper's n + n l: p not needed
+
+
+@dataclass(frozen=True)
+class Method:
+    """One desensitization formulation, as the rest of cdoc sees it."""
+
+    name: str
+    build: Callable[[Problem, dict], Desensitized]
+    keys: tuple[str, ...]  # keys under `desensitize` it takes besides weights and alpha
+    extra_states: Callable[[int, int], int]  # (n, l) -> states the NLP adds to x
+    count: str  # its state count as the paper writes it
+    title: str  # what its added equations are, for `show`
+    dJ_dp: str  # "costates": mu(t0); "replay": central difference of the replayed cost
+
+
+# Keys a method may take, with the values that mean "not used".
+KEY_DEFAULTS = {"state_weights": None, "perturbation_weights": {}, "final_only": False}
+
+METHODS: dict[str, Method] = {method.name: method for method in (
+    Method("costate", augment, (), lambda n, l: n + l, "2(n + l)",
+           "co-state equations (lambda' = -dH/dx, mu' = -dH/dp)", "costates"),
+    Method("sensitivity-matrix", sensitivity_matrix,
+           ("state_weights", "perturbation_weights"), lambda n, l: (n + l) ** 2,
+           "(n + l)^2 + n + l",
+           "transition matrix Phi(tf, t), backwards: d/dt Phi = -Phi df~/dx~", "replay"),
+    Method("sensitivity-function", sensitivity_function, ("state_weights", "final_only"),
+           lambda n, l: n * l, "n + n l",
+           "trajectory sensitivities S = dx/dp: S' = f_x S + f_p", "replay"),
+)}
+
+
+def desensitize(problem: Problem, method: str, settings: dict | None = None) -> Desensitized:
+    """The desensitized problem of `method` with its `settings` (keys of KEY_DEFAULTS)."""
+    return METHODS[method].build(problem, settings or {})

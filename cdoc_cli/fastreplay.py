@@ -16,7 +16,8 @@ import casadi as cs
 import numpy as np
 
 from .collocation import Mesh
-from .model import Model
+from .control_signal import ControlSignal
+from .problem import Problem
 from .simulate import Replay, Replayer
 
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
@@ -25,54 +26,75 @@ MAX_SUBSTEPS = 64
 
 
 class FastReplayer:
-    """Fixed-step extrapolated replay of one control on many parameter columns."""
+    """Fixed-step extrapolated replay of controls on one mesh, for many parameter columns."""
 
-    def __init__(self, model: Model, mesh: Mesh, substeps: int):
-        self.model, self.mesh, self.substeps = model, mesh, substeps
-        self.function = _build(model, mesh, substeps)
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
+        self.problem, self.mesh, self.substeps = problem, mesh, substeps
+        self.function = _build(problem, mesh, substeps)
 
-    def run(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None) -> Replay:
-        """The replay for parameter columns P (l, S) from x_start (default x(t0)), as the
-        adaptive Replayer returns it; a draw that blows up gives NaN or inf."""
+    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None
+            ) -> Replay:
+        """The replay of `control` (on this replayer's mesh) for parameter columns P (l, S)
+        from x_start (default x(t0)), as the adaptive Replayer returns it; a draw that
+        blows up gives NaN or inf."""
+        if control.mesh != self.mesh:
+            raise ValueError("this fast replay was built for another mesh")
         P = np.atleast_2d(np.asarray(P, dtype=float))
-        x0 = self.model.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         mapped = self.function.map(P.shape[1])
-        J, x_final, running = mapped(cs.DM(U.ravel(order="F")), cs.DM(P), cs.DM(x0))
+        J, x_final, running = mapped(cs.DM(control.values.ravel(order="F")), cs.DM(P),
+                                     cs.DM(x0))
         return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
                       J=np.asarray(J).reshape(-1))
 
 
-def _build(model: Model, mesh: Mesh, substeps: int) -> cs.Function:
-    n, m, d, l = model.n, model.m, mesh.degree, model.l
-    rhs = cs.Function("rhs", [model.x, model.u, model.p, model.t],
-                      [cs.vertcat(model.f, model.running)])
-    # One segment, symbolic in its start time and control values, built once.
+def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
+    n, m, l = problem.n, problem.m, problem.l
+    rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
+                      [cs.vertcat(problem.f, problem.running)])
+    segments: dict[int, list] = {}  # degree -> [(width, segment function)]
+
+    def segment_function(k: int) -> cs.Function:
+        """One segment function per degree and width; widths that differ by rounding only
+        (a linspace's intervals) share the first one's, which moves J by ~1e-16."""
+        d, width = int(mesh.degrees[k]), float(mesh.h[k])
+        for known, function in segments.setdefault(d, []):
+            if abs(known - width) <= 1e-12 * known:
+                return function
+        function = _segment_function(rhs, n, m, l, mesh.basis(k), width, substeps)
+        segments[d].append((width, function))
+        return function
+
+    U = cs.SX.sym("U", m * mesh.collocation_count)
+    Pall = cs.SX.sym("P", l)
+    x0 = cs.SX.sym("x0", n)
+    y = cs.vertcat(x0, 0.0)
+    for k in range(mesh.segments):
+        points = mesh.points(k)
+        values = cs.reshape(U[m * points.start:m * points.stop], m, points.stop - points.start)
+        y = segment_function(k)(y, values, Pall, mesh.boundaries[k])
+    x_final = y[:n]
+    J = problem.terminal_function()(x_final, Pall) + y[n]
+    return cs.Function("fast_replay", [U, Pall, x0], [J, x_final, y[n]])
+
+
+def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: float,
+                      substeps: int) -> cs.Function:
+    """One segment of `width` with the control basis `basis`, `substeps` GBS steps."""
     y0 = cs.SX.sym("y0", n + 1)
-    Uk = cs.SX.sym("Uk", m, d)
+    Uk = cs.SX.sym("Uk", m, basis.degree)
     P = cs.SX.sym("P", l)
     start = cs.SX.sym("start")
-    width = float(mesh.h[0])  # equal segments
 
     def f(state, s):
         """The ODE and running cost at segment fraction s (a number)."""
-        control = cs.mtimes(Uk, cs.DM(mesh.basis.control_at(np.array([s]))[0]))
+        control = cs.mtimes(Uk, cs.DM(basis.control_at(np.array([s]))[0]))
         return rhs(state[:n], control, P, start + width * s)
 
     y = y0
     for j in range(substeps):
         y = _extrapolated_step(f, y, j / substeps, 1.0 / substeps, width)
-    segment = cs.Function("segment", [y0, Uk, P, start], [y])
-
-    U = cs.SX.sym("U", m * d * mesh.segments)
-    Pall = cs.SX.sym("P", l)
-    x0 = cs.SX.sym("x0", n)
-    y = cs.vertcat(x0, 0.0)
-    for k in range(mesh.segments):
-        y = segment(y, cs.reshape(U[k * m * d:(k + 1) * m * d], m, d), Pall,
-                    mesh.boundaries[k])
-    x_final = y[:n]
-    J = model.terminal_function()(x_final, Pall) + y[n]
-    return cs.Function("fast_replay", [U, Pall, x0], [J, x_final, y[n]])
+    return cs.Function("segment", [y0, Uk, P, start], [y])
 
 
 def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
@@ -95,14 +117,15 @@ def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
     return table[-1][-1]
 
 
-def choose_fast_replayer(model: Model, mesh: Mesh, U: np.ndarray, probes: np.ndarray,
+def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.ndarray,
                          tolerance: float = TOLERANCE, x_start: np.ndarray | None = None
                          ) -> FastReplayer | None:
     """The fast replay with the smallest power-of-two step count K per segment whose J on
     the probe columns is within `tolerance`: it must agree with 2 K steps (whose error is
     2^12 times smaller) and with the adaptive replay. None when MAX_SUBSTEPS does not get
     there (a stiff or rough problem: the caller falls back to the adaptive replay)."""
-    replay, failed = Replayer(model, mesh).run_each(U, probes, x_start)
+    mesh = control.mesh
+    replay, failed = Replayer(problem).run_each(control, probes, x_start)
     reference = replay.J
     finite = ~failed & np.isfinite(reference)
     if not finite.any():
@@ -110,11 +133,11 @@ def choose_fast_replayer(model: Model, mesh: Mesh, U: np.ndarray, probes: np.nda
     probes, reference = probes[:, finite], reference[finite]
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
     change = np.inf
-    coarse = FastReplayer(model, mesh, 1)
-    coarse_J = coarse.run(U, probes, x_start).J
+    coarse = FastReplayer(problem, mesh, 1)
+    coarse_J = coarse.run(control, probes, x_start).J
     while coarse.substeps <= MAX_SUBSTEPS:
-        fine = FastReplayer(model, mesh, 2 * coarse.substeps)
-        fine_J = fine.run(U, probes, x_start).J
+        fine = FastReplayer(problem, mesh, 2 * coarse.substeps)
+        fine_J = fine.run(control, probes, x_start).J
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
             if np.all(np.isfinite(fine_J)) else np.inf
         if difference <= 1.0 and np.all(np.abs(coarse_J - reference) <= 10 * allowed):

@@ -54,14 +54,14 @@ def solve_frontier(study: Study, sweep: list[Solution], bounds: np.ndarray,
     (nearest feasible point of the penalty family), so no guess has to be made up.
     """
     mode = "bound-sensitivity" if bound == "sensitivity" else "bound-cost"
-    transcription = Transcription(study.augmented, mode=mode)
+    transcription = Transcription(study.augmented, study.mesh, study.solver, mode=mode)
     solved = [s for s in sweep if s.solved]
     measure = (lambda s: s.sensitivity) if bound == "sensitivity" else (lambda s: s.J)
     result = []
     for value in bounds:
         feasible = [s for s in solved if measure(s) <= value]
         start = (max(feasible, key=measure) if feasible else min(solved, key=measure))
-        solution = transcription.solve(float(value), start=np.asarray(start.warm["x"]).ravel())
+        solution = transcription.solve(float(value), start=transcription.start_from(start))
         result.append(FrontierPoint(bound=float(value), solution=solution))
         if progress:
             progress(1)

@@ -207,7 +207,7 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
 def plot_compare(path: Path, title: str, frame: pd.DataFrame) -> Path:
     """Each method's trade-off curve: nominal cost against Monte-Carlo spread of J."""
     figure, ax = plt.subplots(figsize=(7, 4.8))
-    markers = {"costate": "o", "sensitivity-matrix": "s", "sensitivity-function": "^"}
+    markers = dict(zip(frame["method"].unique(), "os^Dv<>p*h"))
     for method, group in frame.groupby("method", sort=False):
         group = group[group["J_std"].notna()].sort_values("alpha")
         ax.plot(group["J_std"], group["J"], marker=markers.get(method, "o"), label=method)
@@ -248,8 +248,8 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
     return path
 
 
-def plot_montecarlo_trajectories(path: Path, title: str, states, t: np.ndarray,
-                                 paths: dict, nominal: pd.DataFrame) -> Path:
+def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
+                                 nominal: pd.DataFrame) -> Path:
     """State trajectories of some Monte-Carlo draws per alpha (as the paper's LQR
     figures): thin lines, one colour per alpha, the nominal solution in black."""
     shown = list(states)[:4]
@@ -259,7 +259,7 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, t: np.ndarray,
     for row, state in enumerate(shown):
         ax = axes[row, 0]
         for alpha in sorted(paths):
-            x = paths[alpha][row]
+            t, x = paths[alpha][0], paths[alpha][1][row]  # each alpha on its own grid
             for j in range(x.shape[0]):
                 ax.plot(t, x[j], color=colours[alpha], alpha=0.35, linewidth=0.8,
                         label=_alpha_label(alpha) if j == 0 else None)

@@ -1,6 +1,8 @@
-"""Whole runs as the commands perform them: resolve options, claim the results folder,
-solve, replay, write tables, figures and `run.yaml`. Nothing here prints: progress and
-notes go through a `Reporter` that the command line supplies."""
+"""Whole runs as the commands perform them: claim the results folder, solve, replay, write
+tables, figures and `run.yaml`. A sweep is its steps in order (`solve_alphas`,
+`check_mesh`, `write_sweep_tables`, `replay_draws`, `draw_figures`); compare, frontier,
+check and batch are built on it. Nothing here prints: progress and notes go through a
+`Reporter` that the command line supplies."""
 
 from __future__ import annotations
 
@@ -16,13 +18,19 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pydantic import ValidationError
 
 from . import __version__
-from .errors import InputError
-from .spec import ProblemSpec, check_semantics, error_message, first_error
-from .store import RUN_FILE, ResultsFolder, run_key, write_text
-from .study import Study, draw_parameters, montecarlo
+from .spec import ProblemSpec, method_variant
+from .store import (
+    RUN_FILE,
+    ResultsFolder,
+    claim_folder,
+    folder_key,
+    run_key,
+    solution_key,
+    write_text,
+)
+from .study import MonteCarlo, Study, draw_parameters, montecarlo
 from .transcribe import Solution
 
 
@@ -35,51 +43,6 @@ class Reporter:
 
     def note(self, message: str) -> None:
         pass
-
-
-@dataclass
-class Overrides:
-    """Command-line changes to the problem file; None keeps the file's value."""
-
-    alpha: list[float] | None = None
-    segments: int | None = None
-    degree: int | None = None
-    samples: int | None = None
-    seed: int | None = None
-
-    def changes(self) -> dict:
-        return {key: value for key, value in self.__dict__.items() if value is not None}
-
-
-_OVERRIDE_PATHS = {
-    "alpha": ("desensitize", "alpha"), "segments": ("transcription", "segments"),
-    "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
-    "seed": ("montecarlo", "seed"),
-}
-
-
-def resolve(spec: ProblemSpec, overrides: Overrides, source: str,
-            blame: Callable[[str], tuple[str, str]] | None = None) -> ProblemSpec:
-    """The problem with the overrides applied and validated again. An override that is
-    refused is reported where `blame(key)` says it came from: (file, YAML path), by
-    default the command line's --<key>."""
-    blame = blame or (lambda key: ("command line", f"--{key}"))
-    data = spec.model_dump(mode="python")
-    changes = overrides.changes()
-    for key, value in changes.items():
-        section, name = _OVERRIDE_PATHS[key]
-        data[section][name] = value
-    try:
-        resolved = ProblemSpec.model_validate(data)
-    except ValidationError as error:
-        first = first_error(error)
-        location = tuple(first["loc"])
-        key = next((key for key, path in _OVERRIDE_PATHS.items()
-                    if location[:2] == path and key in changes), None)
-        where = blame(key) if key else (source, ".".join(map(str, location)))
-        raise InputError(*where, error_message(first)) from None
-    check_semantics(resolved, source)
-    return resolved
 
 
 @dataclass
@@ -112,28 +75,6 @@ class Outcome:
         return [s for s in self.solutions if not s.solved]
 
 
-def finer_mesh(spec: ProblemSpec) -> ProblemSpec:
-    """The problem on the mesh a mesh check compares with: degree + 2 (at most 60), or
-    twice the segments where the degree is at its limit."""
-    data = spec.model_dump(mode="python")
-    mesh = data["transcription"]
-    if mesh["degree"] + 2 <= 60:
-        mesh["degree"] += 2
-    else:
-        mesh["segments"] *= 2
-    return ProblemSpec.model_validate(data)
-
-
-def solution_key(spec: ProblemSpec) -> str:
-    """What a cached solution depends on: all but title, Monte-Carlo and the name."""
-    data = spec.model_dump(mode="json", exclude={"title", "montecarlo", "name"})
-    return run_key({"problem": data, "cdoc": __version__})
-
-
-def folder_key(spec: ProblemSpec) -> str:
-    return run_key({"problem": spec.model_dump(mode="json"), "cdoc": __version__})
-
-
 def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
               command: str = "sweep", with_montecarlo: bool = False,
               source: str | None = None, study: Study | None = None,
@@ -149,9 +90,9 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     study = study if study is not None else Study(spec, source)
     timings["build_s"] = time.perf_counter() - clock
     out = options.out if options.out is not None else options.results_root / spec.name
-    with claim_folder(out, folder_key(spec), options, reporter, solution_key(spec)) as folder:
-        outcome = _sweep_into(folder, study, options, reporter, command, with_montecarlo,
-                              started, timings)
+    with _claim(out, folder_key(spec), options, reporter, solution_key(spec)) as folder:
+        outcome = _sweep_steps(folder, study, options, reporter, command, with_montecarlo,
+                               started, timings)
         if then is not None:
             then(outcome)
         write_run_file(folder, spec, command, options, started, timings, finished=True,
@@ -160,85 +101,118 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     return outcome
 
 
-def _sweep_into(folder: ResultsFolder, study: Study, options: RunOptions, reporter: Reporter,
-                command: str, with_montecarlo: bool, started: datetime,
-                timings: dict) -> Outcome:
-    """The body of run_sweep, in a claimed folder: solve, replay, tables, figures."""
-    from .tables import (
-        montecarlo_frame,
-        montecarlo_summary,
-        sweep_frame,
-        trajectory_frame,
-        write_csv,
-    )
+def _claim(root: Path, key: str, options: RunOptions, reporter: Reporter,
+           solution: str | None = None) -> ResultsFolder:
+    return claim_folder(root, key, solution, options.force, options.allow_other_files,
+                        reporter.note)
+
+
+def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, reporter: Reporter,
+                 command: str, with_montecarlo: bool, started: datetime,
+                 timings: dict) -> Outcome:
+    """The body of run_sweep, in a claimed folder: its steps in order."""
+    write_run_file(folder, study.spec, command, options, started, timings, finished=False)
+    clock = time.perf_counter()
+    solutions = solve_alphas(study, folder, reporter)
+    timings["solve_s"] = time.perf_counter() - clock
+    refined = check_mesh(study, solutions, reporter) if options.mesh_check else None
+    outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
+    trajectory = write_sweep_tables(outcome, refined)
+    samples = draws = None
+    if with_montecarlo:
+        clock = time.perf_counter()
+        samples, draws = replay_draws(outcome, options, reporter)
+        timings["montecarlo_s"] = time.perf_counter() - clock
+    if options.plots:
+        clock = time.perf_counter()
+        draw_figures(outcome, trajectory, samples, draws)
+        timings["plots_s"] = time.perf_counter() - clock
+    return outcome
+
+
+def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> list[Solution]:
+    """The continuation over the file's alphas, cached in the folder; sweep.csv rewritten
+    after every alpha so a killed sweep keeps its rows."""
+    from .tables import sweep_frame, write_csv
 
     spec = study.spec
-    write_run_file(folder, spec, command, options, started, timings, finished=False)
-
-    clock = time.perf_counter()
-    solutions: list[Solution] = []
     alphas = sorted(set(spec.alphas))
     with reporter.progress(f"{spec.name}: solving {len(alphas)} alpha", len(alphas)) as advance, \
             _interrupt_between_solves() as interrupted:
         def solved_one(done: list[Solution]) -> None:
-            # Rewrite the table after every alpha: a killed sweep keeps its rows.
             write_csv(sweep_frame(study, done), folder.path("sweep.csv"))
             advance(1)
             if interrupted():
                 raise KeyboardInterrupt
 
         solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
-    timings["solve_s"] = time.perf_counter() - clock
-    refined, refined_study = None, None
-    if options.mesh_check:
-        refined_study = Study(finer_mesh(spec), study.source)
-        with reporter.progress(f"{spec.name}: mesh check, degree "
-                               f"{refined_study.spec.transcription.degree}",
-                               len(alphas)) as advance:
-            finer = refined_study.sweep(alphas, on_solution=lambda done: advance(1))
-        refined = {s.alpha: s for s in finer}
-    outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
     reused = [s.alpha for s in solutions if s.from_cache]
     if reused:
         reporter.note(f"{spec.name}: reused {len(reused)} cached alpha, solved "
                       f"{len(solutions) - len(reused)} (--force recomputes)")
-    write_csv(sweep_frame(study, solutions, refined, refined_study), folder.path("sweep.csv"))
-    trajectory = trajectory_frame(study, solutions)
+    return solutions
+
+
+def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
+               ) -> dict[float, Solution]:
+    """The same alphas on the finer mesh (degree + 2), for J_mesh_error, mu0_mesh_error."""
+    finer = study.on_mesh(study.mesh.finer())
+    alphas = [s.alpha for s in solutions]
+    with reporter.progress(f"{study.spec.name}: mesh check, {finer.mesh.describe()}",
+                           len(alphas)) as advance:
+        refined = finer.sweep(alphas, on_solution=lambda done: advance(1))
+    return {s.alpha: s for s in refined}
+
+
+def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
+    """sweep.csv and trajectory.csv; returns the trajectory table (for the figures)."""
+    from .tables import sweep_frame, trajectory_frame, write_csv
+
+    study, folder = outcome.study, outcome.folder
+    write_csv(sweep_frame(study, outcome.solutions, refined), folder.path("sweep.csv"))
+    trajectory = trajectory_frame(study, outcome.solutions)
     write_csv(trajectory, folder.path("trajectory.csv"))
     outcome.written += [folder.path("sweep.csv"), folder.path("trajectory.csv")]
+    return trajectory
 
-    samples_frame = None
-    if with_montecarlo:
-        clock = time.perf_counter()
-        mc = spec.montecarlo
-        draws = draw_parameters(spec, mc.samples, mc.seed)
-        solved = [s for s in solutions if s.solved]
-        total = len(solved) * (mc.samples + 1)
-        with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
-                               f"{len(solved)} alpha", total) as advance:
-            result = montecarlo(study, solutions, draws, options.jobs, advance,
-                                options.scheduler)
-        samples_frame = montecarlo_frame(study, result)
-        outcome.finals = result.x_final
-        outcome.failed_draws = result.failed_draws()
-        outcome.summary = montecarlo_summary(study, solutions, result)
-        write_csv(samples_frame, folder.path("montecarlo.csv"))
-        write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
-        outcome.written += [folder.path("montecarlo.csv"), folder.path("montecarlo_summary.csv")]
-        timings["montecarlo_s"] = time.perf_counter() - clock
 
-    if options.plots:
-        clock = time.perf_counter()
-        from .plots import plot_study
+def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
+    """Each solved control on the file's draws: montecarlo.csv and its summary. Returns
+    (the samples table, the draws)."""
+    from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
-        m = study.model
-        frame = trajectory.to_frame()
-        outcome.written += plot_study(folder.path, spec.display_title, m.states, m.controls,
-                                      m.parameters, frame, samples_frame, outcome.summary)
-        if with_montecarlo and outcome.finals:
-            outcome.written.append(_plot_draws(study, solutions, draws, frame, folder))
-        timings["plots_s"] = time.perf_counter() - clock
-    return outcome
+    study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
+    spec = study.spec
+    mc = spec.montecarlo
+    draws = draw_parameters(spec, mc.samples, mc.seed)
+    solved = [s for s in solutions if s.solved]
+    total = len(solved) * (mc.samples + 1)
+    with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
+                           f"{len(solved)} alpha", total) as advance:
+        result: MonteCarlo = montecarlo(study, solutions, draws, options.jobs, advance,
+                                        options.scheduler)
+    samples = montecarlo_frame(study, result)
+    outcome.finals = result.x_final
+    outcome.failed_draws = result.failed_draws()
+    outcome.summary = montecarlo_summary(study, solutions, result)
+    write_csv(samples, folder.path("montecarlo.csv"))
+    write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
+    outcome.written += [folder.path("montecarlo.csv"), folder.path("montecarlo_summary.csv")]
+    return samples, draws
+
+
+def draw_figures(outcome: Outcome, trajectory, samples, draws) -> None:
+    """The study's figures (and montecarlo_trajectories.png when there were draws)."""
+    from .plots import plot_study
+
+    study, folder = outcome.study, outcome.folder
+    problem = study.problem
+    frame = trajectory.to_frame()
+    outcome.written += plot_study(folder.path, problem.title, problem.states,
+                                  problem.controls, problem.parameters, frame, samples,
+                                  outcome.summary)
+    if draws is not None and outcome.finals:
+        outcome.written.append(_plot_draws(study, outcome.solutions, draws, frame, folder))
 
 
 def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
@@ -247,35 +221,34 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
     from .plots import plot_montecarlo_trajectories
     from .simulate import Replayer
 
-    replayer = Replayer(study.model, study.mesh, rtol=1e-8, atol=1e-10)  # for the eye
-    paths, t = {}, None
+    replayer = Replayer(study.problem, rtol=1e-8, atol=1e-10)  # for the eye
+    paths = {}
     for solution in solutions:
         if solution.solved:
             try:
-                t, x = replayer.trajectories(solution.U, draws[:, :count],
-                                             x_start=study.initial_state(solution))
+                t, x = replayer.trajectories(solution.control, draws[:, :count],
+                                             x_start=solution.x0)
             except FloatingPointError:  # a draw that blows up: drawn one by one, or left out
-                t, x = _trajectories_each(replayer, solution.U, draws[:, :count],
-                                          study.initial_state(solution))
-            paths[solution.alpha] = x
+                t, x = _trajectories_each(replayer, solution, draws[:, :count])
+            paths[solution.alpha] = (t, x)
     return plot_montecarlo_trajectories(folder.path("montecarlo_trajectories.png"),
-                                        study.spec.display_title, study.model.states, t,
-                                        paths, trajectory)
+                                        study.problem.title, study.problem.states, paths,
+                                        trajectory)
 
 
-def _trajectories_each(replayer, U, draws, x0):
+def _trajectories_each(replayer, solution: Solution, draws):
     """Replayed paths of the draws that replay; the others are left out of the figure."""
-    t, kept = None, []
+    kept = []
     for j in range(draws.shape[1]):
         try:
-            t, x = replayer.trajectories(U, draws[:, j:j + 1], x_start=x0)
+            t, x = replayer.trajectories(solution.control, draws[:, j:j + 1],
+                                         x_start=solution.x0)
             kept.append(x)
         except FloatingPointError:
             pass
-    if not kept:
-        t, x = replayer.trajectories(U, draws[:, :0], x_start=x0)
-        return t, x
-    return t, np.concatenate(kept, axis=1)
+    t = replayer.grid(solution.control)
+    n = len(solution.x0)
+    return t, np.concatenate(kept, axis=1) if kept else np.zeros((n, 0, t.size))
 
 
 @contextmanager
@@ -336,20 +309,6 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
     write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
 
 
-def method_variant(spec: ProblemSpec, method: str) -> ProblemSpec:
-    """The problem with another desensitization method; keys of other methods dropped."""
-    data = spec.model_dump(mode="python")
-    desensitize = data["desensitize"]
-    desensitize["method"] = method
-    if method == "costate":
-        desensitize["state_weights"] = None
-    if method != "sensitivity-matrix":
-        desensitize["perturbation_weights"] = {}
-    if method != "sensitivity-function":
-        desensitize["final_only"] = False
-    return ProblemSpec.model_validate(data)
-
-
 def compare_rows(outcome: Outcome) -> list[dict]:
     """compare.csv rows of one method's study (state count taken from the built problem)."""
     study, summary = outcome.study, outcome.summary
@@ -363,24 +322,13 @@ def compare_rows(outcome: Outcome) -> list[dict]:
                "J": solution.J, "J_std": spread["J_std"], "J_min": spread["J_min"],
                "J_max": spread["J_max"]}
         finals = outcome.finals.get(solution.alpha)
-        for i, state in enumerate(study.model.states):
-            row[f"{state}_final_std"] = (float(np.std(finals[i], ddof=1))
-                                         if finals is not None and finals.shape[1] > 1
+        for i, state in enumerate(study.problem.states):
+            values = finals[i][np.isfinite(finals[i])] if finals is not None else np.zeros(0)
+            row[f"{state}_final_std"] = (float(np.std(values, ddof=1)) if values.size > 1
                                          else float("nan"))
         row["status"] = solution.status
         rows.append(row)
     return rows
-
-
-def claim_folder(root: Path, key: str, options: RunOptions, reporter: Reporter,
-                 solution_key: str | None = None) -> ResultsFolder:
-    """Claim (and lock) an output folder for `key`, saying where another run's files went;
-    with `solution_key`, the folder also caches solved alphas."""
-    folder = ResultsFolder(Path(root), key, solution_key, options.force,
-                           options.allow_other_files, reporter.note).claim()
-    if folder.archived_to is not None:
-        reporter.note(f"earlier results of another run moved to {folder.archived_to}")
-    return folder
 
 
 def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
@@ -399,7 +347,7 @@ def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
     key = run_key({"batch": [folder_key(spec) for spec, _ in specs]})
     started = datetime.now(timezone.utc)
     outcomes = []
-    with claim_folder(root, key, options, reporter) as folder:
+    with _claim(root, key, options, reporter) as folder:
         for (spec, source), study in zip(specs, studies):
             problem_options = RunOptions(out=root / spec.name, jobs=options.jobs,
                                          force=options.force, plots=options.plots,
@@ -438,7 +386,7 @@ def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
     key = run_key({"compare": [folder_key(v) for v in variants]})
     started = datetime.now(timezone.utc)
     rows, outcomes = [], []
-    with claim_folder(root, key, options, reporter) as folder:
+    with _claim(root, key, options, reporter) as folder:
         for variant in variants:
             method_options = RunOptions(out=Path(root) / variant.desensitize.method,
                                         jobs=options.jobs, force=options.force,
@@ -471,7 +419,7 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
     started = datetime.now(timezone.utc)
     alphas = sorted(set(spec.alphas))
-    with claim_folder(root, key, options, reporter, solution_key(spec)) as folder:
+    with _claim(root, key, options, reporter, solution_key(spec)) as folder:
         with reporter.progress(f"{spec.name}: alpha sweep", len(alphas)) as advance:
             solutions = study.sweep(alphas, cache=folder, on_solution=lambda done: advance(1))
         bounds = bounds_from_sweep(solutions, points, bound)
@@ -511,7 +459,7 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
         solved = [s for s in outcome.solutions if s.solved]
         with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
             for solution in solved:
-                rows += check_costates(study, solution, check_times(study, times))
+                rows += check_costates(study, solution, check_times(solution, times))
                 advance(1)
         columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
                    "costate_name"]

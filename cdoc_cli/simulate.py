@@ -1,8 +1,9 @@
 """Replay an open-loop control on (perturbed) models with an accurate adaptive integrator.
 
-The control is the collocation polynomial itself: on each segment the degree d - 1
-Lagrange polynomial through its Radau-point values, with jumps allowed between segments.
-The integrator is restarted at every segment boundary, so it never steps across a jump.
+The control is a `ControlSignal`, the collocation polynomial itself: on each segment the
+degree d_k - 1 Lagrange polynomial through its Radau-point values, with jumps allowed
+between segments. The integrator is restarted at every breakpoint of the signal, so it
+never steps across a jump.
 Many draws are integrated together as one stacked system (one CasADi call per stage
 evaluates the dynamics of every draw).
 """
@@ -13,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collocation import Mesh
-from .model import Model
+from .control_signal import ControlSignal
+from .problem import Problem
 
 RTOL = 1e-11
 ATOL = 1e-12
@@ -32,61 +33,41 @@ class Replay:
 class Replayer:
     """Integrates x' = f(x, u(t), p, t) and the running cost under a fixed control."""
 
-    def __init__(self, model: Model, mesh: Mesh, rtol: float = RTOL, atol: float = ATOL):
-        self.model = model
-        self.mesh = mesh
+    def __init__(self, problem: Problem, rtol: float = RTOL, atol: float = ATOL):
+        self.problem = problem
         self.rtol, self.atol = rtol, atol
-        self.ode = model.ode_function()
-        self.phi = model.terminal_function()
+        self.ode = problem.ode_function()
+        self.phi = problem.terminal_function()
 
-    def run(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None,
+    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
             t_start: float | None = None) -> Replay:
-        """Replay the control with Radau values U (m, N d) for parameter columns P (l, S).
+        """Replay `control` for parameter columns P (l, S) up to the signal's tf.
 
         Starts from x_start (n,) or (n, S) at t_start (default: x(t0) at t0), so a
         replay from time t gives the cost-to-go from t.
         """
         P = self._columns(P)
-        y = self.integrate(U, P, x_start, t_start, self.mesh.tf)
+        y = self.integrate(control, P, x_start, t_start, control.tf)
         x_final, running = y[:-1], y[-1]
         phi = np.asarray(self.phi(x_final, P)).reshape(-1)
         return Replay(x_final=x_final, running=running, J=phi + running)
 
-    def integrate(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None,
-                  t_start: float | None, t_end: float) -> np.ndarray:
-        """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
-        model, mesh = self.model, self.mesh
-        P = self._columns(P)
-        samples = P.shape[1]
-        t_start = mesh.t0 if t_start is None else float(t_start)
-        x = model.x0 if x_start is None else np.asarray(x_start, dtype=float)
-        x = np.broadcast_to(x.reshape(model.n, -1), (model.n, samples)).copy()
-        y = np.vstack([x, np.zeros((1, samples))])
-        first = int(mesh.segment_of(np.array([t_start]))[0])
-        d = mesh.degree
-        for k in range(first, mesh.segments):
-            a, b = max(mesh.boundaries[k], t_start), min(mesh.boundaries[k + 1], t_end)
-            if b - a <= 0:
-                continue
-            y = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P)[:, :, -1]
-        return y
-
-    def run_each(self, U: np.ndarray, P: np.ndarray, x_start: np.ndarray | None = None
-                 ) -> tuple[Replay, np.ndarray]:
+    def run_each(self, control: ControlSignal, P: np.ndarray,
+                 x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
         """Like `run`, but a draw whose replay fails does not take the others with it:
         (replay with NaN for failed draws, a boolean mask of the draws that failed)."""
         P = self._columns(P)
         try:
-            return self.run(U, P, x_start), np.zeros(P.shape[1], dtype=bool)
+            return self.run(control, P, x_start), np.zeros(P.shape[1], dtype=bool)
         except (FloatingPointError, ValueError, OverflowError):
             pass
-        n, samples = self.model.n, P.shape[1]
+        n, samples = self.problem.n, P.shape[1]
         replay = Replay(x_final=np.full((n, samples), np.nan), running=np.full(samples, np.nan),
                         J=np.full(samples, np.nan))
         failed = np.zeros(samples, dtype=bool)
         for j in range(samples):
             try:
-                one = self.run(U, P[:, j:j + 1], x_start)
+                one = self.run(control, P[:, j:j + 1], x_start)
             except (FloatingPointError, ValueError, OverflowError):
                 failed[j] = True
                 continue
@@ -94,35 +75,62 @@ class Replayer:
                 one.x_final[:, 0], one.running[0], one.J[0]
         return replay, failed
 
-    def trajectories(self, U: np.ndarray, P: np.ndarray, per_segment: int = 10,
+    def integrate(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None,
+                  t_start: float | None, t_end: float) -> np.ndarray:
+        """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
+        problem, mesh = self.problem, control.mesh
+        P = self._columns(P)
+        samples = P.shape[1]
+        t_start = mesh.t0 if t_start is None else float(t_start)
+        x = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        x = np.broadcast_to(x.reshape(problem.n, -1), (problem.n, samples)).copy()
+        y = np.vstack([x, np.zeros((1, samples))])
+        first = int(mesh.segment_of(np.array([t_start]))[0])
+        for k in range(first, mesh.segments):
+            a, b = max(mesh.boundaries[k], t_start), min(mesh.boundaries[k + 1], t_end)
+            if b - a <= 0:
+                continue
+            y = self._segment(y, control, k, a, b, P)[:, :, -1]
+        return y
+
+    def trajectories(self, control: ControlSignal, P: np.ndarray, per_segment: int = 10,
                      x_start: np.ndarray | None = None):
         """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
-        mesh (`per_segment` points a segment and tf), from x_start (default x(t0))."""
-        model, mesh = self.model, self.mesh
+        signal's mesh (`per_segment` points a segment and tf), from x_start (default
+        x(t0))."""
+        problem, mesh = self.problem, control.mesh
         P = self._columns(P)
-        samples, d = P.shape[1], mesh.degree
-        x0 = model.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        samples = P.shape[1]
+        x0 = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         y = np.vstack([np.tile(x0.reshape(-1, 1), (1, samples)), np.zeros((1, samples))])
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         for k in range(mesh.segments):
             a, b = mesh.boundaries[k], mesh.boundaries[k + 1]
             grid = a + (b - a) * np.arange(1, per_segment + 1) / per_segment
-            path = self._segment(y, U[:, k * d:(k + 1) * d], k, a, b, P, grid)
+            path = self._segment(y, control, k, a, b, P, grid)
             pieces.append(path[:-1])
             times.append(grid)
             y = path[:, :, -1]
         return np.concatenate(times), np.concatenate(pieces, axis=2)
 
+    @staticmethod
+    def grid(control: ControlSignal, per_segment: int = 10) -> np.ndarray:
+        """The times `trajectories` returns: t0, then `per_segment` a segment up to its end."""
+        mesh = control.mesh
+        steps = np.arange(1, per_segment + 1) / per_segment
+        return np.concatenate([[mesh.t0]] + [a + (b - a) * steps for a, b in
+                                             zip(mesh.boundaries[:-1], mesh.boundaries[1:])])
+
     def _columns(self, P) -> np.ndarray:
         P = np.atleast_2d(np.asarray(P, dtype=float))
-        return P if P.shape[0] == self.model.l else P.reshape(self.model.l, -1)
+        return P if P.shape[0] == self.problem.l else P.reshape(self.problem.l, -1)
 
-    def _segment(self, y, values, k, a, b, P, t_eval=None):
+    def _segment(self, y, control: ControlSignal, k, a, b, P, t_eval=None):
         """[x; running cost] of every draw at t_eval (default: b only), (n + 1, S, T)."""
-        mesh, ode = self.mesh, self.ode
+        ode = self.ode
         shape = y.shape
-        start, width = mesh.boundaries[k], mesh.h[k]
-        basis = mesh.basis
+        values, _, start, width = control.segment(k)
+        basis = control.mesh.basis(k)
 
         def rhs(t, flat):
             state = flat.reshape(shape)

@@ -14,6 +14,8 @@ import math
 import re
 import types
 import typing
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -27,6 +29,7 @@ from pydantic import (
     field_validator,
 )
 
+from .desensitize import KEY_DEFAULTS, METHODS
 from .errors import InputError
 from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
 from .ipopt_options import check_option as check_ipopt_option
@@ -117,13 +120,10 @@ class ConstraintsSpec(_Strict):
     path: list[str] = Field(default_factory=list)
 
 
-METHODS = ("costate", "sensitivity-matrix", "sensitivity-function")
-
-
 class DesensitizeSpec(_Strict):
     # Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged):
-    # method, state_weights, perturbation_weights, final_only; see the README.
-    method: Literal["costate", "sensitivity-matrix", "sensitivity-function"] = "costate"
+    # method, state_weights, perturbation_weights, final_only; docs/problem-format.md.
+    method: Literal[tuple(METHODS)] = "costate"  # type: ignore[valid-type]
     weights: dict[str, Expression] = Field(default_factory=dict)
     state_weights: dict[str, Number] | None = None
     perturbation_weights: dict[str, Number] = Field(default_factory=dict)
@@ -351,13 +351,10 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
                 fail(f"desensitize.{key}.{name}", f"'{name}' is not a declared state")
             if value < 0:
                 fail(f"desensitize.{key}.{name}", "weights must be >= 0")
-    if desensitize.method == "costate" and desensitize.state_weights is not None:
-        fail("desensitize.state_weights", "only used with method sensitivity-matrix or "
-             "sensitivity-function")
-    if desensitize.method != "sensitivity-matrix" and desensitize.perturbation_weights:
-        fail("desensitize.perturbation_weights", "only used with method sensitivity-matrix")
-    if desensitize.method != "sensitivity-function" and desensitize.final_only:
-        fail("desensitize.final_only", "only used with method sensitivity-function")
+    for key, unused in KEY_DEFAULTS.items():
+        if getattr(desensitize, key) != unused and key not in METHODS[desensitize.method].keys:
+            takers = [name for name, method in METHODS.items() if key in method.keys]
+            fail(f"desensitize.{key}", f"only used with method {' or '.join(takers)}")
 
     for name, value in spec.solver.ipopt.items():
         refused = check_ipopt_option(name, value)
@@ -378,9 +375,7 @@ def nlp_size(spec: ProblemSpec) -> tuple[int, int]:
     """(states of the NLP per node, variables + constraints), estimated from the file alone,
     before anything is allocated."""
     n, m, l = len(spec.states), len(spec.controls), len(spec.parameters)
-    method = spec.desensitize.method
-    extra = {"costate": n + l, "sensitivity-matrix": (n + l) ** 2,
-             "sensitivity-function": n * l}[method]
+    extra = METHODS[spec.desensitize.method].extra_states(n, l)
     nz = n + extra
     t = spec.transcription
     points = t.segments * t.degree
@@ -504,3 +499,63 @@ def _check_columns(spec: ProblemSpec, fail) -> None:
             if name in TAKEN_COLUMNS or generated(name):
                 fail(f"{group}.{name}", f"'{name}' clashes with an output column of the same "
                      "name; choose another name")
+
+
+# -- the command line's changes to a file ---------------------------------------------------
+
+@dataclass
+class Overrides:
+    """Command-line (or run-configuration) changes to the problem file; None keeps the
+    file's value."""
+
+    alpha: list[float] | None = None
+    segments: int | None = None
+    degree: int | None = None
+    samples: int | None = None
+    seed: int | None = None
+
+    def changes(self) -> dict:
+        return {key: value for key, value in self.__dict__.items() if value is not None}
+
+
+OVERRIDE_PATHS = {
+    "alpha": ("desensitize", "alpha"), "segments": ("transcription", "segments"),
+    "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
+    "seed": ("montecarlo", "seed"),
+}
+
+
+def resolve(spec: ProblemSpec, overrides: Overrides, source: str,
+            blame: Callable[[str], tuple[str, str]] | None = None) -> ProblemSpec:
+    """The problem with the overrides applied and validated again. An override that is
+    refused is reported where `blame(key)` says it came from: (file, YAML path), by
+    default the command line's --<key>."""
+    blame = blame or (lambda key: ("command line", f"--{key}"))
+    data = spec.model_dump(mode="python")
+    changes = overrides.changes()
+    for key, value in changes.items():
+        section, name = OVERRIDE_PATHS[key]
+        data[section][name] = value
+    try:
+        resolved = ProblemSpec.model_validate(data)
+    except ValidationError as error:
+        first = first_error(error)
+        location = tuple(first["loc"])
+        key = next((key for key, path in OVERRIDE_PATHS.items()
+                    if location[:2] == path and key in changes), None)
+        where = blame(key) if key else (source, ".".join(map(str, location)))
+        raise InputError(*where, error_message(first)) from None
+    check_semantics(resolved, source)
+    return resolved
+
+
+def method_variant(spec: ProblemSpec, method: str) -> ProblemSpec:
+    """The problem with another desensitization method; keys the method does not take are
+    dropped (set to their unused defaults)."""
+    data = spec.model_dump(mode="python")
+    desensitize = data["desensitize"]
+    desensitize["method"] = method
+    for key, unused in KEY_DEFAULTS.items():
+        if key not in METHODS[method].keys:
+            desensitize[key] = dict(unused) if isinstance(unused, dict) else unused
+    return ProblemSpec.model_validate(data)

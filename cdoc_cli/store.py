@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from . import __version__
+from .collocation import Mesh
 from .errors import InputError
 from .transcribe import Solution
 
@@ -38,7 +40,7 @@ ARCHIVE = "archive"
 RUN_FILE = "run.yaml"
 MANIFEST = ".cdoc-manifest.json"
 LOCK = ".cdoc.lock"
-CACHE_MAGIC = b"cdoc-cache 1 "
+CACHE_MAGIC = b"cdoc-cache 2 "  # 2: each solution carries its mesh and dJ/dp
 HARMLESS = frozenset({".gitkeep"})  # a marker that keeps an empty folder in git
 
 # What the first release wrote before it kept a manifest: adopted in a folder whose
@@ -55,6 +57,31 @@ def run_key(resolved: dict) -> str:
     """A short stable hash of the resolved problem and options."""
     text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def solution_key(spec) -> str:
+    """What a cached solution depends on: the resolved problem but its title, Monte-Carlo
+    settings and name, and the cdoc version."""
+    data = spec.model_dump(mode="json", exclude={"title", "montecarlo", "name"})
+    return run_key({"problem": data, "cdoc": __version__})
+
+
+def folder_key(spec) -> str:
+    """What a results folder holds: the whole resolved problem, and the cdoc version."""
+    return run_key({"problem": spec.model_dump(mode="json"), "cdoc": __version__})
+
+
+def claim_folder(root: Path, key: str, solution_key: str | None = None, force: bool = False,
+                 allow_other_files: bool = False,
+                 note: Callable[[str], None] | None = None) -> ResultsFolder:
+    """Claim (and lock) an output folder for `key`, saying through `note` where another
+    run's files went; with `solution_key`, the folder also caches solved alphas."""
+    note = note or (lambda message: None)
+    folder = ResultsFolder(Path(root), key, solution_key, force, allow_other_files,
+                           note).claim()
+    if folder.archived_to is not None:
+        note(f"earlier results of another run moved to {folder.archived_to}")
+    return folder
 
 
 def _fsync(path: Path, directory: bool = False) -> None:
@@ -306,11 +333,13 @@ class ResultsFolder:
                     header[len(CACHE_MAGIC):].decode() != hashlib.sha256(payload).hexdigest():
                 raise ValueError("checksum does not match")
             with np.load(io.BytesIO(payload), allow_pickle=False) as data:
+                mesh = Mesh(data["breakpoints"], data["degrees"])
                 return Solution(
-                    alpha=float(data["alpha"]), status=str(data["status"]), Z=data["Z"],
-                    U=data["U"], J=float(data["J"]), J_s=float(data["J_s"]),
+                    alpha=float(data["alpha"]), status=str(data["status"]), mesh=mesh,
+                    Z=data["Z"], U=data["U"], J=float(data["J"]), J_s=float(data["J_s"]),
                     sensitivity=float(data["sensitivity"]),
                     iterations=int(data["iterations"]), solve_s=float(data["solve_s"]),
+                    n=int(data["n"]), mu0=data["mu0"],
                     return_status=str(data["return_status"]), message=str(data["message"]),
                     from_cache=True,
                     warm={"x": data["warm_x"], "lam_x": data["warm_lam_x"],
@@ -323,7 +352,9 @@ class ResultsFolder:
     def save_solution(self, solution: Solution) -> None:
         buffer = io.BytesIO()
         np.savez(buffer, alpha=solution.alpha, status=solution.status, Z=solution.Z,
-                 U=solution.U, J=solution.J, J_s=solution.J_s,
+                 U=solution.U, breakpoints=solution.mesh.boundaries,
+                 degrees=solution.mesh.degrees, n=solution.n, mu0=solution.mu0,
+                 J=solution.J, J_s=solution.J_s,
                  sensitivity=solution.sensitivity, iterations=solution.iterations,
                  solve_s=solution.solve_s, return_status=solution.return_status,
                  message=solution.message,

@@ -18,36 +18,57 @@ from functools import lru_cache
 import numpy as np
 
 from .collocation import Mesh
-from .desensitize import desensitize
+from .control_signal import ControlSignal
+from .desensitize import KEY_DEFAULTS, METHODS, desensitize
 from .errors import InputError
 from .fastreplay import choose_fast_replayer, probe_columns
-from .model import Model, build_model
+from .problem import Problem, build_problem
 from .simulate import Replayer
 from .spec import ProblemSpec
-from .transcribe import Solution, Transcription, check_ipopt_options
+from .transcribe import Solution, SolverOptions, Transcription, check_ipopt_options
 
 CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
 SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
+FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 
 Progress = Callable[[int], None]
 
 
+def method_settings(spec: ProblemSpec) -> dict:
+    """The desensitize keys the chosen method takes (see desensitize.METHODS)."""
+    return {key: getattr(spec.desensitize, key) for key in KEY_DEFAULTS}
+
+
+def solver_options(spec: ProblemSpec) -> SolverOptions:
+    return SolverOptions(tol=spec.solver.tol, max_iter=spec.solver.max_iter,
+                         ipopt=dict(spec.solver.ipopt))
+
+
+def file_mesh(spec: ProblemSpec) -> Mesh:
+    """The mesh the file asks for: `segments` equal intervals of degree `degree`."""
+    t = spec.transcription
+    return Mesh.uniform(spec.time.initial, spec.time.final, t.segments, t.degree)
+
+
 class Study:
-    """One problem on one mesh: the model, its desensitized problem and NLP, built once.
+    """One problem on one mesh: the problem, its desensitized form and NLP, built once.
 
     Refuses (InputError) IPOPT options that IPOPT rejects and expressions that are not
     finite at the initial guess, before anything is solved or written."""
 
-    def __init__(self, spec: ProblemSpec, source: str | None = None):
+    def __init__(self, spec: ProblemSpec, source: str | None = None, mesh: Mesh | None = None):
         if spec.solver.ipopt:
             refused = check_ipopt_options(spec.solver.ipopt)
             if refused:
                 raise InputError(source or spec.name, "solver.ipopt", refused)
         self.spec = spec
         self.source = source
-        self.model: Model = build_model(spec)
-        self.augmented = desensitize(self.model)
-        self.transcription = Transcription(self.augmented)
+        self.problem: Problem = build_problem(spec)
+        self.method = METHODS[spec.desensitize.method]
+        self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
+        self.solver = solver_options(spec)
+        self.transcription = Transcription(self.augmented, mesh or file_mesh(spec),
+                                           self.solver)
         problem = self.transcription.check_guess()
         if problem is not None:
             raise InputError(source or spec.name, *problem)
@@ -56,35 +77,38 @@ class Study:
     def mesh(self) -> Mesh:
         return self.transcription.mesh
 
-    def mu0(self, solution: Solution) -> np.ndarray:
-        """dJ/dp at p0: mu(t0) for C-DOC; for the other methods, which carry no co-state,
-        the central difference of the adaptive replay (step 1e-5 max(1, |p|))."""
-        if self.augmented.has_costates:
-            return self.transcription.mu0(solution)
-        p0 = self.model.p0
+    def on_mesh(self, mesh: Mesh) -> Study:
+        """The same problem transcribed on another mesh (nothing else is rebuilt)."""
+        other = object.__new__(Study)
+        other.__dict__.update(self.__dict__)
+        other.transcription = Transcription(self.augmented, mesh, self.solver)
+        return other
+
+    def sensitivity_of_cost(self, solution: Solution) -> np.ndarray:
+        """dJ/dp at p0, as the method obtains it: mu(t0) for C-DOC; for the methods without
+        co-states the central difference of the adaptive replay (step 1e-5 max(1, |p|))."""
+        problem = self.problem
+        if self.method.dJ_dp == "costates":
+            return solution.Z[2 * problem.n:, 0].copy()
+        p0 = problem.p0
         if not solution.solved:
             return np.full(p0.size, np.nan)
-        steps = 1e-5 * np.maximum(1.0, np.abs(p0))
+        steps = FD_STEP * np.maximum(1.0, np.abs(p0))
         columns = []
-        for q in range(self.model.l):
+        for q in range(problem.l):
             for sign in (1.0, -1.0):
                 p = p0.copy()
                 p[q] += sign * steps[q]
                 columns.append(p)
-        replay, _ = Replayer(self.model, self.mesh).run_each(solution.U, np.array(columns).T,
-                                                             self.initial_state(solution))
+        replay, _ = Replayer(problem).run_each(solution.control, np.array(columns).T,
+                                               solution.x0)
         J = replay.J
         return (J[0::2] - J[1::2]) / (2 * steps)
-
-    def initial_state(self, solution: Solution) -> np.ndarray:
-        """x(t0) of the solution: the file's value where fixed, the solved one where free
-        (a replay starts where the solution starts)."""
-        x0 = self.model.x0
-        return np.where(np.isnan(x0), solution.Z[:self.model.n, 0], x0)
 
     def sweep(self, alphas: Iterable[float], cache=None,
               on_solution: Callable[[list[Solution]], None] | None = None) -> list[Solution]:
         """Solve every alpha in increasing order with continuation; reuse cached ones.
+        Each solution's dJ/dp (`mu0`) is computed here, once.
 
         `cache` has load_solution(alpha) and save_solution(solution); `on_solution` is
         called with the solutions so far after each alpha.
@@ -93,9 +117,7 @@ class Study:
         for alpha in sorted(set(float(a) for a in alphas)):
             solution = cache.load_solution(alpha) if cache is not None else None
             if solution is None:
-                solution = self.transcription.solve(alpha, warm=previous)
-                if not solution.solved and previous is not None:
-                    solution = self.transcription.solve(alpha)  # retry cold once
+                solution = self.solve(alpha, warm=previous)
                 if cache is not None:
                     cache.save_solution(solution)
             if solution.solved:
@@ -104,6 +126,15 @@ class Study:
             if on_solution:
                 on_solution(solutions)
         return solutions
+
+    def solve(self, alpha: float, warm: Solution | None = None) -> Solution:
+        """One alpha, warm-started from `warm` (a failed warm start is retried cold once),
+        with its dJ/dp."""
+        solution = self.transcription.solve(alpha, warm=warm)
+        if not solution.solved and warm is not None:
+            solution = self.transcription.solve(alpha)  # retry cold once
+        solution.mu0 = self.sensitivity_of_cost(solution)
+        return solution
 
 
 def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
@@ -121,16 +152,8 @@ def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _model_and_mesh(spec_json: str) -> tuple[Model, Mesh]:
-    spec = ProblemSpec.model_validate(json.loads(spec_json))
-    model = build_model(spec)
-    t = spec.transcription
-    return model, Mesh(model.t0, model.tf, t.segments, t.degree)
-
-
-@lru_cache(maxsize=8)
-def _adaptive_replayer(spec_json: str) -> Replayer:
-    return Replayer(*_model_and_mesh(spec_json))
+def _problem(spec_json: str) -> Problem:
+    return build_problem(ProblemSpec.model_validate(json.loads(spec_json)))
 
 
 # "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
@@ -147,8 +170,8 @@ def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray) -> np.nd
     return status
 
 
-def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray, x0: np.ndarray,
-                 parent: int | None = None):
+def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.ndarray,
+                 x0: np.ndarray, parent: int | None = None):
     """Worker task: one alpha's control replayed from x0 at p0 and on every draw.
 
     Uses the fast replay validated on probe draws, or the adaptive one where that does not
@@ -159,17 +182,18 @@ def replay_alpha(spec_json: str, U: np.ndarray, draws: np.ndarray, x0: np.ndarra
     """
     if parent is not None:
         _end_with_parent(parent)
-    model, mesh = _model_and_mesh(spec_json)
-    fast = choose_fast_replayer(model, mesh, U, probe_columns(model.p0, draws), x_start=x0)
-    adaptive = _adaptive_replayer(spec_json)
+    problem = _problem(spec_json)
+    control = ControlSignal(Mesh.from_record(mesh_record), U)
+    fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
+    adaptive = Replayer(problem)
 
     def replay(P):
         if fast is not None:
             with np.errstate(all="ignore"):
-                return fast.run(U, P, x0), np.zeros(P.shape[1], dtype=bool)
-        return adaptive.run_each(U, P, x0)
+                return fast.run(control, P, x0), np.zeros(P.shape[1], dtype=bool)
+        return adaptive.run_each(control, P, x0)
 
-    nominal = replay(model.p0.reshape(-1, 1))[0].J
+    nominal = replay(problem.p0.reshape(-1, 1))[0].J
     parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
     J = np.concatenate([part.J for part, _ in parts])
     x_final = np.hstack([part.x_final for part, _ in parts])
@@ -244,7 +268,7 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     solved = [s for s in solutions if s.solved]
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
-    tasks = [(spec_json, s.U, draws, study.initial_state(s), parent) for s in solved]
+    tasks = [(spec_json, s.mesh.record(), s.U, draws, s.x0, parent) for s in solved]
     results = []
     if not local_pool and scheduler is None:
         for task in tasks:

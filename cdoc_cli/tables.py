@@ -49,22 +49,21 @@ def _cell(value):
 
 
 def sweep_frame(study: Study, solutions: list[Solution],
-                refined: dict[float, Solution] | None = None,
-                refined_study: Study | None = None) -> Table:
+                refined: dict[float, Solution] | None = None) -> Table:
     """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations,
     message; with `refined` (the same alphas on a finer mesh) also J_mesh_error and
     mu0_mesh_error, the differences to it (absolute for J, largest relative for mu0)."""
-    parameters = study.model.parameters
+    parameters = study.problem.parameters
     rows = []
     for solution in solutions:
         row = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
                "J_s": solution.J_s, "sensitivity": solution.sensitivity}
-        mu0 = study.mu0(solution)
+        mu0 = solution.mu0
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
                     "message": solution.message})
         if refined is not None:
-            row.update(_mesh_errors(solution, mu0, refined.get(solution.alpha), refined_study))
+            row.update(_mesh_errors(solution, refined.get(solution.alpha)))
         rows.append(row)
     columns = ["alpha", "status", "J", "J_s", "sensitivity",
                *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message"]
@@ -73,12 +72,10 @@ def sweep_frame(study: Study, solutions: list[Solution],
     return Table(columns, [[row[c] for c in columns] for row in rows])
 
 
-def _mesh_errors(solution: Solution, mu0: np.ndarray, finer: Solution | None,
-                 refined_study: Study) -> dict:
+def _mesh_errors(solution: Solution, finer: Solution | None) -> dict:
     if finer is None or not (solution.solved and finer.solved):
         return {"J_mesh_error": math.nan, "mu0_mesh_error": math.nan}
-    mu0_finer = refined_study.mu0(finer)
-    relative = np.abs(mu0 - mu0_finer) / np.maximum(np.abs(mu0_finer), 1e-300)
+    relative = np.abs(solution.mu0 - finer.mu0) / np.maximum(np.abs(finer.mu0), 1e-300)
     return {"J_mesh_error": abs(solution.J - finer.J),
             "mu0_mesh_error": float(np.max(relative)) if relative.size else math.nan}
 
@@ -88,21 +85,21 @@ def trajectory_frame(study: Study, solutions: list[Solution],
     """Long format on a fine grid through the collocation polynomials, solved alphas only:
     alpha, t, states, controls, the method's added states (lambda_<s>, mu_<q> for C-DOC),
     then `penalty`, the integrand of the sensitivity cost before alpha."""
-    model, transcription = study.model, study.transcription
-    t = transcription.mesh.fine_times(per_segment)
-    columns = ["alpha", "t", *model.states, *model.controls,
+    problem = study.problem
+    columns = ["alpha", "t", *problem.states, *problem.controls,
                *study.augmented.costate_names, "penalty"]
-    dynamics = study.augmented.dynamics_function().map(t.size)
-    P = np.tile(model.p0[:, None], (1, t.size))
+    dynamics = study.augmented.dynamics_function()
     frames = []
     for solution in solutions:
         if not solution.solved:
             continue
-        z = transcription.states_at(solution, t)
-        u = transcription.controls_at(solution, t)
-        penalty = np.asarray(dynamics(z, u, P, t[None, :])[2]).reshape(1, -1)
-        data = np.vstack([np.full(t.size, solution.alpha), t, z[:model.n], u, z[model.n:],
-                          penalty])
+        t = solution.mesh.fine_times(per_segment)  # each solution on its own grid
+        P = np.tile(problem.p0[:, None], (1, t.size))
+        z = solution.states_at(t)
+        u = solution.controls_at(t)
+        penalty = np.asarray(dynamics.map(t.size)(z, u, P, t[None, :])[2]).reshape(1, -1)
+        data = np.vstack([np.full(t.size, solution.alpha), t, z[:problem.n], u,
+                          z[problem.n:], penalty])
         frames.append(data.T)
     return Table(columns, np.vstack(frames) if frames else np.zeros((0, len(columns))))
 
@@ -112,17 +109,17 @@ def montecarlo_frame(study: Study, result: MonteCarlo):
     (`ok`, `nan_cost` or `diverged`; J is empty where the draw did not replay)."""
     import pandas as pd
 
-    model = study.model
+    problem = study.problem
     samples = result.draws.shape[1]
     frames = []
     for alpha in result.alphas:
         data = {"alpha": np.full(samples, alpha), "sample": np.arange(samples)}
-        data.update({q: result.draws[i] for i, q in enumerate(model.parameters)})
+        data.update({q: result.draws[i] for i, q in enumerate(problem.parameters)})
         data["J"] = result.J[alpha]
-        data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(model.states)})
+        data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(problem.states)})
         data["status"] = result.status[alpha]
         frames.append(pd.DataFrame(data))
-    columns = ["alpha", "sample", *model.parameters, "J", *[f"{s}_final" for s in model.states],
+    columns = ["alpha", "sample", *problem.parameters, "J", *[f"{s}_final" for s in problem.states],
                "status"]
     if not frames:
         return pd.DataFrame(columns=columns)
@@ -157,7 +154,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
                        J_p05=float(np.percentile(costs, 5)),
                        J_p95=float(np.percentile(costs, 95)))
         if costs is not None:
-            mu0 = study.mu0(solution)
+            mu0 = solution.mu0
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
             steps = result.substeps.get(solution.alpha)

@@ -1,9 +1,9 @@
-"""Desensitized problem + hp Radau mesh -> one IPOPT NLP, solved for any alpha.
+"""Desensitized problem + hp Radau mesh + solver options -> one IPOPT NLP, for any alpha.
 
 The NLP is built once per (problem, mesh) with alpha and the nominal parameters as NLP
 parameters, so a sweep re-solves the same object. Unknowns: the states z = [x, extra]
-(extra = lambda, mu for C-DOC) at the N d + 1 state nodes and the controls at the N d
-Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0),
+(extra = lambda, mu for C-DOC) at the sum(d_k) + 1 state nodes and the controls at the
+sum(d_k) Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0),
 x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
 mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
 alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
@@ -21,6 +21,7 @@ import casadi as cs
 import numpy as np
 
 from .collocation import Mesh
+from .control_signal import ControlSignal
 from .desensitize import Desensitized
 
 # IPOPT options for a solve started from a neighbouring alpha's primal-dual solution: a
@@ -32,6 +33,16 @@ WARM_START = {
     "ipopt.warm_start_mult_bound_push": 1e-9,
     "ipopt.warm_start_slack_bound_push": 1e-9,
 }
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT's tolerance and iteration limit, and the numerical pass-through options
+    (already checked against the allow-list)."""
+
+    tol: float = 1e-8
+    max_iter: int = 3000
+    ipopt: dict = field(default_factory=dict)
+
 
 IPOPT_STATUS = {
     "Solve_Succeeded": "solved",
@@ -90,17 +101,20 @@ def _quiet_stdout():
 
 @dataclass
 class Solution:
-    """One solved alpha: node values and what the sweep table reports."""
+    """One solved alpha on its own mesh: node values and what the sweep table reports."""
 
     alpha: float
     status: str
-    Z: np.ndarray  # (n + extra, N d + 1) states [x, extra] at the state nodes
-    U: np.ndarray  # (m, N d) controls at the Radau points
+    mesh: Mesh  # the solution's own time grid
+    Z: np.ndarray  # (n + extra, nodes) states [x, extra] at the state nodes
+    U: np.ndarray  # (m, points) controls at the Radau points
     J: float
     J_s: float
     sensitivity: float
     iterations: int
     solve_s: float
+    n: int = 0  # the original states are the first n rows of Z
+    mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # dJ/dp at p0, set once
     return_status: str = ""
     message: str = ""  # for a failed solve: where it went wrong
     from_cache: bool = False  # read back from the results folder, not solved in this run
@@ -110,121 +124,163 @@ class Solution:
     def solved(self) -> bool:
         return self.status == "solved"
 
+    @property
+    def control(self) -> ControlSignal:
+        """The open-loop control u(t): the collocation polynomial of U on this mesh."""
+        return ControlSignal(self.mesh, self.U)
+
+    @property
+    def x0(self) -> np.ndarray:
+        """x(t0): the fixed values where the problem fixes them (held exactly by IPOPT),
+        the solved ones where it leaves them free; every replay starts here."""
+        return self.Z[:self.n, 0].copy()
+
+    def states_at(self, t) -> np.ndarray:
+        """The augmented states [x, extra] at times t through the collocation polynomials."""
+        return self.mesh.state_values(self.Z, t)
+
+    def controls_at(self, t) -> np.ndarray:
+        return self.control(t)
+
 
 class Transcription:
-    """The collocation NLP of one augmented problem on one mesh."""
+    """The collocation NLP of one desensitized problem on one mesh."""
 
     MODES = ("penalty", "bound-sensitivity", "bound-cost")
 
-    def __init__(self, augmented: Desensitized, segments: int | None = None,
-                 degree: int | None = None, mode: str = "penalty"):
+    def __init__(self, augmented: Desensitized, mesh: Mesh,
+                 solver: SolverOptions | None = None, mode: str = "penalty"):
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}")
         self.mode = mode
-        model = augmented.model
-        spec = model.spec
         self.augmented = augmented
-        self.model = model
-        self.mesh = Mesh(model.t0, model.tf, segments or spec.transcription.segments,
-                         degree or spec.transcription.degree)
+        self.problem = augmented.problem
+        self.mesh = mesh
+        self.solver_options = solver or SolverOptions()
         self.nz = augmented.z.numel()
-        self.augmented_names = [*model.states, *augmented.costate_names]
+        self.augmented_names = [*self.problem.states, *augmented.costate_names]
         self._build()
         self._bounds()
 
     # -- construction -------------------------------------------------------------------
 
     def _build(self) -> None:
-        aug, model, mesh = self.augmented, self.model, self.mesh
-        n, l, nz, m = model.n, model.l, self.nz, model.m
-        nodes, points = mesh.node_count, mesh.collocation_count
-        Z = cs.SX.sym("Z", nz, nodes)
-        U = cs.SX.sym("U", m, points)
+        problem, mesh = self.problem, self.mesh
+        Z = cs.SX.sym("Z", self.nz, mesh.node_count)
+        U = cs.SX.sym("U", problem.m, mesh.collocation_count)
         alpha = cs.SX.sym("alpha")
-        P = cs.SX.sym("P", l)
-        times = cs.DM(mesh.collocation_times).T
-        dynamics = aug.dynamics_function().map(points)
-        z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
-        h = cs.DM(np.repeat(mesh.h, mesh.degree)).T
-        rows, cols, values = mesh.differentiation()
-        D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
-        defects = cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1)
-
-        weights = cs.DM(mesh.quadrature)
-        cost_running = cs.mtimes(running, weights)
-        sensitivity = cs.mtimes(penalty, weights)
-        z_final = Z[:, -1]
-        x_final = z_final[:n]
-        residual, terminal_penalty = aug.terminal_function()(z_final, P)
-        sensitivity = sensitivity + terminal_penalty
-        cost = model.terminal_function()(x_final, P) + cost_running
+        P = cs.SX.sym("P", problem.l)
+        defects, running, penalty = self._defects(Z, U, P)
+        cost, sensitivity, residual = self._objective_terms(Z, running, penalty, P)
         names = self.augmented_names
         constraints = [cs.vec(defects), residual]
         lower = [np.zeros(defects.numel() + residual.numel())]
         upper = [np.zeros(defects.numel() + residual.numel())]
         labels = [(f"collocation of {names[i]}'", t) for t in mesh.collocation_times
-                  for i in range(nz)]
-        labels += [(f"terminal condition of {name}", model.tf)
-                   for name in (names[n:] if residual.numel() else [])]
-        # alpha is the penalty weight, or the bound of the paper's Problems 1 and 2.
-        if self.mode == "penalty":
-            objective = cost + alpha * sensitivity
-        elif self.mode == "bound-sensitivity":  # Problem 1: min J s.t. J_c <= D
-            objective = cost
-            constraints.append(sensitivity / alpha - 1.0)  # relative: D spans decades
-            lower.append(np.full(1, -np.inf))
-            upper.append(np.zeros(1))
-            labels.append(("bound on the sensitivity J_c <= D", model.tf))
-        else:  # Problem 2: min J_c s.t. J <= J_bar
-            objective = sensitivity
-            constraints.append(cost - alpha)
-            lower.append(np.full(1, -np.inf))
-            upper.append(np.zeros(1))
-            labels.append(("bound on the cost J <= J_bar", model.tf))
-        spec_constraints = model.spec.constraints
-        for text, psi in zip(spec_constraints.terminal, model.terminal_constraints):
-            psi_function = cs.Function("psi", [model.x, model.p, model.t], [psi])
-            constraints.append(psi_function(x_final, P, model.tf))
-            lower.append(np.zeros(1))
-            upper.append(np.zeros(1))
-            labels.append((f"terminal constraint {text}", model.tf))
-        x_nodes = Z[:n, 1:]
-        for text, (g, low, high) in zip(spec_constraints.path, model.path_constraints):
-            g_function = cs.Function("g", [model.x, model.u, model.p, model.t], [g]).map(points)
-            constraints.append(cs.vec(g_function(x_nodes, U, cs.repmat(P, 1, points), times)))
-            lower.append(np.full(points, low))
-            upper.append(np.full(points, high))
-            labels += [(f"path constraint {text}", t) for t in mesh.collocation_times]
+                  for i in range(self.nz)]
+        labels += [(f"terminal condition of {name}", problem.tf)
+                   for name in (names[problem.n:] if residual.numel() else [])]
+        objective, bound = self._objective(cost, sensitivity, alpha)
+        for part in [bound, *self._user_constraints(Z, U, P)]:
+            if part is not None:
+                constraints.append(part[0])
+                lower.append(part[1])
+                upper.append(part[2])
+                labels += part[3]
         self.constraint_labels = labels
-        self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(nz)]
+        self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
                                 + [(c, t) for t in mesh.collocation_times
-                                   for c in model.controls])
+                                   for c in problem.controls])
 
         w = cs.veccat(Z, U)
         parameters = cs.vertcat(alpha, P)
+        g = cs.vertcat(*constraints)
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
-        self._constraint_function = cs.Function("g", [w, parameters], [cs.vertcat(*constraints)])
+        self._constraint_function = cs.Function("g", [w, parameters], [g])
         self.lbg = np.concatenate(lower)
         self.ubg = np.concatenate(upper)
         self.variable_count = w.numel()
         self.constraint_count = self.lbg.size
-        spec = model.spec.solver
+        options, user = self._ipopt_options()
+        nlp = {"x": w, "p": parameters, "f": objective, "g": g}
+        self._nlp = nlp
+        self._warm_options = {**options, **WARM_START, **user}
+        self._warm_solver = None  # built on the first warm-started solve
+        self.solver = cs.nlpsol("cdoc", "ipopt", nlp, options)
+
+    def _defects(self, Z, U, P):
+        """Collocation Z D^T - h f(Z, U) at the Radau points, and the running cost and
+        penalty integrands there."""
+        mesh, nz = self.mesh, self.nz
+        nodes, points = mesh.node_count, mesh.collocation_count
+        times = cs.DM(mesh.collocation_times).T
+        dynamics = self.augmented.dynamics_function().map(points)
+        z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
+        h = cs.DM(mesh.step_sizes()).T
+        rows, cols, values = mesh.differentiation()
+        D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
+        return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
+
+    def _objective_terms(self, Z, running, penalty, P):
+        """(J, J_c, the method's terminal residual): Radau quadrature of the integrands."""
+        weights = cs.DM(self.mesh.quadrature)
+        cost_running = cs.mtimes(running, weights)
+        sensitivity = cs.mtimes(penalty, weights)
+        z_final = Z[:, -1]
+        residual, terminal_penalty = self.augmented.terminal_function()(z_final, P)
+        sensitivity = sensitivity + terminal_penalty
+        cost = self.problem.terminal_function()(z_final[:self.problem.n], P) + cost_running
+        return cost, sensitivity, residual
+
+    def _objective(self, cost, sensitivity, alpha):
+        """The objective and, in the bound modes, the bound as a constraint part. alpha
+        is the penalty weight, or the bound of the paper's Problem 1 (J_c <= D) or 2."""
+        tf = self.problem.tf
+        if self.mode == "penalty":
+            return cost + alpha * sensitivity, None
+        if self.mode == "bound-sensitivity":  # Problem 1: min J s.t. J_c <= D
+            return cost, (sensitivity / alpha - 1.0, np.full(1, -np.inf), np.zeros(1),
+                          [("bound on the sensitivity J_c <= D", tf)])  # relative: D spans decades
+        return sensitivity, (cost - alpha, np.full(1, -np.inf), np.zeros(1),  # Problem 2
+                             [("bound on the cost J <= J_bar", tf)])
+
+    def _user_constraints(self, Z, U, P):
+        """The problem's terminal equalities and path inequalities, as constraint parts
+        (expression, lower, upper, labels)."""
+        problem, mesh = self.problem, self.mesh
+        points, tf = mesh.collocation_count, problem.tf
+        x_final = Z[:problem.n, -1]
+        parts = []
+        for constraint in problem.terminal_constraints:
+            psi = cs.Function("psi", [problem.x, problem.p, problem.t], [constraint.expression])
+            parts.append((psi(x_final, P, tf), np.zeros(1), np.zeros(1),
+                          [(f"terminal constraint {constraint.label}", tf)]))
+        times = cs.DM(mesh.collocation_times).T
+        x_nodes = Z[:problem.n, 1:]
+        for constraint in problem.path_constraints:
+            g = cs.Function("g", [problem.x, problem.u, problem.p, problem.t],
+                            [constraint.expression]).map(points)
+            parts.append((cs.vec(g(x_nodes, U, cs.repmat(P, 1, points), times)),
+                          np.full(points, constraint.lower), np.full(points, constraint.upper),
+                          [(f"path constraint {constraint.label}", t)
+                           for t in mesh.collocation_times]))
+        return parts
+
+    def _ipopt_options(self) -> tuple[dict, dict]:
+        """CasADi/IPOPT options for the cold solver, and the user's pass-through part."""
+        solver = self.solver_options
         options = {
-            "ipopt.tol": spec.tol,
-            "ipopt.max_iter": spec.max_iter,
+            "ipopt.tol": solver.tol,
+            "ipopt.max_iter": solver.max_iter,
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "print_time": False,
             "error_on_fail": False,
             "show_eval_warnings": False,
         }
-        user = {f"ipopt.{key}": value for key, value in spec.ipopt.items()}
+        user = {f"ipopt.{key}": value for key, value in solver.ipopt.items()}
         options.update(user)
-        nlp = {"x": w, "p": parameters, "f": objective, "g": cs.vertcat(*constraints)}
-        self._nlp = nlp
-        self._warm_options = {**options, **WARM_START, **user}
-        self._warm_solver = None  # built on the first warm-started solve
-        self.solver = cs.nlpsol("cdoc", "ipopt", nlp, options)
+        return options, user
 
     @property
     def warm_solver(self):
@@ -234,21 +290,21 @@ class Transcription:
         return self._warm_solver
 
     def _bounds(self) -> None:
-        model, mesh, spec = self.model, self.mesh, self.model.spec
+        problem, mesh = self.problem, self.mesh
+        n = problem.n
         lbz = np.full((self.nz, mesh.node_count), -np.inf)
         ubz = np.full((self.nz, mesh.node_count), np.inf)
-        _path_bounds(lbz, ubz, [spec.states[name] for name in model.states])
-        for i, name in enumerate(model.states):
-            state = spec.states[name]
-            if state.initial is not None:
-                lbz[i, 0] = ubz[i, 0] = state.initial
-            if state.final is not None:
-                lbz[i, -1] = ubz[i, -1] = state.final
+        lbz[:n, :] = problem.state_lower[:, None]
+        ubz[:n, :] = problem.state_upper[:, None]
+        for i in range(n):
+            if not np.isnan(problem.x0[i]):
+                lbz[i, 0] = ubz[i, 0] = problem.x0[i]
+            if not np.isnan(problem.xf[i]):
+                lbz[i, -1] = ubz[i, -1] = problem.xf[i]
         for index, value in self.augmented.initial_values.items():
-            lbz[model.n + index, 0] = ubz[model.n + index, 0] = value
-        lbu = np.full((model.m, mesh.collocation_count), -np.inf)
-        ubu = np.full((model.m, mesh.collocation_count), np.inf)
-        _path_bounds(lbu, ubu, [spec.controls[name] for name in model.controls])
+            lbz[n + index, 0] = ubz[n + index, 0] = value
+        lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
+        ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
         self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F")])
         self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F")])
 
@@ -256,33 +312,40 @@ class Transcription:
 
     def initial_guess(self) -> np.ndarray:
         """The user's guesses: linear in time for pairs, co-states zero."""
-        model, mesh, spec = self.model, self.mesh, self.model.spec
+        problem, mesh = self.problem, self.mesh
         Z = np.zeros((self.nz, mesh.node_count))
         fraction = (mesh.node_times - mesh.t0) / (mesh.tf - mesh.t0)
-        for i, name in enumerate(model.states):
-            Z[i] = _profile(_state_guess(spec.states[name]), fraction)
-        U = np.zeros((model.m, mesh.collocation_count))
+        for i, guess in enumerate(problem.state_guess):
+            Z[i] = _profile(guess, fraction)
+        U = np.zeros((problem.m, mesh.collocation_count))
         fraction_u = (mesh.collocation_times - mesh.t0) / (mesh.tf - mesh.t0)
-        for i, name in enumerate(model.controls):
-            control = spec.controls[name]
-            guess = control.guess if control.guess is not None else 0.0
-            U[i] = np.clip(_profile(guess, fraction_u), _or(control.lower, -np.inf),
-                           _or(control.upper, np.inf))
+        for i, guess in enumerate(problem.control_guess):
+            U[i] = np.clip(_profile(guess, fraction_u), problem.control_lower[i],
+                           problem.control_upper[i])
+        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
+
+    def start_from(self, solution: Solution) -> np.ndarray:
+        """A primal starting point from a solution on any mesh, interpolated onto this one."""
+        if solution.mesh == self.mesh:
+            return np.concatenate([solution.Z.ravel(order="F"), solution.U.ravel(order="F")])
+        Z, U = solution.mesh.interpolate(solution.Z, solution.U, self.mesh)
         return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
 
     def solve(self, alpha: float, warm: Solution | None = None,
               parameters: np.ndarray | None = None, start: np.ndarray | None = None
               ) -> Solution:
         """Solve at one alpha (or bound), from the user's guess, from the primal point
-        `start`, or warm-started (primal and dual) from the solution `warm`."""
-        p0 = self.model.p0 if parameters is None else np.asarray(parameters, dtype=float)
+        `start`, or warm-started (primal and dual) from the solution `warm` on this mesh."""
+        p0 = self.problem.p0 if parameters is None else np.asarray(parameters, dtype=float)
         par = np.concatenate([[alpha], p0])
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
         solver = self.solver
-        if warm is not None and warm.warm:
+        if warm is not None and warm.warm and warm.mesh == self.mesh:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
             solver = self.warm_solver
+        elif warm is not None:
+            arguments["x0"] = self.start_from(warm)
         else:
             arguments["x0"] = self.initial_guess() if start is None else start
         clock = time.perf_counter()
@@ -300,9 +363,10 @@ class Transcription:
             status = "nan_or_inf"
         Z, U = self._split(w)
         message = "" if status == "solved" else self.diagnose(w, par)
-        return Solution(alpha=float(alpha), status=status, Z=Z, U=U, J=cost, J_s=objective,
-                        sensitivity=sensitivity, iterations=int(stats.get("iter_count", 0)),
-                        solve_s=elapsed, return_status=return_status, message=message,
+        return Solution(alpha=float(alpha), status=status, mesh=self.mesh, Z=Z, U=U, J=cost,
+                        J_s=objective, sensitivity=sensitivity,
+                        iterations=int(stats.get("iter_count", 0)), solve_s=elapsed,
+                        n=self.problem.n, return_status=return_status, message=message,
                         # CasADi DMs, handed back to IPOPT as they are by the next solve
                         warm={"x": result["x"], "lam_x": result["lam_x"],
                               "lam_g": result["lam_g"]})
@@ -311,7 +375,7 @@ class Transcription:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
         count = self.nz * self.mesh.node_count
         Z = w[:count].reshape((self.nz, self.mesh.node_count), order="F")
-        U = w[count:].reshape((self.model.m, self.mesh.collocation_count), order="F")
+        U = w[count:].reshape((self.problem.m, self.mesh.collocation_count), order="F")
         return Z, U
 
     def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:
@@ -320,7 +384,7 @@ class Transcription:
         g = np.asarray(self._constraint_function(w, par)).ravel()
         violation = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
         violation[~np.isfinite(g)] = np.inf
-        if violation.size and violation.max() > 10 * self.model.spec.solver.tol:
+        if violation.size and violation.max() > 10 * self.solver_options.tol:
             index = int(np.argmax(violation))
             label, t = self.constraint_labels[index]
             hints.append(f"largest violation {violation[index]:.3g}: {label} at t = {t:.4g}")
@@ -335,18 +399,18 @@ class Transcription:
 
     def check_guess(self) -> tuple[str, str] | None:
         """(YAML path, message) of the first expression that is not finite at the guess."""
-        model, mesh = self.model, self.mesh
+        problem, mesh = self.problem, self.mesh
         guess = self.initial_guess()
         Z, U = self._split(guess)
-        X, times = Z[:model.n, 1:], mesh.collocation_times
-        P = np.tile(model.p0[:, None], (1, times.size))
-        arguments = [model.x, model.u, model.p, model.t]
-        checks = [(f"dynamics.{s}", model.f[i]) for i, s in enumerate(model.states)]
-        checks.append(("cost.running", model.running))
-        checks += [(f"desensitize.weights.{q}", model.weights[i])
-                   for i, q in enumerate(model.parameters)]
-        checks += [(f"constraints.path[{i}]", g) for i, (g, _, _) in
-                   enumerate(model.path_constraints)]
+        X, times = Z[:problem.n, 1:], mesh.collocation_times
+        P = np.tile(problem.p0[:, None], (1, times.size))
+        arguments = [problem.x, problem.u, problem.p, problem.t]
+        checks = [(f"dynamics.{s}", problem.f[i]) for i, s in enumerate(problem.states)]
+        checks.append(("cost.running", problem.running))
+        checks += [(f"desensitize.weights.{q}", problem.weights[i])
+                   for i, q in enumerate(problem.parameters)]
+        checks += [(f"constraints.path[{i}]", c.expression) for i, c in
+                   enumerate(problem.path_constraints)]
         for path, expression in checks:
             function = cs.Function("check", arguments, [expression]).map(times.size)
             values = np.asarray(function(X, U, P, times)).ravel()
@@ -354,59 +418,16 @@ class Transcription:
             if bad.size:
                 j = int(bad[0])
                 where = ", ".join([f"t = {times[j]:.4g}"]
-                                  + [f"{s} = {X[i, j]:.4g}" for i, s in enumerate(model.states)]
+                                  + [f"{s} = {X[i, j]:.4g}"
+                                     for i, s in enumerate(problem.states)]
                                   + [f"{c} = {U[i, j]:.4g}" for i, c in
-                                     enumerate(model.controls)])
+                                     enumerate(problem.controls)])
                 return path, f"evaluates to {values[j]} at the initial guess ({where}); " \
                     "change the guess or the expression"
-        terminal = cs.Function("phi", [model.x, model.p], [cs.substitute(model.terminal, model.t,
-                                                                          model.tf)])
-        value = float(terminal(Z[:model.n, -1], model.p0))
+        value = float(problem.terminal_function()(Z[:problem.n, -1], problem.p0))
         if not np.isfinite(value):
             return "cost.terminal", f"evaluates to {value} at the initial guess"
         return None
-
-    # -- reading solutions back ---------------------------------------------------------
-
-    def mu0(self, solution: Solution) -> np.ndarray:
-        """mu(t0), the sensitivity dJ/dp of the cost to a constant change of p (C-DOC)."""
-        if not self.augmented.has_costates:
-            raise ValueError(f"method {self.augmented.method} has no co-states")
-        n = self.model.n
-        return solution.Z[2 * n:, 0]
-
-    def states_at(self, solution: Solution, t) -> np.ndarray:
-        """Augmented states [x, lambda, mu] at times t through the collocation polynomials."""
-        return self.mesh.state_values(solution.Z, t)
-
-    def controls_at(self, solution: Solution, t) -> np.ndarray:
-        """Controls at times t through the segments' control polynomials."""
-        return self.mesh.control_values(solution.U, t)
-
-
-def _path_bounds(lower: np.ndarray, upper: np.ndarray, entries) -> None:
-    """Fill rows of bound arrays with each entry's lower and upper bounds, where given."""
-    for i, entry in enumerate(entries):
-        if entry.lower is not None:
-            lower[i, :] = entry.lower
-        if entry.upper is not None:
-            upper[i, :] = entry.upper
-
-
-def _or(value, default):
-    return default if value is None else value
-
-
-def _state_guess(state) -> float | tuple[float, float]:
-    if state.guess is not None:
-        return state.guess
-    if state.initial is not None and state.final is not None:
-        return (state.initial, state.final)
-    if state.initial is not None:
-        return state.initial
-    if state.final is not None:
-        return state.final
-    return 0.0
 
 
 def _profile(guess, fraction: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .control_signal import ControlSignal
 from .simulate import Replayer
 from .study import Study
 from .transcribe import Solution
@@ -17,9 +18,9 @@ from .transcribe import Solution
 STEP = 1e-5
 
 
-def check_times(study: Study, count: int) -> np.ndarray:
-    """`count` times spread evenly over [t0, tf)."""
-    mesh = study.mesh
+def check_times(solution: Solution, count: int) -> np.ndarray:
+    """`count` times spread evenly over [t0, tf) of the solution's own grid."""
+    mesh = solution.mesh
     return mesh.t0 + (mesh.tf - mesh.t0) * np.arange(count) / count
 
 
@@ -33,20 +34,20 @@ def relative_error(estimate: float, reference: float, floor: float) -> float:
 def check_costates(study: Study, solution: Solution, times: np.ndarray,
                    replayer: Replayer | None = None) -> list[dict]:
     """Rows `alpha, t, name, costate, finite_difference, rel_error` for every t and name."""
-    model = study.model
-    replayer = replayer or Replayer(model, study.mesh)
-    n, l = model.n, model.l
-    p0 = model.p0
-    names = [*model.parameters, *model.states]
-    costate_names = [*(f"mu_{q}" for q in model.parameters),
-                     *(f"lambda_{s}" for s in model.states)]
+    problem = study.problem
+    replayer = replayer or Replayer(problem)
+    control = solution.control
+    n, l = problem.n, problem.l
+    p0 = problem.p0
+    names = [*problem.parameters, *problem.states]
+    costate_names = [*(f"mu_{q}" for q in problem.parameters),
+                     *(f"lambda_{s}" for s in problem.states)]
     rows = []
     for t in times:
-        z = study.transcription.states_at(solution, t)[:, 0]
+        z = solution.states_at(t)[:, 0]
         costates = np.concatenate([z[2 * n:], z[n:2 * n]])
-        x0 = study.initial_state(solution)
         try:
-            x_t = replayer.integrate(solution.U, p0[:, None], x0, None, t)[:n, 0]
+            x_t = replayer.integrate(control, p0[:, None], solution.x0, None, t)[:n, 0]
         except FloatingPointError:  # the nominal replay itself fails: nothing to compare
             x_t = np.full(n, np.nan)
         columns_x, columns_p, steps = [], [], []
@@ -62,7 +63,7 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
                     x[index - l] += sign * step
                 columns_p.append(p)
                 columns_x.append(x)
-        replay = _replay_each(replayer, solution.U, np.array(columns_p).T,
+        replay = _replay_each(replayer, control, np.array(columns_p).T,
                               np.array(columns_x).T, t)
         for index, name in enumerate(names):
             difference = (replay[2 * index] - replay[2 * index + 1]) / (2 * steps[index])
@@ -74,16 +75,16 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
     return rows
 
 
-def _replay_each(replayer: Replayer, U, P, X, t) -> np.ndarray:
+def _replay_each(replayer: Replayer, control: ControlSignal, P, X, t) -> np.ndarray:
     """Costs-to-go J from (X[:, j], t) under P[:, j]; NaN where a replay fails."""
     try:
-        return replayer.run(U, P, X, t).J
+        return replayer.run(control, P, X, t).J
     except FloatingPointError:
         J = np.full(P.shape[1], np.nan)
         for j in range(P.shape[1]):
             if np.all(np.isfinite(X[:, j])):
                 try:
-                    J[j] = replayer.run(U, P[:, j:j + 1], X[:, j:j + 1], t).J[0]
+                    J[j] = replayer.run(control, P[:, j:j + 1], X[:, j:j + 1], t).J[0]
                 except FloatingPointError:
                     pass
         return J

@@ -18,8 +18,7 @@ LQR = PAPER[1:]
 @cache
 def study(name: str, segments: int | None = None, degree: int | None = None):
     """The problem's Study, optionally on another mesh (cached per session)."""
-    from cdoc_cli.runs import Overrides, resolve
-    from cdoc_cli.spec import load_spec
+    from cdoc_cli.spec import Overrides, load_spec, resolve
     from cdoc_cli.study import Study
 
     path = PROBLEMS / f"{name}.yaml"

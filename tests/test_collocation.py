@@ -56,7 +56,7 @@ def test_differentiation_matrix_rows_sum_to_zero():
 
 
 def test_mesh_evaluates_piecewise_polynomials_exactly():
-    mesh = Mesh(0.0, 2.0, 4, 3)
+    mesh = Mesh.uniform(0.0, 2.0, 4, 3)
     cubic = lambda t: 1 - t + 0.5 * t**2 - 0.25 * t**3  # noqa: E731
     nodes = cubic(mesh.node_times)[None, :]
     t = np.linspace(0, 2, 37)

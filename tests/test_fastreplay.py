@@ -14,14 +14,14 @@ from cdoc_cli.study import Study, draw_parameters, montecarlo
 def test_fast_replay_agrees_with_adaptive_replay(name):
     s = study(name)
     draws = draw_parameters(s.spec, 30, 11)
-    adaptive = Replayer(s.model, s.mesh)
+    adaptive = Replayer(s.problem)
     for solution in sweep(name):
-        fast = choose_fast_replayer(s.model, s.mesh, solution.U,
-                                    probe_columns(s.model.p0, draws))
+        fast = choose_fast_replayer(s.problem, solution.control,
+                                    probe_columns(s.problem.p0, draws))
         assert fast is not None
-        replay = fast.run(solution.U, draws)
+        replay = fast.run(solution.control, draws)
         J, x_final = replay.J, replay.x_final
-        reference = adaptive.run(solution.U, draws)
+        reference = adaptive.run(solution.control, draws)
         scale = np.maximum(1.0, np.abs(reference.J))
         assert np.all(np.abs(J - reference.J) <= 1e-9 * scale), (name, solution.alpha)
         assert x_final == pytest.approx(reference.x_final, rel=1e-8, abs=1e-9)
@@ -31,10 +31,10 @@ def test_the_order_of_the_fast_replay_is_twelve():
     # Halving the step divides the error by about 2^12 while it is above round-off.
     s = study("lqr_a_stable")
     solution = sweep("lqr_a_stable")[1]
-    P = s.model.p0.reshape(-1, 1) * np.array([[0.8, 1.2]])
-    reference = Replayer(s.model, s.mesh).run(solution.U, P).J
-    errors = [np.max(np.abs(FastReplayer(s.model, s.mesh, k).run(solution.U, P).J - reference))
-              for k in (1, 2)]
+    P = s.problem.p0.reshape(-1, 1) * np.array([[0.8, 1.2]])
+    reference = Replayer(s.problem).run(solution.control, P).J
+    errors = [np.max(np.abs(FastReplayer(s.problem, s.mesh, k).run(solution.control, P).J
+                            - reference)) for k in (1, 2)]
     assert errors[0] > 1e-9
     assert 2**10 < errors[0] / errors[1] < 2**14
 
@@ -57,5 +57,5 @@ def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     draws = draw_parameters(spec, 8, 0)
     result = montecarlo(s, solutions, draws)
     assert result.substeps[0.0] is None  # explicit steps cannot reach 1e-10 here
-    reference = Replayer(s.model, s.mesh).run(solutions[0].U, draws).J
+    reference = Replayer(s.problem).run(solutions[0].control, draws).J
     assert result.J[0.0] == pytest.approx(reference, rel=1e-12)

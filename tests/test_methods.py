@@ -8,8 +8,7 @@ from conftest import LQR, PAPER, PROBLEMS, lqr_coefficients, riccati_cost, study
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli.frontier import bounds_from_sweep, solve_frontier
-from cdoc_cli.runs import method_variant
-from cdoc_cli.spec import load_spec
+from cdoc_cli.spec import load_spec, method_variant
 from cdoc_cli.study import Study, draw_parameters, montecarlo
 
 METHODS = [("costate", {}), ("sensitivity-matrix", {}), ("sensitivity-function", {}),
@@ -50,8 +49,8 @@ def test_transition_matrix_carries_the_costates():
         a = matrix.sweep([alpha])[0]
         b = costate.transcription.solve(alpha)
         names = matrix.augmented.costate_names
-        za = matrix.transcription.states_at(a, t)[2:]
-        zb = costate.transcription.states_at(b, t)
+        za = a.states_at(t)[2:]
+        zb = b.states_at(t)
         assert za[names.index("Phi_x1_p")] == pytest.approx(-zb[4], abs=1e-6)
         assert za[names.index("Phi_x1_x2")] == pytest.approx(-zb[3], abs=1e-6)
         assert za[names.index("Phi_p_p")] == pytest.approx(1.0, abs=1e-9)
@@ -82,7 +81,7 @@ def test_compare_reports_state_counts_from_the_built_problems(cli, tmp_path):
         states = frame.groupby("method")["states"].first().to_dict()
         assert states == {"costate": 2 * (n + l), "sensitivity-matrix": (n + l) ** 2 + n + l,
                           "sensitivity-function": n + n * l}
-        assert {f"{s}_final_std" for s in study(name).model.states} <= set(frame.columns)
+        assert {f"{s}_final_std" for s in study(name).problem.states} <= set(frame.columns)
         assert len(frame) == 6 and (frame.status == "solved").all()
         assert (tmp_path / name / "compare.png").stat().st_size > 10_000
         # alpha = 0 is the same plain optimum for every method

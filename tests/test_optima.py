@@ -33,17 +33,16 @@ def test_zermelo_alpha_zero_reproduces_linear_tangent_law():
     # ... and between them through the degree d-1 polynomial (extrapolated to each
     # segment's start, hence looser; the heading spans 2.7 rad).
     t = np.linspace(0, 1, 201)
-    u = s.transcription.controls_at(solution, t)[0]
+    u = solution.controls_at(t)[0]
     assert u == pytest.approx(np.arctan(10.0 * (0.5 - t)), abs=1e-3)
 
 
 def test_zermelo_costates_are_the_pontryagin_ones():
     # lambda1 = -1, lambda2 = -p (1/2 - t) ... up to the multiplier of x2(tf) = 0: the
     # paper's lambda(tf) = dphi/dx gives lambda2(tf) = 0, so lambda2 = -p (1 - t) here.
-    s = study("zermelo")
     solution = sweep("zermelo")[0]
     t = np.linspace(0, 1, 51)
-    z = s.transcription.states_at(solution, t)
+    z = solution.states_at(t)
     assert z[2] == pytest.approx(-1.0, abs=1e-9)
     assert z[3] == pytest.approx(-10.0 * (1 - t), abs=1e-8)
 
@@ -68,8 +67,8 @@ def test_lqr_stationarity_u_equals_minus_b_lambda_over_R2(name):
     a, b = lqr_coefficients(name)
     solution = sweep(name)[0]
     t = s.mesh.collocation_times
-    u = s.transcription.controls_at(solution, t)[0]
-    lam = s.transcription.states_at(solution, t)[1]
+    u = solution.controls_at(t)[0]
+    lam = solution.states_at(t)[1]
     assert u == pytest.approx(-b * lam / s.spec.constants["R2"], abs=1e-6)
 
 

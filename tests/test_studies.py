@@ -26,7 +26,7 @@ def test_zermelo_spread_is_mu0_times_spread_of_p(replays):
     std_p = np.std(mc.draws[0], ddof=1)
     for solution in solutions:
         costs = mc.J[solution.alpha]
-        mu0 = s.transcription.mu0(solution)[0]
+        mu0 = solution.mu0[0]
         assert np.std(costs, ddof=1) == pytest.approx(abs(mu0) * std_p, rel=1e-3)
         assert mc.J_replay_nominal[solution.alpha] == pytest.approx(solution.J, abs=1e-6)
 

@@ -34,10 +34,10 @@ def test_check_passes_on_every_paper_problem(cli, tmp_path, name):
     assert (frame.rel_error < 1e-3).all()
 
 
-def _wrong_augment(model):
+def _wrong_augment(problem, method, settings=None):
     """The C-DOC problem with the mu equation off by 2 %."""
-    right = augment(model)
-    n = model.n
+    right = augment(problem)
+    n = problem.n
     right.extra_dot = cs.vertcat(right.extra_dot[:n], 1.02 * right.extra_dot[n:])
     return right
 

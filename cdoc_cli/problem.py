@@ -1,0 +1,163 @@
+"""The optimal control problem with uncertain parameters, explicit: what the numerics need.
+
+x' = f(x, u, p, t) on [t0, tf], J = phi(x(tf), p, tf) + integral of L(x, u, p, t) dt, with
+bounds, fixed initial and final values, guesses, labelled constraints, the nominal
+parameters p0 and the desensitization weights w(t). `build_problem` makes it once from
+a validated spec; nothing below this module (desensitize, transcribe, simulate,
+fastreplay, verify) reads the spec. How the problem is discretised is not its business.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import casadi as cs
+import numpy as np
+
+from .expr import split_relation, to_casadi
+
+if TYPE_CHECKING:
+    from .spec import ProblemSpec
+
+Guess = float | tuple[float, float]  # a constant, or linear in time from start to end
+
+
+@dataclass(frozen=True)
+class TerminalConstraint:
+    """psi(x(tf), p, tf) = 0; `label` is the relation as the user wrote it."""
+
+    label: str
+    expression: cs.SX
+
+
+@dataclass(frozen=True)
+class PathConstraint:
+    """lower <= g(x, u, p, t) <= upper along the path."""
+
+    label: str
+    expression: cs.SX
+    lower: float
+    upper: float
+
+
+@dataclass
+class Problem:
+    """The original problem; p enters as the nominal p0 (the uncertain parameters)."""
+
+    name: str
+    title: str
+    states: list[str]
+    controls: list[str]
+    parameters: list[str]
+    x: cs.SX
+    u: cs.SX
+    p: cs.SX
+    t: cs.SX
+    f: cs.SX
+    running: cs.SX
+    terminal: cs.SX  # phi, in x (final values), p and t (= tf)
+    weights: cs.SX  # w_q(t), the diagonal of Q(t) before alpha
+    t0: float
+    tf: float
+    p0: np.ndarray
+    x0: np.ndarray  # fixed initial values, NaN where x(t0) is free
+    xf: np.ndarray  # fixed final values, NaN where x(tf) is free
+    state_lower: np.ndarray  # path bounds, -inf / inf where none
+    state_upper: np.ndarray
+    control_lower: np.ndarray
+    control_upper: np.ndarray
+    state_guess: list[Guess]
+    control_guess: list[Guess]
+    terminal_constraints: list[TerminalConstraint] = field(default_factory=list)
+    path_constraints: list[PathConstraint] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    @property
+    def m(self) -> int:
+        return len(self.controls)
+
+    @property
+    def l(self) -> int:  # noqa: E743 - the paper's parameter count
+        return len(self.parameters)
+
+    def ode_function(self) -> cs.Function:
+        """(x, u, p, t) -> (f, L): what a replay integrates."""
+        return cs.Function("ode", [self.x, self.u, self.p, self.t], [self.f, self.running],
+                           ["x", "u", "p", "t"], ["xdot", "L"])
+
+    def terminal_function(self) -> cs.Function:
+        """(x(tf), p) -> phi."""
+        return cs.Function("phi", [self.x, self.p], [cs.substitute(self.terminal, self.t,
+                                                                    self.tf)], ["x", "p"],
+                           ["phi"])
+
+
+def _value(number) -> float:
+    return np.nan if number is None else float(number)
+
+
+def _bound(number, default: float) -> float:
+    return default if number is None else float(number)
+
+
+def _state_guess(state) -> Guess:
+    if state.guess is not None:
+        return state.guess
+    if state.initial is not None and state.final is not None:
+        return (state.initial, state.final)
+    if state.initial is not None:
+        return state.initial
+    if state.final is not None:
+        return state.final
+    return 0.0
+
+
+def build_problem(spec: ProblemSpec) -> Problem:
+    """Turn a validated spec into the explicit problem (CasADi symbols and numbers)."""
+    states, controls, parameters = list(spec.states), list(spec.controls), list(spec.parameters)
+    x = cs.vertcat(*[cs.SX.sym(name) for name in states])
+    u = cs.vertcat(*[cs.SX.sym(name) for name in controls])
+    p = cs.vertcat(*[cs.SX.sym(name) for name in parameters])
+    t = cs.SX.sym("t")
+    symbols = {name: x[i] for i, name in enumerate(states)}
+    symbols.update({name: u[i] for i, name in enumerate(controls)})
+    symbols.update({name: p[i] for i, name in enumerate(parameters)})
+    symbols.update({name: value for name, value in spec.constants.items()})
+    symbols["t"] = t
+
+    def sx(text):
+        return cs.SX(to_casadi(text, symbols))
+
+    terminal_constraints = []
+    for text in spec.constraints.terminal:
+        left, _, right = split_relation(text, ("==",))
+        terminal_constraints.append(TerminalConstraint(text, sx(left) - sx(right)))
+    path_constraints = []
+    for text in spec.constraints.path:
+        left, op, right = split_relation(text, ("<=", ">="))
+        g = sx(left) - sx(right)
+        low, high = (-np.inf, 0.0) if op == "<=" else (0.0, np.inf)
+        path_constraints.append(PathConstraint(text, g, low, high))
+    state_specs = [spec.states[s] for s in states]
+    control_specs = [spec.controls[c] for c in controls]
+    return Problem(
+        name=spec.name, title=spec.display_title, states=states, controls=controls,
+        parameters=parameters, x=x, u=u, p=p, t=t,
+        f=cs.vertcat(*[sx(spec.dynamics[s]) for s in states]),
+        running=sx(spec.cost.running), terminal=sx(spec.cost.terminal),
+        weights=cs.vertcat(*[sx(spec.weight(q)) for q in parameters]),
+        t0=float(spec.time.initial), tf=float(spec.time.final),
+        p0=np.array([spec.parameters[q].nominal for q in parameters]),
+        x0=np.array([_value(s.initial) for s in state_specs]),
+        xf=np.array([_value(s.final) for s in state_specs]),
+        state_lower=np.array([_bound(s.lower, -np.inf) for s in state_specs]),
+        state_upper=np.array([_bound(s.upper, np.inf) for s in state_specs]),
+        control_lower=np.array([_bound(c.lower, -np.inf) for c in control_specs]),
+        control_upper=np.array([_bound(c.upper, np.inf) for c in control_specs]),
+        state_guess=[_state_guess(s) for s in state_specs],
+        control_guess=[c.guess if c.guess is not None else 0.0 for c in control_specs],
+        terminal_constraints=terminal_constraints, path_constraints=path_constraints)

@@ -1,0 +1,120 @@
+"""Meshes as data (breakpoints and a degree per segment), control signals, and solutions
+that carry their own grid: the shapes refinement and free time build on."""
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS, study
+from test_optima import zermelo_analytic_x1
+
+from cdoc_cli.collocation import Mesh
+from cdoc_cli.control_signal import ControlSignal
+from cdoc_cli.desensitize import METHODS
+from cdoc_cli.simulate import Replayer
+from cdoc_cli.spec import load_spec, method_variant
+from cdoc_cli.study import Study
+
+# Crowded where Zermelo's heading turns fastest, and of three different degrees.
+BREAKPOINTS = [0.0, 0.1, 0.25, 0.4, 0.47, 0.53, 0.6, 0.75, 0.9, 1.0]
+DEGREES = [6, 8, 7, 10, 9, 10, 7, 8, 6]
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    return Mesh(BREAKPOINTS, DEGREES)
+
+
+def test_a_mixed_mesh_counts_and_integrates_exactly(mixed):
+    assert mixed.segments == 9 and mixed.uniform_degree is None
+    assert mixed.collocation_count == sum(DEGREES) and mixed.node_count == sum(DEGREES) + 1
+    assert mixed.node_times[0] == 0.0 and mixed.node_times[-1] == 1.0
+    assert np.all(np.diff(mixed.node_times) > 0)
+    # Radau quadrature on each segment is exact to degree 2 d_k - 2 (>= 10 here).
+    assert mixed.quadrature @ mixed.collocation_times**4 == pytest.approx(0.2, rel=1e-14)
+    assert "9 segments x degrees 6..10 = 71 collocation points" == mixed.describe()
+
+
+def test_mixed_mesh_polynomials_and_their_derivatives_are_exact(mixed):
+    cubic = lambda t: 1 - 2 * t + 3 * t**2 - 4 * t**3  # noqa: E731 - degree 3 <= every d_k
+    Z = cubic(mixed.node_times)[None, :]
+    t = np.linspace(0, 1, 101)
+    assert mixed.state_values(Z, t)[0] == pytest.approx(cubic(t), abs=1e-12)
+    rows, cols, values = mixed.differentiation()
+    D = np.zeros((mixed.collocation_count, mixed.node_count))
+    np.add.at(D, (rows, cols), values)
+    derivative = (D @ Z[0]) / mixed.step_sizes()
+    tc = mixed.collocation_times
+    assert derivative == pytest.approx(-2 + 6 * tc - 12 * tc**2, abs=1e-10)
+
+
+def test_interpolation_onto_another_mesh_keeps_polynomials(mixed):
+    uniform = Mesh.uniform(0.0, 1.0, 6, 4)
+    quadratic = lambda t: np.vstack([2 + t - t**2, np.cos(0 * t)])  # noqa: E731
+    Z = quadratic(mixed.node_times)
+    U = quadratic(mixed.collocation_times)
+    Z2, U2 = mixed.interpolate(Z, U, uniform)
+    assert Z2 == pytest.approx(quadratic(uniform.node_times), abs=1e-12)
+    assert U2 == pytest.approx(quadratic(uniform.collocation_times), abs=1e-12)
+
+
+def test_a_finer_mesh_raises_each_degree_or_splits_at_the_limit():
+    mesh = Mesh([0.0, 1.0, 3.0], [4, 59])
+    finer = mesh.finer()
+    assert list(finer.boundaries) == [0.0, 1.0, 2.0, 3.0]
+    assert list(finer.degrees) == [6, 59, 59]
+
+
+def test_a_control_signal_is_its_polynomials_inside_and_held_beyond(mixed):
+    values = np.vstack([mixed.collocation_times**2])
+    u = ControlSignal(mixed, values)
+    t = np.linspace(0, 1, 57)
+    assert u(t)[0] == pytest.approx(t**2, abs=1e-12)  # degree 2 <= every d_k - 1
+    assert u([-1.0, 2.0])[0] == pytest.approx([0.0, 1.0], abs=1e-12)  # u(t0), u(tf) held
+    with pytest.raises(ValueError, match="71 values"):
+        ControlSignal(mixed, values[:, :-1])
+
+
+def test_a_signal_may_jump_at_a_breakpoint():
+    mesh = Mesh([0.0, 1.0, 2.0], [2, 2])
+    values = np.array([[1.0, 1.0, 5.0, 5.0]])  # 1 on the first segment, 5 on the second
+    u = ControlSignal(mesh, values)
+    assert u([0.5, 0.999999, 1.0, 1.5])[0] == pytest.approx([1, 1, 5, 5])
+
+
+@pytest.fixture(scope="module")
+def zermelo_on_mixed(mixed):
+    spec = load_spec(PROBLEMS / "zermelo.yaml")
+    s = Study(spec, mesh=mixed)
+    return s, s.sweep([0.0, 100.0])
+
+
+def test_zermelo_solves_on_a_mixed_mesh_and_replays_to_its_J(zermelo_on_mixed, mixed):
+    s, solutions = zermelo_on_mixed
+    replayer = Replayer(s.problem)
+    for solution in solutions:
+        assert solution.solved and solution.mesh is mixed
+        replayed = replayer.run(solution.control, s.problem.p0[:, None], solution.x0).J[0]
+        assert replayed == pytest.approx(solution.J, abs=1e-9)
+    # 71 points placed where the heading turns: the linear-tangent optimum to 1e-9.
+    assert -solutions[0].J == pytest.approx(zermelo_analytic_x1(), abs=1e-9)
+
+
+def test_the_solution_knows_its_grid_and_its_sensitivity(zermelo_on_mixed):
+    s, solutions = zermelo_on_mixed
+    for solution in solutions:
+        assert solution.mu0.shape == (1,)
+        assert solution.mu0[0] == solution.states_at(0.0)[4, 0]  # mu_p(t0), computed once
+    # A warm start on another mesh goes through the interpolated solution.
+    uniform = s.on_mesh(Mesh.uniform(0.0, 1.0, 20, 4))
+    warm = uniform.transcription.solve(100.0, warm=solutions[1])
+    cold = study("zermelo").transcription.solve(100.0)
+    assert warm.solved and warm.J == pytest.approx(cold.J, abs=1e-7)
+    assert warm.iterations < cold.iterations
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_every_registered_method_builds_what_its_entry_says(name):
+    spec = method_variant(load_spec(PROBLEMS / "zermelo.yaml"), name)
+    s = Study(spec)
+    n, l = s.problem.n, s.problem.l
+    assert s.transcription.nz == n + METHODS[name].extra_states(n, l)
+    assert s.augmented.has_costates == (METHODS[name].dJ_dp == "costates")
