@@ -26,8 +26,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cdoc_cli.runs import Overrides, resolve  # noqa: E402
-from cdoc_cli.spec import load_spec  # noqa: E402
+from cdoc_cli.runs import RunOptions, run_sweep  # noqa: E402
+from cdoc_cli.spec import Overrides, load_spec, resolve  # noqa: E402
 from cdoc_cli.study import Study, draw_parameters, montecarlo  # noqa: E402
 
 SWEEP_ALPHAS = np.logspace(-1, 4, 20)
@@ -157,7 +157,7 @@ def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
     s = study(name)
     mesh = s.spec.transcription
     solver, solve = baseline(name, mesh.segments, mesh.degree)
-    p0 = float(s.model.p0[0])
+    p0 = float(s.problem.p0[0])
     reference = solve(0.0, p0)
     ours = s.transcription.solve(0.0)
     assert abs(float(reference["f"]) - ours.J_s) < 1e-6, (name, float(reference["f"]), ours.J_s)
@@ -178,19 +178,19 @@ def scipy_loop(s: Study, U: np.ndarray, draws: np.ndarray, rtol: float, atol: fl
     """One solve_ivp per draw over [t0, tf], the control polynomial evaluated in Python."""
     from scipy.integrate import solve_ivp
 
-    mesh, model = s.mesh, s.model
-    f = cs.Function("f", [model.x, model.u, model.p, model.t],
-                    [cs.vertcat(model.f, model.running)])
-    phi = model.terminal_function()
+    mesh, problem = s.mesh, s.problem
+    f = cs.Function("f", [problem.x, problem.u, problem.p, problem.t],
+                    [cs.vertcat(problem.f, problem.running)])
+    phi = problem.terminal_function()
     costs = []
     for q in draws.T:
-        y = np.concatenate([model.x0, [0.0]])
+        y = np.concatenate([problem.x0, [0.0]])
         for k in range(mesh.segments):
-            values = U[:, k * mesh.degree:(k + 1) * mesh.degree]
-            start, width = mesh.boundaries[k], mesh.h[k]
+            values = U[:, mesh.points(k)]
+            start, width, basis = mesh.boundaries[k], mesh.h[k], mesh.basis(k)
 
-            def rhs(t, y, values=values, start=start, width=width, q=q):
-                u = values @ mesh.basis.control_at(np.array([(t - start) / width]))[0]
+            def rhs(t, y, values=values, start=start, width=width, q=q, basis=basis):
+                u = values @ basis.control_at(np.array([(t - start) / width]))[0]
                 return np.asarray(f(y[:-1], u, q, t)).ravel()
 
             y = solve_ivp(rhs, (start, start + width), y, rtol=rtol, atol=atol,
@@ -213,6 +213,21 @@ def montecarlo_throughput(name: str, samples: int, baseline_samples: int):
     assert difference < 1e-8 * max(1.0, np.max(np.abs(reference))), difference
     ours, theirs = samples / t_ours, baseline_samples / t_base
     return ours / theirs, ours, theirs, t_ours
+
+
+def sweep_slope(name: str, counts: list[int]) -> tuple[float, list]:
+    """Log-log slope of a whole `cdoc sweep` (solves, tables rewritten after each alpha,
+    no figures) against the number of alphas: 1 is linear, nothing is redone per alpha."""
+    spec = load_spec(ROOT / "problems" / f"{name}.yaml")
+    points = []
+    with tempfile.TemporaryDirectory() as folder:
+        for count in counts:
+            resolved = resolve(spec, Overrides(alpha=list(np.logspace(-1, 4, count))), name)
+            options = RunOptions(out=Path(folder) / str(count), force=True, plots=False)
+            run_sweep(resolved, options)  # builds, and warms every cache
+            points.append((count, timed(lambda o=options, r=resolved: run_sweep(r, o), 3)))
+    counts_, times = zip(*points)
+    return float(np.polyfit(np.log(counts_), np.log(times), 1)[0]), points
 
 
 def slope(name: str, degree: int, segment_counts: list[int]) -> tuple[float, list]:
@@ -297,6 +312,9 @@ def main() -> None:
         fitted, points = slope(name, 4, counts)
         add(f"solve_time_slope_{name}", fitted, "log-log", "<= 1.3", fitted <= 1.3,
             " ".join(f"{n}:{t * 1e3:.0f}ms" for n, t in points))
+    fitted, points = sweep_slope("zermelo", [10, 20, 40])
+    add("sweep_time_slope_alphas_zermelo", fitted, "log-log", "<= 1.1", fitted <= 1.1,
+        " ".join(f"{n}:{t:.2f}s" for n, t in points))
     ratio, t_cdoc, t_bare = process_ratio(repeats)
     add("process_ratio_solve_zermelo", ratio, "cdoc/bare", "<= 2", ratio <= 2,
         f"{t_cdoc:.2f} s vs {t_bare:.2f} s")
