@@ -177,8 +177,24 @@ class Method:
     dJ_dp: str  # "costates": mu(t0); "replay": central difference of the replayed cost
 
 
-# Keys a method may take, with the values that mean "not used".
-KEY_DEFAULTS = {"state_weights": None, "perturbation_weights": {}, "final_only": False}
+@dataclass(frozen=True)
+class Key:
+    """A key under `desensitize` that some methods take; the schema is made from these."""
+
+    name: str
+    kind: str  # "state weights": a number >= 0 per declared state; "flag": true or false
+    unused: object  # the value that means "not given" (its default)
+    meaning: str
+
+
+KEYS = (
+    Key("state_weights", "state weights", None, "row weights r of the final states (all 1 "
+        "when omitted, 0 for a state not named)"),
+    Key("perturbation_weights", "state weights", {}, "column weights c for perturbations "
+        "of x_s(t) (0 for a state not named)"),
+    Key("final_only", "flag", False, "penalise the sensitivities at tf only"),
+)
+KEY_DEFAULTS = {key.name: key.unused for key in KEYS}
 
 METHODS: dict[str, Method] = {method.name: method for method in (
     Method("costate", augment, (), lambda n, l: n + l, "2(n + l)",

@@ -26,10 +26,11 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    create_model,
     field_validator,
 )
 
-from .desensitize import KEY_DEFAULTS, METHODS
+from .desensitize import KEY_DEFAULTS, KEYS, METHODS
 from .errors import InputError
 from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
 from .ipopt_options import check_option as check_ipopt_option
@@ -120,23 +121,35 @@ class ConstraintsSpec(_Strict):
     path: list[str] = Field(default_factory=list)
 
 
-class DesensitizeSpec(_Strict):
-    # Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged):
-    # method, state_weights, perturbation_weights, final_only; docs/problem-format.md.
-    method: Literal[tuple(METHODS)] = "costate"  # type: ignore[valid-type]
-    weights: dict[str, Expression] = Field(default_factory=dict)
-    state_weights: dict[str, Number] | None = None
-    perturbation_weights: dict[str, Number] = Field(default_factory=dict)
-    final_only: bool = False
-    alpha: list[Number] = Field(default_factory=lambda: [0.0], min_length=1, max_length=1000)
-
-    @field_validator("alpha")
+class _DesensitizeBase(_Strict):
+    @field_validator("alpha", check_fields=False)
     @classmethod
     def _non_negative(cls, alpha: list[float]) -> list[float]:
         for value in alpha:
             if value < 0:
                 raise ValueError(f"alpha must be >= 0, got {value}")
         return alpha
+
+
+def _method_key_field(key) -> tuple:
+    """The schema of a method's key (desensitize.KEYS), by its kind."""
+    kind = {"state weights": dict[str, Number], "flag": bool}[key.kind]
+    if key.unused is None:
+        return (kind | None, None)
+    if isinstance(key.unused, dict):
+        return (kind, Field(default_factory=dict))
+    return (kind, key.unused)
+
+
+# Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged): the
+# method and the keys its registry entry takes (desensitize.METHODS, KEYS).
+DesensitizeSpec = create_model(
+    "DesensitizeSpec", __base__=_DesensitizeBase,
+    method=(Literal[tuple(METHODS)], "costate"),
+    weights=(dict[str, Expression], Field(default_factory=dict)),
+    **{key.name: _method_key_field(key) for key in KEYS},
+    alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000)),
+)
 
 
 class MonteCarloSpec(_Strict):
@@ -201,10 +214,6 @@ class ProblemSpec(_Strict):
     def weight(self, parameter: str):
         return self.desensitize.weights.get(parameter, 0.0)
 
-    def state_weight(self, state: str) -> float:
-        """Row weight of a state's sensitivity: 1 for every state unless some are named."""
-        weights = self.desensitize.state_weights
-        return 1.0 if weights is None else weights.get(state, 0.0)
 
 
 def yaml_path(location: tuple) -> str:
@@ -345,7 +354,7 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     for name in desensitize.weights:
         if name not in spec.parameters:
             fail(f"desensitize.weights.{name}", f"'{name}' is not a declared parameter")
-    for key in ("state_weights", "perturbation_weights"):
+    for key in (key.name for key in KEYS if key.kind == "state weights"):
         for name, value in (getattr(desensitize, key) or {}).items():
             if name not in spec.states:
                 fail(f"desensitize.{key}.{name}", f"'{name}' is not a declared state")

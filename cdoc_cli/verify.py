@@ -8,12 +8,16 @@ polynomial of the control and an adaptive integrator, never the NLP's own states
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .control_signal import ControlSignal
 from .simulate import Replayer
-from .study import Study
 from .transcribe import Solution
+
+if TYPE_CHECKING:
+    from .study import Study
 
 STEP = 1e-5
 
