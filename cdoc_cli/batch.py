@@ -45,6 +45,8 @@ class OverridesSpec(BaseModel):
     degree: int | None = None
     samples: int | None = None
     seed: int | None = None
+    tolerance: Number | None = None
+    refine: bool | None = None
 
     def merged(self, other: OverridesSpec | None) -> Overrides:
         mine = self.model_dump(exclude_none=True)

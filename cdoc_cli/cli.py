@@ -29,6 +29,11 @@ SegmentsOpt = typer.Option(None, "--segments", help="Mesh intervals (overrides t
 DegreeOpt = typer.Option(None, "--degree", help="Collocation points per interval.")
 JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo replays.")
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
+ToleranceOpt = typer.Option(None, "--tolerance", help="Relative accuracy the mesh is refined "
+                            "to [default: the file's transcription.tolerance, 1e-6].")
+RefineOpt = typer.Option(None, "--refine/--no-refine", help="Refine the mesh until the "
+                         "error estimate meets the tolerance [default: the file's, on].",
+                         show_default=False)
 MeshCheckOpt = typer.Option(False, "--mesh-check", help="Also solve with degree + 2 and "
                             "report J_mesh_error, mu0_mesh_error: the digits the mesh gives.")
 OversubscribeOpt = typer.Option(False, "--oversubscribe", help="Start all --jobs workers even "
@@ -110,6 +115,13 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def _tolerance(value: float | None) -> float | None:
+    if value is not None and not (math.isfinite(value) and 1e-12 <= value <= 0.1):
+        raise InputError("command line", "--tolerance", f"must be between 1e-12 and 0.1, got "
+                         f"{value}")
+    return value
 
 
 def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
@@ -197,13 +209,14 @@ def _print_sweep(outcome, console) -> None:
     table = Table(title=f"{study.spec.name}: sweep", title_justify="left")
     parameters = study.problem.parameters
     for column in ["alpha", "status", "J", "J_s", "sensitivity",
-                   *[f"mu0_{q}" for q in parameters], "iter", "solve_s"]:
+                   *[f"mu0_{q}" for q in parameters], "error", "nodes", "iter", "solve_s"]:
         table.add_column(column, justify="right")
     for solution in outcome.solutions:
         mu0 = solution.mu0
         table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
-                      *[f"{v:.6g}" for v in mu0], str(solution.iterations),
+                      *[f"{v:.6g}" for v in mu0], f"{solution.error_estimate:.1e}",
+                      str(solution.mesh.collocation_count), str(solution.iterations),
                       f"{solution.solve_s:.3f}")
     console.print(table)
 
@@ -236,6 +249,7 @@ def show(problem: Path = ProblemArg):
 def solve(problem: Path = ProblemArg,
           alpha: float = typer.Option(None, "--alpha", help="Weight [default: first in file]."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
           force: bool = ForceOpt,
           plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
@@ -246,7 +260,8 @@ def solve(problem: Path = ProblemArg,
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
     first = [alpha] if alpha is not None else load_spec(problem).alphas[:1]
-    spec = _load(problem, alpha=first, segments=segments, degree=degree)
+    spec = _load(problem, alpha=first, segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
     options = _options(out, force=force, plots=plots, mesh_check=mesh_check,
                        allow_other_files=allow_other_files)
@@ -260,6 +275,8 @@ def solve(problem: Path = ProblemArg,
     typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
                f"sensitivity = {solution.sensitivity:.6g}")
     typer.echo(f"  {mu_text}")
+    typer.echo(f"  error estimate: {solution.error_estimate:.2g} (tolerance "
+               f"{outcome.study.tolerance:g}) on {solution.mesh.describe()}")
     typer.echo(f"  iterations: {solution.iterations}   solve time: {solution.solve_s:.3f} s")
     _finish(outcome, reporter)
 
@@ -269,13 +286,15 @@ def sweep(problem: Path = ProblemArg,
           alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights, e.g. "
                                     "0,10,100 [default: the file's]."),
           jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
-          degree: int = DegreeOpt, force: bool = ForceOpt,
+          degree: int = DegreeOpt,
+          tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
           plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
     from .runs import run_sweep
 
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
     options = _options(out, jobs, force, plots, mesh_check=mesh_check,
                        allow_other_files=allow_other_files, reporter=reporter)
@@ -290,7 +309,8 @@ def montecarlo(problem: Path = ProblemArg,
                samples: int = typer.Option(None, "--samples", help="Draws per alpha."),
                seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
                jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
-               degree: int = DegreeOpt, force: bool = ForceOpt,
+               degree: int = DegreeOpt,
+               tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
                plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
                backend: str = BackendOpt, scheduler: str = SchedulerOpt,
                allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
@@ -298,6 +318,7 @@ def montecarlo(problem: Path = ProblemArg,
     from .runs import run_sweep
 
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine,
                  samples=samples, seed=seed)
     reporter = _RichReporter()
     options = _options(out, jobs, force, plots, backend, scheduler,
@@ -317,6 +338,7 @@ def check(problem: Path = ProblemArg,
           times: int = typer.Option(5, "--times", help="Check times spread over [t0, tf)."),
           tol: float = typer.Option(1e-3, "--tol", help="Largest relative error accepted."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
           force: bool = ForceOpt, allow_other_files: bool = AllowOpt):
     """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
     from .runs import run_check
@@ -325,7 +347,8 @@ def check(problem: Path = ProblemArg,
         raise InputError("command line", "--times", f"must be between 1 and 1000, got {times}")
     if not (math.isfinite(tol) and tol > 0):
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine)
     from .desensitize import METHODS
 
     if METHODS[spec.desensitize.method].dJ_dp != "costates":
@@ -375,6 +398,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
           alpha: str = typer.Option(None, "--alpha", help="Comma-separated weights, every "
                                     "problem."),
           segments: int = SegmentsOpt, degree: int = DegreeOpt,
+          tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
           jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
           force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt,
           allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
@@ -384,7 +408,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     from .spec import Overrides
 
     extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
-                      degree=degree)
+                      degree=degree, tolerance=_tolerance(tolerance), refine=refine)
     settings, specs = load_batch(config, extra)
     root = out if out is not None else Path(settings.out)
     reporter = _RichReporter()
@@ -414,7 +438,8 @@ def compare(problem: Path = ProblemArg,
             jobs: int = JobsOpt,
             out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                      "results/<name>/compare]."),
-            segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt,
+            segments: int = SegmentsOpt, degree: int = DegreeOpt,
+            tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
             allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
     from .desensitize import METHODS
@@ -429,6 +454,7 @@ def compare(problem: Path = ProblemArg,
     if not chosen or len(set(chosen)) != len(chosen):
         raise InputError("command line", "--methods", "name each method once")
     spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine,
                  samples=samples, seed=seed)
     reporter = _RichReporter()
     options = _options(out, jobs, force, allow_other_files=allow_other_files,
@@ -465,7 +491,8 @@ def frontier(problem: Path = ProblemArg,
                                        "bounds [default: the file's]."),
              out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                       "results/<name>/frontier]."),
-             segments: int = SegmentsOpt, degree: int = DegreeOpt, force: bool = ForceOpt,
+             segments: int = SegmentsOpt, degree: int = DegreeOpt,
+             tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
              allow_other_files: bool = AllowOpt):
     """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
     from .runs import run_frontier
@@ -475,7 +502,8 @@ def frontier(problem: Path = ProblemArg,
                          f"{bound!r}")
     if not 2 <= points <= 500:
         raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree)
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
     options = _options(out, force=force, allow_other_files=allow_other_files)
     frame, front, root = run_frontier(spec, bound, points, options, reporter, str(problem))

@@ -155,13 +155,19 @@ def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> lis
 
 def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
                ) -> dict[float, Solution]:
-    """The same alphas on the finer mesh (degree + 2), for J_mesh_error, mu0_mesh_error."""
-    finer = study.on_mesh(study.mesh.finer())
-    alphas = [s.alpha for s in solutions]
-    with reporter.progress(f"{study.spec.name}: mesh check, {finer.mesh.describe()}",
-                           len(alphas)) as advance:
-        refined = finer.sweep(alphas, on_solution=lambda done: advance(1))
-    return {s.alpha: s for s in refined}
+    """Each converged alpha solved again on its own final mesh with degree + 2 (started
+    from it, not refined), for J_mesh_error and mu0_mesh_error."""
+    converged = [s for s in solutions if s.converged]
+    refined = {}
+    with reporter.progress(f"{study.spec.name}: mesh check, degree + 2",
+                           len(converged)) as advance:
+        for solution in converged:
+            finer = study.transcription_on(solution.mesh.finer()).solve(solution.alpha,
+                                                                       warm=solution)
+            finer.mu0 = study.sensitivity_of_cost(finer)
+            refined[solution.alpha] = finer
+            advance(1)
+    return refined
 
 
 def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
@@ -185,7 +191,7 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     spec = study.spec
     mc = spec.montecarlo
     draws = draw_parameters(spec, mc.samples, mc.seed)
-    solved = [s for s in solutions if s.solved]
+    solved = [s for s in solutions if s.converged]
     total = len(solved) * (mc.samples + 1)
     with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
                            f"{len(solved)} alpha", total) as advance:
@@ -224,7 +230,7 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
     replayer = Replayer(study.problem, rtol=1e-8, atol=1e-10)  # for the eye
     paths = {}
     for solution in solutions:
-        if solution.solved:
+        if solution.converged:
             try:
                 t, x = replayer.trajectories(solution.control, draws[:, :count],
                                              x_start=solution.x0)
@@ -301,6 +307,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
         "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
+        "meshes": {float(s.alpha): s.mesh.record() for s in solutions or []},
         "versions": {"cdoc": __version__, "python": platform.python_version(),
                      **{package: installed(package) for package in
                         ("casadi", "numpy", "scipy", "pandas", "pydantic", "joblib")}},
@@ -456,7 +463,7 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
     def check(outcome: Outcome) -> None:
         study = outcome.study
         rows = []
-        solved = [s for s in outcome.solutions if s.solved]
+        solved = [s for s in outcome.solutions if s.converged]
         with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
             for solution in solved:
                 rows += check_costates(study, solution, check_times(solution, times))

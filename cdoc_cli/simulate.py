@@ -149,3 +149,62 @@ class Replayer:
         if not result.success or not np.all(np.isfinite(result.y)):
             raise FloatingPointError(f"replay failed on segment {k}: {result.message}")
         return result.y.reshape(*shape, -1)
+
+
+class CompiledReplay:
+    """One parameter column replayed segment by segment with CVODES (Adams, in C): the
+    cheap check that a solved control reproduces its J (`Study._judge`). The control
+    polynomial of each degree is a CasADi expression in the segment fraction s; the
+    integrator of each degree is built once."""
+
+    def __init__(self, problem: Problem, rtol: float = 1e-10, atol: float = 1e-14):
+        self.problem, self.rtol, self.atol = problem, rtol, atol
+        self._integrators: dict[int, object] = {}
+
+    def _integrator(self, degree: int, radau: np.ndarray):
+        if degree not in self._integrators:
+            import casadi as cs
+
+            problem = self.problem
+            n, m, l = problem.n, problem.m, problem.l
+            y, s = cs.SX.sym("y", n + 1), cs.SX.sym("s")
+            start, width = cs.SX.sym("start"), cs.SX.sym("width")
+            values, p = cs.SX.sym("U", m, degree), cs.SX.sym("p", l)
+            basis = []
+            for j in range(degree):
+                term = cs.SX(1.0)
+                for k in range(degree):
+                    if k != j:
+                        term = term * (s - radau[k]) / (radau[j] - radau[k])
+                basis.append(term)
+            u = cs.mtimes(values, cs.vertcat(*basis))
+            rate = cs.substitute(cs.vertcat(problem.f, problem.running),
+                                 cs.vertcat(problem.x, problem.u, problem.p, problem.t),
+                                 cs.vertcat(y[:n], u, p, start + width * s))
+            dae = {"x": y, "t": s, "p": cs.vertcat(cs.vec(values), p, start, width),
+                   "ode": width * rate}
+            self._integrators[degree] = cs.integrator(
+                "segment", "cvodes", dae, 0.0, 1.0,
+                {"abstol": self.atol, "reltol": self.rtol, "linear_multistep_method": "adams",
+                 "max_num_steps": 100000})
+        return self._integrators[degree]
+
+    def cost(self, control: ControlSignal, p: np.ndarray, x_start: np.ndarray) -> float:
+        """J of the control from x_start with parameters p; NaN when the replay fails."""
+        mesh = control.mesh
+        p = np.asarray(p, dtype=float).ravel()
+        y = np.concatenate([np.asarray(x_start, dtype=float).ravel(), [0.0]])
+        try:
+            for k in range(mesh.segments):
+                values, radau, start, width = control.segment(k)
+                integrator = self._integrator(int(mesh.degrees[k]), radau)
+                result = integrator(x0=y, p=np.concatenate([values.ravel(order="F"), p,
+                                                            [start, width]]))
+                y = np.asarray(result["xf"]).ravel()
+        except RuntimeError:  # CVODES gave up (a blow-up, too many steps)
+            return float("nan")
+        return float(np.asarray(self.phi(y[:-1], p)).ravel()[0]) + float(y[-1])
+
+    @property
+    def phi(self):
+        return self.problem.terminal_function()

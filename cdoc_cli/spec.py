@@ -162,6 +162,17 @@ class TranscriptionSpec(_Strict):
     method: Literal["radau"] = "radau"
     segments: int = Field(default=20, ge=1, le=20000)
     degree: int = Field(default=4, ge=1, le=60)
+    # Extensions: refinement to a relative accuracy (docs/problem-format.md).
+    tolerance: Number = 1e-6
+    refine: bool = True
+    max_refinements: int = Field(default=25, ge=0, le=100)
+
+    @field_validator("tolerance")
+    @classmethod
+    def _sensible(cls, tolerance: float) -> float:
+        if not 1e-12 <= tolerance <= 1e-1:
+            raise ValueError(f"tolerance must be between 1e-12 and 0.1, got {tolerance}")
+        return tolerance
 
 
 def _ipopt_value(value: Any) -> str | int | float:
@@ -522,6 +533,8 @@ class Overrides:
     degree: int | None = None
     samples: int | None = None
     seed: int | None = None
+    tolerance: float | None = None
+    refine: bool | None = None
 
     def changes(self) -> dict:
         return {key: value for key, value in self.__dict__.items() if value is not None}
@@ -530,7 +543,8 @@ class Overrides:
 OVERRIDE_PATHS = {
     "alpha": ("desensitize", "alpha"), "segments": ("transcription", "segments"),
     "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
-    "seed": ("montecarlo", "seed"),
+    "seed": ("montecarlo", "seed"), "tolerance": ("transcription", "tolerance"),
+    "refine": ("transcription", "refine"),
 }
 
 

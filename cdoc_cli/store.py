@@ -40,7 +40,7 @@ ARCHIVE = "archive"
 RUN_FILE = "run.yaml"
 MANIFEST = ".cdoc-manifest.json"
 LOCK = ".cdoc.lock"
-CACHE_MAGIC = b"cdoc-cache 2 "  # 2: each solution carries its mesh and dJ/dp
+CACHE_MAGIC = b"cdoc-cache 3 "  # 3: a solution carries its mesh, dJ/dp and error estimate
 HARMLESS = frozenset({".gitkeep"})  # a marker that keeps an empty folder in git
 
 # What the first release wrote before it kept a manifest: adopted in a folder whose
@@ -340,6 +340,7 @@ class ResultsFolder:
                     sensitivity=float(data["sensitivity"]),
                     iterations=int(data["iterations"]), solve_s=float(data["solve_s"]),
                     n=int(data["n"]), mu0=data["mu0"],
+                    error_estimate=float(data["error_estimate"]),
                     return_status=str(data["return_status"]), message=str(data["message"]),
                     from_cache=True,
                     warm={"x": data["warm_x"], "lam_x": data["warm_lam_x"],
@@ -354,6 +355,7 @@ class ResultsFolder:
         np.savez(buffer, alpha=solution.alpha, status=solution.status, Z=solution.Z,
                  U=solution.U, breakpoints=solution.mesh.boundaries,
                  degrees=solution.mesh.degrees, n=solution.n, mu0=solution.mu0,
+                 error_estimate=solution.error_estimate,
                  J=solution.J, J_s=solution.J_s,
                  sensitivity=solution.sensitivity, iterations=solution.iterations,
                  solve_s=solution.solve_s, return_status=solution.return_status,

@@ -17,18 +17,21 @@ from functools import lru_cache
 
 import numpy as np
 
+from .accuracy import estimate
 from .collocation import Mesh
 from .control_signal import ControlSignal
 from .desensitize import KEY_DEFAULTS, METHODS, desensitize
 from .errors import InputError
 from .fastreplay import choose_fast_replayer, probe_columns
 from .problem import Problem, build_problem
-from .simulate import Replayer
+from .refine import next_mesh
+from .simulate import CompiledReplay, Replayer
 from .spec import ProblemSpec
 from .transcribe import Solution, SolverOptions, Transcription, check_ipopt_options
 
 CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
 SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
+MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 
 Progress = Callable[[int], None]
@@ -40,8 +43,10 @@ def method_settings(spec: ProblemSpec) -> dict:
 
 
 def solver_options(spec: ProblemSpec) -> SolverOptions:
-    return SolverOptions(tol=spec.solver.tol, max_iter=spec.solver.max_iter,
-                         ipopt=dict(spec.solver.ipopt))
+    """IPOPT's options; its tolerance at least ten times tighter than the accuracy asked of
+    the mesh (transcription.tolerance), so the NLP never limits the digits."""
+    return SolverOptions(tol=min(spec.solver.tol, 0.1 * spec.transcription.tolerance),
+                         max_iter=spec.solver.max_iter, ipopt=dict(spec.solver.ipopt))
 
 
 def file_mesh(spec: ProblemSpec) -> Mesh:
@@ -67,8 +72,12 @@ class Study:
         self.method = METHODS[spec.desensitize.method]
         self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
         self.solver = solver_options(spec)
+        self.tolerance = spec.transcription.tolerance
+        self.refine = spec.transcription.refine
+        self.max_refinements = spec.transcription.max_refinements
         self.transcription = Transcription(self.augmented, mesh or file_mesh(spec),
                                            self.solver)
+        self._transcriptions = {self.transcription.mesh: self.transcription}
         problem = self.transcription.check_guess()
         if problem is not None:
             raise InputError(source or spec.name, *problem)
@@ -81,8 +90,16 @@ class Study:
         """The same problem transcribed on another mesh (nothing else is rebuilt)."""
         other = object.__new__(Study)
         other.__dict__.update(self.__dict__)
-        other.transcription = Transcription(self.augmented, mesh, self.solver)
+        other.transcription = self.transcription_on(mesh)
         return other
+
+    def transcription_on(self, mesh: Mesh) -> Transcription:
+        """The NLP on `mesh`, built once per mesh (a sweep revisits its refined meshes)."""
+        if mesh not in self._transcriptions:
+            if len(self._transcriptions) >= 16:
+                self._transcriptions.pop(next(iter(self._transcriptions)))
+            self._transcriptions[mesh] = Transcription(self.augmented, mesh, self.solver)
+        return self._transcriptions[mesh]
 
     def sensitivity_of_cost(self, solution: Solution) -> np.ndarray:
         """dJ/dp at p0, as the method obtains it: mu(t0) for C-DOC; for the methods without
@@ -91,7 +108,7 @@ class Study:
         if self.method.dJ_dp == "costates":
             return solution.Z[2 * problem.n:, 0].copy()
         p0 = problem.p0
-        if not solution.solved:
+        if not solution.converged:
             return np.full(p0.size, np.nan)
         steps = FD_STEP * np.maximum(1.0, np.abs(p0))
         columns = []
@@ -120,7 +137,7 @@ class Study:
                 solution = self.solve(alpha, warm=previous)
                 if cache is not None:
                     cache.save_solution(solution)
-            if solution.solved:
+            if solution.converged:
                 previous = solution
             solutions.append(solution)
             if on_solution:
@@ -128,13 +145,81 @@ class Study:
         return solutions
 
     def solve(self, alpha: float, warm: Solution | None = None) -> Solution:
-        """One alpha, warm-started from `warm` (a failed warm start is retried cold once),
-        with its dJ/dp."""
-        solution = self.transcription.solve(alpha, warm=warm)
-        if not solution.solved and warm is not None:
-            solution = self.transcription.solve(alpha)  # retry cold once
+        """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a
+        failed warm start is retried cold once), refined until its error estimate meets
+        the tolerance, then checked. Carries its dJ/dp and its error estimate."""
+        transcription = self.transcription_on(warm.mesh) if warm is not None \
+            else self.transcription
+        solution = transcription.solve(alpha, warm=warm)
+        if not solution.converged and warm is not None:
+            solution = transcription.solve(alpha)  # retry cold once
+        if solution.converged:
+            solution = self._refined(solution)
         solution.mu0 = self.sensitivity_of_cost(solution)
         return solution
+
+    def _refined(self, solution: Solution) -> Solution:
+        """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
+        the tolerance, a limit is reached, or a re-solve fails; then judge the result."""
+        accuracy = estimate(self.augmented, solution, self.problem.p0)
+        stopped = "" if self.refine else "refinement is off"
+        for _ in range(self.max_refinements if self.refine else 0):
+            mesh = next_mesh(solution.mesh, accuracy.errors, self.tolerance)
+            if mesh is None:
+                break
+            if self._too_large(mesh):
+                stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
+                           "the size limit")
+                break
+            finer = self.transcription_on(mesh).solve(solution.alpha, warm=solution)
+            if not finer.converged:
+                stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
+                    f"{finer.status}"
+                break
+            finer.solve_s += solution.solve_s  # the row reports the whole refinement
+            finer.iterations += solution.iterations
+            solution, accuracy = finer, estimate(self.augmented, finer, self.problem.p0)
+        else:
+            if self.refine and accuracy.estimate > self.tolerance:
+                stopped = f"refinement stopped after {self.max_refinements} refinements " \
+                    "(transcription.max_refinements)"
+        solution.error_estimate = accuracy.estimate
+        self._judge(solution, accuracy, stopped)
+        return solution
+
+    def _too_large(self, mesh: Mesh) -> bool:
+        nz = self.transcription.nz
+        return nz * (2 * mesh.collocation_count + 1) > MAX_REFINED_SIZE
+
+    def _judge(self, solution: Solution, accuracy, stopped: str = "") -> None:
+        """`solved` only when the estimate meets the tolerance and the replay of the
+        control on the nominal model reproduces J to it; otherwise `inaccurate`, with
+        the estimate and where it is worst."""
+        tolerance, problem = self.tolerance, self.problem
+        problems = []
+        if accuracy.estimate > tolerance:
+            problems.append(f"error estimate {accuracy.estimate:.2g} > tolerance "
+                            f"{tolerance:g}, {accuracy.worst(solution, self.names)} on "
+                            f"{solution.mesh.describe()}")
+        replayed = self._nominal_replay().cost(solution.control, problem.p0, solution.x0)
+        if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
+            problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "
+                            f"{solution.J:.10g}")
+        if problems:
+            solution.status = "inaccurate"
+            solution.message = "; ".join(problems + ([stopped] if stopped else []))
+        else:
+            solution.status = "solved"
+
+    def _nominal_replay(self) -> CompiledReplay:
+        if getattr(self, "_compiled_replay", None) is None:
+            self._compiled_replay = CompiledReplay(
+                self.problem, rtol=min(1e-11, self.tolerance / 1000), atol=1e-14)
+        return self._compiled_replay
+
+    @property
+    def names(self) -> list[str]:
+        return self.transcription.augmented_names
 
 
 def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
@@ -265,7 +350,7 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     import os
 
     spec_json = study.spec.model_dump_json()
-    solved = [s for s in solutions if s.solved]
+    solved = [s for s in solutions if s.converged]
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
     tasks = [(spec_json, s.mesh.record(), s.U, draws, s.x0, parent) for s in solved]

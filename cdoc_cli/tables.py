@@ -51,8 +51,10 @@ def _cell(value):
 def sweep_frame(study: Study, solutions: list[Solution],
                 refined: dict[float, Solution] | None = None) -> Table:
     """One row per alpha: alpha, status, J, J_s, sensitivity, mu0_<q>, solve_s, iterations,
-    message; with `refined` (the same alphas on a finer mesh) also J_mesh_error and
-    mu0_mesh_error, the differences to it (absolute for J, largest relative for mu0)."""
+    message, error_estimate (largest relative state error, accuracy.py), segments and
+    nodes (collocation points) of the alpha's final mesh; with `refined` (the same alphas
+    on a finer mesh) also J_mesh_error and mu0_mesh_error, the differences to it
+    (absolute for J, largest relative for mu0)."""
     parameters = study.problem.parameters
     rows = []
     for solution in solutions:
@@ -61,23 +63,34 @@ def sweep_frame(study: Study, solutions: list[Solution],
         mu0 = solution.mu0
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
-                    "message": solution.message})
+                    "message": solution.message, "error_estimate": solution.error_estimate,
+                    "segments": solution.mesh.segments,
+                    "nodes": solution.mesh.collocation_count})
         if refined is not None:
-            row.update(_mesh_errors(solution, refined.get(solution.alpha)))
+            errors, why = _mesh_errors(solution, refined.get(solution.alpha))
+            row.update(errors)
+            row["message"] = "; ".join(filter(None, [row["message"], why]))
         rows.append(row)
     columns = ["alpha", "status", "J", "J_s", "sensitivity",
-               *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message"]
+               *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message",
+               "error_estimate", "segments", "nodes"]
     if refined is not None:
         columns += ["J_mesh_error", "mu0_mesh_error"]
     return Table(columns, [[row[c] for c in columns] for row in rows])
 
 
-def _mesh_errors(solution: Solution, finer: Solution | None) -> dict:
-    if finer is None or not (solution.solved and finer.solved):
-        return {"J_mesh_error": math.nan, "mu0_mesh_error": math.nan}
+def _mesh_errors(solution: Solution, finer: Solution | None) -> tuple[dict, str]:
+    """Differences to the finer mesh, and why they are blank where either solve did not
+    converge (for the row's message)."""
+    if finer is None or not (solution.converged and finer.converged):
+        why = ""
+        if solution.converged:
+            ended = "was not made" if finer is None else f"ended {finer.status}"
+            why = f"mesh check blank: the solve on the finer mesh {ended}"
+        return {"J_mesh_error": math.nan, "mu0_mesh_error": math.nan}, why
     relative = np.abs(solution.mu0 - finer.mu0) / np.maximum(np.abs(finer.mu0), 1e-300)
     return {"J_mesh_error": abs(solution.J - finer.J),
-            "mu0_mesh_error": float(np.max(relative)) if relative.size else math.nan}
+            "mu0_mesh_error": float(np.max(relative)) if relative.size else math.nan}, ""
 
 
 def trajectory_frame(study: Study, solutions: list[Solution],
@@ -91,7 +104,7 @@ def trajectory_frame(study: Study, solutions: list[Solution],
     dynamics = study.augmented.dynamics_function()
     frames = []
     for solution in solutions:
-        if not solution.solved:
+        if not solution.converged:
             continue
         t = solution.mesh.fine_times(per_segment)  # each solution on its own grid
         P = np.tile(problem.p0[:, None], (1, t.size))

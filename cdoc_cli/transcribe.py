@@ -115,6 +115,7 @@ class Solution:
     solve_s: float
     n: int = 0  # the original states are the first n rows of Z
     mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # dJ/dp at p0, set once
+    error_estimate: float = float("nan")  # largest relative state error (accuracy.py)
     return_status: str = ""
     message: str = ""  # for a failed solve: where it went wrong
     from_cache: bool = False  # read back from the results folder, not solved in this run
@@ -123,6 +124,11 @@ class Solution:
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    @property
+    def converged(self) -> bool:
+        """IPOPT found an optimum on this mesh (accurate to the tolerance or not)."""
+        return self.status in ("solved", "inaccurate")
 
     @property
     def control(self) -> ControlSignal:
@@ -363,6 +369,11 @@ class Transcription:
             status = "nan_or_inf"
         Z, U = self._split(w)
         message = "" if status == "solved" else self.diagnose(w, par)
+        if status == "acceptable":
+            message = "; ".join(filter(None, [
+                "IPOPT stopped at its acceptable level, not at tol "
+                f"{self.solver_options.tol:g}: the optimum is not resolved to the tolerance",
+                message]))
         return Solution(alpha=float(alpha), status=status, mesh=self.mesh, Z=Z, U=U, J=cost,
                         J_s=objective, sensitivity=sensitivity,
                         iterations=int(stats.get("iter_count", 0)), solve_s=elapsed,

@@ -51,9 +51,10 @@ def test_mesh_check_estimates_the_true_error(cli, tmp_path):
     from conftest import PROBLEMS
 
     code, _, err = cli("solve", PROBLEMS / "zermelo.yaml", "--segments", "4", "--degree", "3",
-                       "--mesh-check", "--out", tmp_path / "o")
-    assert code == 0, err
+                       "--no-refine", "--mesh-check", "--out", tmp_path / "o")
+    assert code == 1, err  # the coarse mesh is not accurate to 1e-6, and says so
     row = pd.read_csv(tmp_path / "o" / "sweep.csv").iloc[0]
+    assert row.status == "inaccurate" and "error estimate" in row.message
     true_error = abs(row.J + zermelo_analytic_x1())
     assert true_error > 1e-5
     assert row.J_mesh_error == pytest.approx(true_error, rel=0.05)

@@ -48,12 +48,13 @@ def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
         "parameters": {"k": {"nominal": 2000.0, "range": [1800.0, 2200.0]}},
         "dynamics": {"x": "-k*(x - u)"}, "cost": {"running": "(x - 0.5)^2 + 0.01*u^2"},
         "desensitize": {"weights": {"k": 1.0}, "alpha": [0]},
-        "transcription": {"segments": 4, "degree": 6},
+        # Accuracy is not the point here, the replay is: no refinement, a loose tolerance.
+        "transcription": {"segments": 4, "degree": 6, "refine": False, "tolerance": 0.1},
     }
     spec = parse_spec(yaml.safe_load(yaml.safe_dump(problem)), "stiff.yaml")
     s = Study(spec)
     solutions = s.sweep([0.0])
-    assert solutions[0].solved
+    assert solutions[0].converged  # inaccurate (a stiff co-state): replayed all the same
     draws = draw_parameters(spec, 8, 0)
     result = montecarlo(s, solutions, draws)
     assert result.substeps[0.0] is None  # explicit steps cannot reach 1e-10 here
