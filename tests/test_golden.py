@@ -1,6 +1,9 @@
-"""The smoke batch against golden copies of its tables, made before the redesign of the
-numerical core (explicit problem, mesh and control signal): every number to 1e-12
-(relative, and absolute below 1), timing columns aside.
+"""The smoke batch against golden copies of its tables: every number to 1e-12 (relative,
+and absolute below 1), timing columns aside. The copies were made before the redesign of
+the numerical core (explicit problem, mesh and control signal), which left them
+unchanged, and made again when mesh refinement came (the smoke meshes are coarse on
+purpose, so refinement moved Zermelo's J by 1.5e-7 and lqr_b's by 2e-4 at alpha = 1000,
+toward the converged values).
 
 When a change is meant to move numbers, regenerate the copies and review the diff:
 `cdoc batch configs/smoke.yaml --out /tmp/smoke`, then copy its CSV files (not archive/)
@@ -15,7 +18,7 @@ from conftest import ROOT
 
 GOLDEN = Path(__file__).parent / "golden" / "smoke"
 TABLES = sorted(p.relative_to(GOLDEN) for p in GOLDEN.rglob("*.csv"))
-TIMING = {"solve_s"}
+TIMING = {"solve_s"}  # iterations are not timing: they are deterministic
 RTOL = 1e-12
 
 

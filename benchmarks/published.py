@@ -1,0 +1,58 @@
+"""The README's table of published problems: each solved from its file (no mesh) with
+refinement to 1e-8, beside the uniform degree-4 mesh a user would need for the same J.
+
+    python benchmarks/published.py
+
+For each problem: cdoc's J, its error against the reference of tests/test_published.py,
+the collocation points and the time, then the smallest uniform 20 * 2^k x 4 mesh (up to
+10240 points), solved without refinement, whose J is as close to the reference: within
+cdoc's error or the tolerance (relative to max(1, |J|)), whichever is larger.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from test_published import PUBLISHED, REFERENCES  # noqa: E402
+
+from cdoc_cli.spec import Overrides, load_spec, resolve  # noqa: E402
+from cdoc_cli.study import Study  # noqa: E402
+
+
+def solve(name: str, **overrides):
+    path = PUBLISHED / f"{name}.yaml"
+    spec = resolve(load_spec(path), Overrides(**overrides), str(path))
+    start = time.perf_counter()
+    solution = Study(spec, str(path)).sweep([0.0])[0]
+    return solution, time.perf_counter() - start
+
+
+def main() -> None:
+    print("| problem | reference J | cdoc J | error | points | time | uniform points for the "
+          "same error |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for name in sorted(REFERENCES):
+        reference = REFERENCES[name]()
+        ours, seconds = solve(name, tolerance=1e-8)
+        error = abs(ours.J - reference)
+        target = max(error, 1e-8 * max(1.0, abs(reference)))
+        uniform = "> 10240"
+        segments = 20
+        while segments * 4 <= 10240:
+            theirs, _ = solve(name, tolerance=1e-8, refine=False, segments=segments)
+            if theirs.converged and abs(theirs.J - reference) <= target:
+                uniform = str(segments * 4)
+                break
+            segments *= 2
+        print(f"| {name} | {reference:.10g} | {ours.J:.10g} | {error:.1e} | "
+              f"{ours.mesh.collocation_count} | {seconds:.2f} s | {uniform} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

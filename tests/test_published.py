@@ -1,0 +1,106 @@
+"""Published problems with known optima, solved from files that give no mesh: refinement
+must reach the optimum's digits, and no row may say `solved` when it is not that close.
+
+Each reference comes from outside cdoc: a closed form (derived in the problem file's
+header and recomputed here), the Riccati equation, or the linear-tangent law, each
+integrated or solved independently with scipy."""
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+from conftest import ROOT, riccati_cost
+from scipy.optimize import fsolve
+from test_optima import zermelo_analytic_x1
+
+from cdoc_cli.spec import Overrides, load_spec, resolve
+from cdoc_cli.study import Study
+
+PUBLISHED = ROOT / "problems" / "published"
+TOLERANCE = 1e-8
+
+
+def hypersensitive_cost(tf=10000.0, x0=1.5, xf=1.0) -> float:
+    """J of the linear hyper-sensitive problem in closed form (u = -lambda):
+    x = A exp(r (t - tf)) + B exp(-r t), lambda = -(1 + r) A exp(r (t - tf))
+    + (r - 1) B exp(-r t), r = sqrt(2); the exponentials are scaled so nothing overflows."""
+    r = math.sqrt(2.0)
+    small = math.exp(-r * tf)
+    A, B = np.linalg.solve([[small, 1.0], [1.0, small]], [x0, xf])
+    square = (1 - math.exp(-2 * r * tf)) / (2 * r)  # integral of exp(2 r (t - tf)), of exp(-2 r t)
+    cross = tf * small  # integral of exp(r (t - tf)) exp(-r t)
+    x2 = A**2 * square + B**2 * square + 2 * A * B * cross
+    lam2 = ((1 + r) * A) ** 2 * square + ((r - 1) * B) ** 2 * square \
+        - 2 * (1 + r) * (r - 1) * A * B * cross
+    return 0.5 * (x2 + lam2)
+
+
+def catenary_energy(a=1.0, b=3.0, length=4.0) -> float:
+    """The hanging chain's potential energy on its catenary x = c cosh((t - d) / c) + e:
+    c and d from the length and the end heights (fsolve), e from x(0) = a."""
+    def equations(z):
+        c, d = z
+        arc = c * (math.sinh((1 - d) / c) - math.sinh(-d / c))
+        rise = c * (math.cosh((1 - d) / c) - math.cosh(-d / c))
+        return [arc - length, rise - (b - a)]
+
+    c, d = fsolve(equations, [0.5, 0.3], xtol=1e-13)
+    e = a - c * math.cosh(-d / c)
+    cosh_squared = 0.5 * (1 + 0.5 * c * (math.sinh(2 * (1 - d) / c) - math.sinh(-2 * d / c)))
+    return c * cosh_squared + e * length
+
+
+REFERENCES = {
+    "bryson_denham": lambda: 4.0,  # 4 / (9 l), l = 1/9
+    "singular_arc": lambda: 1.0 / 3.0,
+    "bang_bang": lambda: -1.2775,
+    "hypersensitive": hypersensitive_cost,
+    "hanging_chain": catenary_energy,
+    "lqr_riccati": lambda: riccati_cost(-1.0, 1.0),
+    "zermelo_linear_tangent": lambda: -zermelo_analytic_x1(),
+}
+
+
+def test_every_published_problem_has_a_reference():
+    assert sorted(REFERENCES) == sorted(p.stem for p in PUBLISHED.glob("*.yaml"))
+
+
+def test_the_references_are_what_the_literature_says():
+    # COPS 3.0 (Dolan, More and Munson 2004) lists 5.06852 for the hanging chain on its
+    # own discretisation (100 to 800 points), within 5e-5 of the catenary; the
+    # infinite-horizon limit of the hyper-sensitive cost is (sqrt 2 - 1) x0^2 / 2
+    # + (sqrt 2 + 1) xf^2 / 2.
+    assert catenary_energy() == pytest.approx(5.06852, abs=5e-5)
+    r = math.sqrt(2.0)
+    assert hypersensitive_cost() == pytest.approx((r - 1) * 1.5**2 / 2 + (r + 1) / 2,
+                                                  rel=1e-12)
+
+
+@cache
+def solved(name: str, tolerance: float, refine: bool = True):
+    path = PUBLISHED / f"{name}.yaml"
+    spec = resolve(load_spec(path), Overrides(tolerance=tolerance, refine=refine), str(path))
+    assert "segments" not in path.read_text()  # from no mesh at all: the default 20 x 4
+    return Study(spec, str(path)).sweep([0.0])[0]
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_refinement_reaches_the_published_optimum(name):
+    solution = solved(name, TOLERANCE)
+    reference = REFERENCES[name]()
+    assert solution.status == "solved", solution.message
+    assert solution.error_estimate <= TOLERANCE
+    assert solution.J == pytest.approx(reference, abs=10 * TOLERANCE * max(1.0, abs(reference)))
+
+
+@pytest.mark.parametrize("tolerance", [1e-6, TOLERANCE])
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_a_fixed_coarse_mesh_never_claims_digits_it_lacks(name, tolerance):
+    solution = solved(name, tolerance, refine=False)
+    reference = REFERENCES[name]()
+    assert solution.mesh.describe() == "20 segments x degree 4 = 80 collocation points"
+    if solution.status == "solved":
+        assert abs(solution.J - reference) <= 10 * tolerance * max(1.0, abs(reference))
+    else:
+        assert solution.status == "inaccurate" and "error estimate" in solution.message
