@@ -167,11 +167,22 @@ def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
 
 
 def warm_speedup(name: str, repeats: int) -> tuple[float, float, float]:
+    """The continuation against the same alphas solved cold, each with the same error
+    estimate, refinement and replay check (Study.solve without a warm start)."""
     s = study(name)
-    tr = s.transcription
     t_warm, t_cold = timed_pair(lambda: s.sweep(SWEEP_ALPHAS),
-                                lambda: [tr.solve(a) for a in SWEEP_ALPHAS], repeats)
+                                lambda: [s.solve(a) for a in SWEEP_ALPHAS], repeats)
     return t_cold / t_warm, t_warm, t_cold
+
+
+def refinement_cost(path: Path, alpha: float, repeats: int) -> tuple[float, float, float, str]:
+    """A solve that refines its mesh from the file's, against one solve on the final mesh
+    it reaches; both from a new Study (NLP builds included), both estimated and checked."""
+    spec = resolve(load_spec(path), Overrides(alpha=[alpha]), str(path))
+    final = Study(spec).solve(alpha).mesh
+    t_refined, t_direct = timed_pair(lambda: Study(spec).solve(alpha),
+                                     lambda: Study(spec, mesh=final).solve(alpha), repeats)
+    return t_refined / t_direct, t_refined, t_direct, final.describe()
 
 
 def scipy_loop(s: Study, U: np.ndarray, draws: np.ndarray, rtol: float, atol: float):
@@ -312,6 +323,12 @@ def main() -> None:
         fitted, points = slope(name, 4, counts)
         add(f"solve_time_slope_{name}", fitted, "log-log", "<= 1.3", fitted <= 1.3,
             " ".join(f"{n}:{t * 1e3:.0f}ms" for n, t in points))
+    for path, alpha in [(ROOT / "problems" / "lqr_b.yaml", 1000.0),
+                        (ROOT / "problems" / "published" / "bryson_denham.yaml", 0.0),
+                        (ROOT / "problems" / "published" / "hanging_chain.yaml", 0.0)]:
+        ratio, refined, direct, mesh = refinement_cost(path, alpha, repeats)
+        add(f"refinement_cost_{path.stem}", ratio, "refined/final", "<= 2.5", ratio <= 2.5,
+            f"{refined:.2f} s vs {direct:.2f} s on {mesh}")
     fitted, points = sweep_slope("zermelo", [10, 20, 40])
     add("sweep_time_slope_alphas_zermelo", fitted, "log-log", "<= 1.1", fitted <= 1.1,
         " ".join(f"{n}:{t:.2f}s" for n, t in points))
