@@ -158,6 +158,10 @@ class Study:
         solution.mu0 = self.sensitivity_of_cost(solution)
         return solution
 
+    def _polished(self, solution: Solution) -> Solution:
+        """The solution with its untouched inequalities removed (Transcription.polish)."""
+        return self.transcription_on(solution.mesh).polish(solution)
+
     def _refined(self, solution: Solution) -> Solution:
         """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
         the tolerance, a limit is reached, or a re-solve fails; then judge the result."""
@@ -183,6 +187,9 @@ class Study:
             if self.refine and accuracy.estimate > self.tolerance:
                 stopped = f"refinement stopped after {self.max_refinements} refinements " \
                     "(transcription.max_refinements)"
+        polished = self._polished(solution)
+        if polished is not solution:
+            solution, accuracy = polished, estimate(self.augmented, polished, self.problem.p0)
         solution.error_estimate = accuracy.estimate
         self._judge(solution, accuracy, stopped)
         return solution

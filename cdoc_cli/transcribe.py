@@ -289,6 +289,15 @@ class Transcription:
         return options, user
 
     @property
+    def polish_solver(self):
+        """The warm-start solver with few iterations: a polish that does not converge at
+        once is given up, not pursued (built when first needed)."""
+        if getattr(self, "_polish_solver", None) is None:
+            options = {**self._warm_options, "ipopt.max_iter": POLISH_ITERATIONS}
+            self._polish_solver = cs.nlpsol("cdoc_polish", "ipopt", self._nlp, options)
+        return self._polish_solver
+
+    @property
     def warm_solver(self):
         """The same NLP with IPOPT's warm-start options (built once, when first needed)."""
         if self._warm_solver is None:
@@ -338,18 +347,21 @@ class Transcription:
         return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
 
     def solve(self, alpha: float, warm: Solution | None = None,
-              parameters: np.ndarray | None = None, start: np.ndarray | None = None
-              ) -> Solution:
+              parameters: np.ndarray | None = None, start: np.ndarray | None = None,
+              bounds: dict | None = None, polish: bool = False) -> Solution:
         """Solve at one alpha (or bound), from the user's guess, from the primal point
-        `start`, or warm-started (primal and dual) from the solution `warm` on this mesh."""
+        `start`, or warm-started (primal and dual) from the solution `warm` on this mesh.
+        `bounds` (lbx, ubx, lbg, ubg) replaces the NLP's bounds, and `polish` uses the
+        short warm-start solver (both for `polish`)."""
         p0 = self.problem.p0 if parameters is None else np.asarray(parameters, dtype=float)
         par = np.concatenate([[alpha], p0])
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
+        arguments.update(bounds or {})
         solver = self.solver
         if warm is not None and warm.warm and warm.mesh == self.mesh:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
-            solver = self.warm_solver
+            solver = self.polish_solver if polish else self.warm_solver
         elif warm is not None:
             arguments["x0"] = self.start_from(warm)
         else:
@@ -381,6 +393,47 @@ class Transcription:
                         # CasADi DMs, handed back to IPOPT as they are by the next solve
                         warm={"x": result["x"], "lam_x": result["lam_x"],
                               "lam_g": result["lam_g"]})
+
+    def polish(self, solution: Solution, rounds: int = 6) -> Solution:
+        """The solution again with the inequalities it does not touch removed: IPOPT's
+        barrier keeps an iterate off inactive bounds by about sqrt(barrier / weight),
+        which J hardly notices but the co-states do (NOTES-numerics). A bound or path
+        inequality counts as inactive where the solution is farther from it than 1e-9
+        (relative to 1 + |bound|); if the polished solution crosses one, that one is put
+        back and the polish repeated. Returns `solution` itself when nothing is inactive
+        or the polish does not converge."""
+        if solution.mesh != self.mesh or not solution.warm:
+            return solution
+        w = np.asarray(solution.warm["x"]).ravel()
+        par = np.concatenate([[solution.alpha], self.problem.p0])
+        g = np.asarray(self._constraint_function(w, par)).ravel()
+        keep_x = _touching(w, self.lbw, self.ubw)
+        keep_g = _touching(g, self.lbg, self.ubg)
+        if keep_x.all() and keep_g.all():
+            return solution
+        for _ in range(rounds):
+            bounds = {"lbx": np.where(keep_x, self.lbw, -np.inf),
+                      "ubx": np.where(keep_x, self.ubw, np.inf),
+                      "lbg": np.where(keep_g, self.lbg, -np.inf),
+                      "ubg": np.where(keep_g, self.ubg, np.inf)}
+            warm = {"x": solution.warm["x"],
+                    "lam_x": np.where(keep_x, np.asarray(solution.warm["lam_x"]).ravel(), 0.0),
+                    "lam_g": np.where(keep_g, np.asarray(solution.warm["lam_g"]).ravel(), 0.0)}
+            start = Solution(**{**solution.__dict__, "warm": warm})
+            polished = self.solve(solution.alpha, warm=start, bounds=bounds, polish=True)
+            if polished.status != "solved":
+                return solution
+            pw = np.asarray(polished.warm["x"]).ravel()
+            pg = np.asarray(self._constraint_function(pw, par)).ravel()
+            crossed_x = _crossed(pw, self.lbw, self.ubw) & ~keep_x
+            crossed_g = _crossed(pg, self.lbg, self.ubg) & ~keep_g
+            if not (crossed_x.any() or crossed_g.any()):
+                polished.solve_s += solution.solve_s
+                polished.iterations += solution.iterations
+                return polished
+            keep_x |= crossed_x
+            keep_g |= crossed_g
+        return solution
 
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
@@ -439,6 +492,25 @@ class Transcription:
         if not np.isfinite(value):
             return "cost.terminal", f"evaluates to {value} at the initial guess"
         return None
+
+
+POLISH_GAP = 1e-9  # relative distance beyond which a bound counts as not touched
+POLISH_ITERATIONS = 60  # a polish starts at the solution: more means it is not one
+
+
+def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Entries whose value is within POLISH_GAP of a finite bound (or that are fixed)."""
+    near_lower = np.isfinite(lower) & (values - lower <= POLISH_GAP * (1 + np.abs(lower)))
+    near_upper = np.isfinite(upper) & (upper - values <= POLISH_GAP * (1 + np.abs(upper)))
+    unbounded = ~np.isfinite(lower) & ~np.isfinite(upper)
+    return near_lower | near_upper | unbounded | (lower == upper)
+
+
+def _crossed(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Entries beyond a finite bound (by more than IPOPT's feasibility slack)."""
+    slack = 1e-9 * (1 + np.abs(values))
+    return (np.isfinite(lower) & (values < lower - slack)) | \
+        (np.isfinite(upper) & (values > upper + slack))
 
 
 def _profile(guess, fraction: np.ndarray) -> np.ndarray:

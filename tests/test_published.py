@@ -104,3 +104,24 @@ def test_a_fixed_coarse_mesh_never_claims_digits_it_lacks(name, tolerance):
         assert abs(solution.J - reference) <= 10 * tolerance * max(1.0, abs(reference))
     else:
         assert solution.status == "inaccurate" and "error estimate" in solution.message
+
+
+@pytest.mark.parametrize("segments", [100, 300, 1000])
+def test_mu0_near_an_inactive_constraint_is_the_unconstrained_one(segments):
+    # Issue 11, item 4: the polish (Transcription.polish) removes the inequalities the
+    # solution does not touch and solves again, so the barrier no longer biases mu.
+    import yaml
+
+    from cdoc_cli.spec import parse_spec
+
+    path = ROOT / "tests" / "problems" / "near_constraint.yaml"
+    data = yaml.safe_load(path.read_text())
+    mu0 = {}
+    for constrained in (True, False):
+        if not constrained:
+            data.pop("constraints")
+        spec = resolve(parse_spec(data, str(path)), Overrides(segments=segments), str(path))
+        solution = Study(spec).sweep([0.0])[0]
+        assert solution.converged
+        mu0[constrained] = solution.mu0[0]
+    assert mu0[True] == pytest.approx(mu0[False], rel=1e-3)

@@ -124,9 +124,10 @@ def test_failed_warm_start_never_poisons_the_next_alpha(monkeypatch):
     real_solve = s.transcription.solve
     warm_from = {}
 
-    def solve(alpha, warm=None, parameters=None):
-        warm_from.setdefault(alpha, []).append(None if warm is None else warm.alpha)
-        solution = real_solve(alpha, warm, parameters)
+    def solve(alpha, warm=None, parameters=None, **polish):
+        if not polish:  # the polish re-solves from the solution itself: not a start
+            warm_from.setdefault(alpha, []).append(None if warm is None else warm.alpha)
+        solution = real_solve(alpha, warm, parameters, **polish)
         if alpha == 10.0:
             solution.status = "max_iter"  # pretend both tries at alpha = 10 failed
         return solution
