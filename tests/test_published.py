@@ -51,6 +51,17 @@ def catenary_energy(a=1.0, b=3.0, length=4.0) -> float:
     return c * cosh_squared + e * length
 
 
+def dido_area(length=1.2, chord=1.0) -> float:
+    """The largest area under a curve of `length` over `chord`: the circular arc of
+    half-angle theta, sin(theta) / theta = chord / length (brentq)."""
+    from scipy.optimize import brentq
+
+    theta = brentq(lambda t: math.sin(t) / t - chord / length, 1e-6, math.pi - 1e-9,
+                   xtol=1e-15)
+    radius = length / (2 * theta)
+    return radius**2 * (theta - math.sin(theta) * math.cos(theta))
+
+
 REFERENCES = {
     "bryson_denham": lambda: 4.0,  # 4 / (9 l), l = 1/9
     "singular_arc": lambda: 1.0 / 3.0,
@@ -59,6 +70,9 @@ REFERENCES = {
     "hanging_chain": catenary_energy,
     "lqr_riccati": lambda: riccati_cost(-1.0, 1.0),
     "zermelo_linear_tangent": lambda: -zermelo_analytic_x1(),
+    "min_energy": lambda: 6.0,  # u = 6 - 12 t
+    "dido": lambda: -dido_area(),
+    "riccati_tanh": lambda: math.tanh(1.0) / 2,  # P(t) = tanh(1 - t)
 }
 
 
