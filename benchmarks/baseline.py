@@ -1,0 +1,103 @@
+"""The hand-written baseline of the benchmarks: what a user would write instead of cdoc.
+
+A plain CasADi `nlpsol` hp-LGR transcription of the paper's augmented Zermelo and LQR
+problems, written from the equations. It imports casadi and numpy only, never cdoc, so
+a whole-process baseline that uses it pays none of cdoc's costs.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+
+
+def zermelo_augmented():
+    """Zermelo's C-DOC dynamics from the paper's equations (section 4.1)."""
+    z = cs.SX.sym("z", 5)  # x1, x2, lambda1, lambda2, mu
+    u, p, t = cs.SX.sym("u"), cs.SX.sym("p"), cs.SX.sym("t")
+    x1, x2, l1, l2, mu = (z[i] for i in range(5))
+    del x1, l2
+    zdot = cs.vertcat(cs.cos(u) + p * x2, cs.sin(u), 0, -l1 * p, -l1 * x2)
+    return cs.Function("f", [z, u, p, t], [zdot, 0, mu**2])
+
+
+def lqr_a_augmented():
+    """The LQR with uncertain a (section 4.2): x' = a x + b u, L = (R1 x^2 + R2 u^2)/2."""
+    z = cs.SX.sym("z", 3)  # x, lambda, mu
+    u, a, t = cs.SX.sym("u"), cs.SX.sym("a"), cs.SX.sym("t")
+    x, lam, mu = z[0], z[1], z[2]
+    b, R1, R2 = 1.0, 2.0, 2.0
+    zdot = cs.vertcat(a * x + b * u, -(R1 * x + lam * a), -lam * x)
+    return cs.Function("f", [z, u, a, t], [zdot, 0.5 * (R1 * x**2 + R2 * u**2), 0.5 * mu**2])
+
+
+def baseline_nlp(f, nz, tf, segments, degree, z0_fixed, zf_fixed, lam_final, u_bounds,
+                 u_guess, terminal_cost):
+    """A plain hp-LGR transcription: Lagrange basis on [0, r_1..r_d], Radau quadrature."""
+    # Flipped Radau points: the negated roots of P_{d-1} + P_d, mapped to [0, 1].
+    roots = np.polynomial.legendre.legroots([0] * (degree - 1) + [1, 1])
+    tau = np.append(0, np.sort((1 - np.real(roots)) / 2))
+    C = np.zeros((degree + 1, degree + 1))  # C[j, r]: derivative of basis j at tau_r
+    B = np.zeros(degree + 1)  # quadrature weights
+    for j in range(degree + 1):
+        basis = np.poly1d([1])
+        for r in range(degree + 1):
+            if r != j:
+                basis *= np.poly1d([1, -tau[r]]) / (tau[j] - tau[r])
+        C[j] = np.polyder(basis)(tau)
+        B[j] = np.polyint(basis)(1.0)
+    h = tf / segments
+    N = segments * degree
+    Z = cs.SX.sym("Z", nz, N + 1)
+    U = cs.SX.sym("U", 1, N)
+    alpha, p = cs.SX.sym("alpha"), cs.SX.sym("p")
+    times = np.concatenate([k * h + h * tau[1:] for k in range(segments)])
+    zdot, L, pen = f.map(N)(Z[:, 1:], U, cs.repmat(p, 1, N), cs.DM(times).T)
+    defects, cost, sens = [], 0, 0
+    for k in range(segments):
+        Zk = Z[:, k * degree:k * degree + degree + 1]
+        defects.append(cs.mtimes(Zk, cs.DM(C[:, 1:])) - h * zdot[:, k * degree:(k + 1) * degree])
+        cost += h * cs.mtimes(L[k * degree:(k + 1) * degree], cs.DM(B[1:]))
+        sens += h * cs.mtimes(pen[k * degree:(k + 1) * degree], cs.DM(B[1:]))
+    g = [cs.vec(cs.horzcat(*defects)), lam_final(Z[:, -1])]
+    objective = terminal_cost(Z[:, -1]) + cost + alpha * sens
+    w = cs.veccat(Z, U)
+    solver = cs.nlpsol("baseline", "ipopt", {"x": w, "p": cs.vertcat(alpha, p), "f": objective,
+                                             "g": cs.vertcat(*g)},
+                       {"ipopt.tol": 1e-8, "ipopt.print_level": 0, "print_time": False,
+                        "ipopt.sb": "yes", "ipopt.max_iter": 3000})
+    lbz = -np.inf * np.ones((nz, N + 1))
+    ubz = np.inf * np.ones((nz, N + 1))
+    for i, value in z0_fixed.items():
+        lbz[i, 0] = ubz[i, 0] = value
+    for i, value in zf_fixed.items():
+        lbz[i, -1] = ubz[i, -1] = value
+    lbw = np.concatenate([lbz.ravel(order="F"), np.full(N, u_bounds[0])])
+    ubw = np.concatenate([ubz.ravel(order="F"), np.full(N, u_bounds[1])])
+    z_guess = np.zeros((nz, N + 1))
+    for i, value in z0_fixed.items():  # as cdoc: a state with only x(t0) is guessed at it
+        if i not in zf_fixed:
+            z_guess[i] = value
+    u0 = u_guess(np.concatenate([[0], times])[1:] / tf)
+    x0 = np.concatenate([z_guess.ravel(order="F"), u0])
+    ng = int(cs.vertcat(*g).numel())
+
+    def solve(alpha_value, p_value, start=None):
+        return solver(x0=x0 if start is None else start, p=[alpha_value, p_value], lbx=lbw,
+                      ubx=ubw, lbg=np.zeros(ng), ubg=np.zeros(ng))
+
+    return solver, solve
+
+
+def baseline(name: str, segments: int, degree: int):
+    if name == "zermelo":
+        return baseline_nlp(
+            zermelo_augmented(), 5, 1.0, segments, degree, {0: 0.0, 1: 0.0}, {1: 0.0},
+            lambda z: cs.vertcat(z[2] + 1.0, z[3], z[4]), (-np.pi, np.pi),
+            lambda s: 1.0 - 2.0 * s, lambda z: -z[0])
+    return baseline_nlp(
+        lqr_a_augmented(), 3, 20.0, segments, degree, {0: 1.0}, {},
+        lambda z: cs.vertcat(z[1], z[2]), (-np.inf, np.inf), lambda s: 0.0 * s,
+        lambda z: 0.0)
+
+
