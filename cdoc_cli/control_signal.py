@@ -53,7 +53,3 @@ class ControlSignal:
         mesh = self.mesh
         return (self.values[:, mesh.points(k)], mesh.basis(k).radau,
                 float(mesh.boundaries[k]), float(mesh.h[k]))
-
-    def on_segment(self, k: int, s) -> np.ndarray:
-        """u at the fractions s in [0, 1] of segment k, (m, len(s))."""
-        return self.values[:, self.mesh.points(k)] @ self.mesh.basis(k).control_at(s).T

@@ -159,6 +159,7 @@ class CompiledReplay:
 
     def __init__(self, problem: Problem, rtol: float = 1e-10, atol: float = 1e-14):
         self.problem, self.rtol, self.atol = problem, rtol, atol
+        self.phi = problem.terminal_function()
         self._integrators: dict[int, object] = {}
 
     def _integrator(self, degree: int, radau: np.ndarray):
@@ -204,7 +205,3 @@ class CompiledReplay:
         except RuntimeError:  # CVODES gave up (a blow-up, too many steps)
             return float("nan")
         return float(np.asarray(self.phi(y[:-1], p)).ravel()[0]) + float(y[-1])
-
-    @property
-    def phi(self):
-        return self.problem.terminal_function()
