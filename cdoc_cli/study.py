@@ -93,12 +93,14 @@ class Study:
         other.transcription = self.transcription_on(mesh)
         return other
 
-    def transcription_on(self, mesh: Mesh) -> Transcription:
-        """The NLP on `mesh`, built once per mesh (a sweep revisits its refined meshes)."""
+    def transcription_on(self, mesh: Mesh, graph: str = "SX") -> Transcription:
+        """The NLP on `mesh`, built once per mesh (a sweep revisits its refined meshes);
+        `graph` applies when it is first built (Transcription)."""
         if mesh not in self._transcriptions:
             if len(self._transcriptions) >= 16:
                 self._transcriptions.pop(next(iter(self._transcriptions)))
-            self._transcriptions[mesh] = Transcription(self.augmented, mesh, self.solver)
+            self._transcriptions[mesh] = Transcription(self.augmented, mesh, self.solver,
+                                                       graph=graph)
         return self._transcriptions[mesh]
 
     def sensitivity_of_cost(self, solution: Solution) -> np.ndarray:
@@ -175,7 +177,9 @@ class Study:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            "the size limit")
                 break
-            finer = self.transcription_on(mesh).solve(solution.alpha, warm=solution)
+            # a refined mesh is usually solved once: cheap to build beats fast to evaluate
+            finer = self.transcription_on(mesh, graph="MX").solve(solution.alpha,
+                                                                  warm=solution)
             if not finer.converged:
                 stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
                     f"{finer.status}"

@@ -153,12 +153,21 @@ class Transcription:
     """The collocation NLP of one desensitized problem on one mesh."""
 
     MODES = ("penalty", "bound-sensitivity", "bound-cost")
+    GRAPHS = {"SX": cs.SX, "MX": cs.MX}
 
     def __init__(self, augmented: Desensitized, mesh: Mesh,
-                 solver: SolverOptions | None = None, mode: str = "penalty"):
+                 solver: SolverOptions | None = None, mode: str = "penalty",
+                 graph: str = "SX"):
+        """`graph` SX (the default) expands the NLP into scalar operations: slower to
+        build, fastest to evaluate. MX keeps it as a map of the one-point dynamics: about
+        5x cheaper to build and up to 1.5x slower to solve, which pays on a mesh solved
+        once (an intermediate mesh of a refinement). Both are the same NLP."""
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}")
+        if graph not in self.GRAPHS:
+            raise ValueError(f"graph must be one of {tuple(self.GRAPHS)}")
         self.mode = mode
+        self.graph = graph
         self.augmented = augmented
         self.problem = augmented.problem
         self.mesh = mesh
@@ -172,10 +181,11 @@ class Transcription:
 
     def _build(self) -> None:
         problem, mesh = self.problem, self.mesh
-        Z = cs.SX.sym("Z", self.nz, mesh.node_count)
-        U = cs.SX.sym("U", problem.m, mesh.collocation_count)
-        alpha = cs.SX.sym("alpha")
-        P = cs.SX.sym("P", problem.l)
+        symbolic = self.GRAPHS[self.graph]
+        Z = symbolic.sym("Z", self.nz, mesh.node_count)
+        U = symbolic.sym("U", problem.m, mesh.collocation_count)
+        alpha = symbolic.sym("alpha")
+        P = symbolic.sym("P", problem.l)
         defects, running, penalty = self._defects(Z, U, P)
         cost, sensitivity, residual = self._objective_terms(Z, running, penalty, P)
         names = self.augmented_names
