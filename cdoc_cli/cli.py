@@ -208,13 +208,15 @@ def _print_sweep(outcome, console) -> None:
     study = outcome.study
     table = Table(title=f"{study.spec.name}: sweep", title_justify="left")
     parameters = study.problem.parameters
-    for column in ["alpha", "status", "J", "J_s", "sensitivity",
+    free = study.problem.free_time
+    for column in ["alpha", "status", "J", "J_s", "sensitivity", *(["tf"] if free else []),
                    *[f"mu0_{q}" for q in parameters], "error", "nodes", "iter", "solve_s"]:
         table.add_column(column, justify="right")
     for solution in outcome.solutions:
         mu0 = solution.mu0
         table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
+                      *([f"{solution.tf:.8g}"] if free else []),
                       *[f"{v:.6g}" for v in mu0], f"{solution.error_estimate:.1e}",
                       str(solution.mesh.collocation_count), str(solution.iterations),
                       f"{solution.solve_s:.3f}")
@@ -226,7 +228,7 @@ def _print_montecarlo(summary, console) -> None:
 
     table = Table(title="Monte-Carlo", title_justify="left")
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear", "J_min",
-               "J_max"]
+               "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
     for column in columns:
         table.add_column(column, justify="right")
     for row in summary.itertuples(index=False):
@@ -243,6 +245,8 @@ def show(problem: Path = ProblemArg):
 
     study = Study(_load(problem), str(problem))  # builds the NLP and checks the guess
     typer.echo(describe(study.augmented, study.mesh, study.spec.alphas))
+    for note in study.notes:
+        typer.echo(f"note: {note}")
 
 
 @app.command()
@@ -274,6 +278,8 @@ def solve(problem: Path = ProblemArg,
     typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
     typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
                f"sensitivity = {solution.sensitivity:.6g}")
+    if outcome.study.problem.free_time:
+        typer.echo(f"  tf = {solution.tf:.10g} (free)")
     typer.echo(f"  {mu_text}")
     typer.echo(f"  error estimate: {solution.error_estimate:.2g} (tolerance "
                f"{outcome.study.tolerance:g}) on {solution.mesh.describe()}")

@@ -171,6 +171,17 @@ class Mesh:
     def __hash__(self) -> int:
         return hash((self.boundaries.tobytes(), self.degrees.tobytes()))
 
+    def rescaled(self, tf: float) -> Mesh:
+        """The same mesh stretched onto [t0, tf]: each breakpoint keeps its fraction of the
+        horizon (a free final time moves tf, not the layout)."""
+        tf = float(tf)
+        if tf == self.tf:
+            return self
+        fractions = (self.boundaries - self.t0) / (self.tf - self.t0)
+        breakpoints = self.t0 + (tf - self.t0) * fractions
+        breakpoints[0], breakpoints[-1] = self.t0, tf
+        return Mesh(breakpoints, self.degrees)
+
     @property
     def uniform_degree(self) -> int | None:
         """The degree of every segment, or None for a mixed-degree mesh."""

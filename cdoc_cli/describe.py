@@ -15,6 +15,36 @@ def _text(expression) -> str:
     return text[1:-1] if text.startswith("(") and text.endswith(")") else text
 
 
+def _time_line(model) -> str:
+    if not model.free_time:
+        return f"time: t0 = {model.t0:g}, tf = {model.tf:g} (fixed)"
+    upper = "" if not np.isfinite(model.tf_upper) else f" <= {model.tf_upper:g}"
+    line = f"time: t0 = {model.t0:g}, tf free: {model.tf_lower:g} <= tf{upper}, guess " \
+        f"{model.tf:g}"
+    if model.stop is not None:
+        line += (f"\nstopping condition: {_text(model.stop)} = 0 (imposed at tf; a replay "
+                 f"ends at its first zero after t0, or gives up at t = {model.replay_limit:g})")
+    return line
+
+
+def _stop_lines(problem: Desensitized) -> list[str]:
+    """The stopping-condition adjoint, written out."""
+    model = problem.problem
+    c = problem.stop_factor
+    lines = ["terminal co-states with the stop (Bryson and Ho): lambda(tf) = phi_x - c s_x, "
+             "mu(tf) = phi_p - c s_p,",
+             "  c = (phi_x f + phi_t + L) / sdot, sdot = s_x f + s_t = "
+             f"{_text(model.stop_rate)}, at tf with u(tf):",
+             f"  c = {_text(c)}"]
+    finals = cs.vertcat(cs.gradient(model.terminal, model.x) - c * cs.gradient(model.stop,
+                                                                              model.x),
+                        cs.gradient(model.terminal, model.p) - c * cs.gradient(model.stop,
+                                                                              model.p))
+    lines += [f"  {name}(tf) = {_text(finals[i])}" for i, name in
+              enumerate(problem.extra_names)]
+    return lines
+
+
 def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     """States, added equations, boundary conditions, penalty, the state count and the
     mesh, for the sweep over `alphas`."""
@@ -23,7 +53,7 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     n, l = model.n, model.l
     lines = [f"{model.title}  [{model.name}]",
              f"method: {problem.method}",
-             f"time: t0 = {model.t0:g}, tf = {model.tf:g} (fixed)", ""]
+             _time_line(model), ""]
     lines.append(f"states x ({n}): {', '.join(model.states)}")
     lines.append(f"parameters p ({l}), elevated to states with p' = 0, p(t0) = p0: "
                  + ", ".join(f"{q} = {p:g}" for q, p in zip(model.parameters, model.p0)))
@@ -47,7 +77,9 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
               if not np.isnan(value)]
     lines += [f"  {constraint.label}  at tf" for constraint in model.terminal_constraints]
     residual = problem.terminal_residual
-    if residual.numel():
+    if problem.stop_factor is not None:
+        lines += _stop_lines(problem)
+    elif residual.numel():
         title = ("transversality conditions (lambda(tf) = dphi/dx, mu(tf) = dphi/dp)"
                  if problem.has_costates else "terminal conditions")
         lines.append(f"{title}:")

@@ -49,10 +49,11 @@ class Desensitized:
     extra_dot: cs.SX
     extra_names: list[str]
     penalty: cs.SX  # running penalty before alpha, in (x, extra, u, p, t)
-    terminal_penalty: cs.SX  # penalty at tf before alpha, in (x(tf), extra(tf), p)
-    terminal_residual: cs.SX  # == 0 at tf, in (x(tf), extra(tf), p)
+    terminal_penalty: cs.SX  # penalty at tf before alpha, in (x(tf), extra(tf), p, t = tf)
+    terminal_residual: cs.SX  # == 0 at tf, in (x(tf), extra(tf), u(tf), p, t = tf)
     initial_values: dict[int, float] = field(default_factory=dict)  # extra index -> value
     counted_states: list[str] = field(default_factory=list)  # the method's state count
+    stop_factor: cs.SX | None = None  # c of the stopping-condition adjoint (free tf, stop)
 
     @property
     def z(self) -> cs.SX:
@@ -88,21 +89,39 @@ class Desensitized:
                            ["z", "u", "p", "t"], ["zdot", "L", "penalty"])
 
     def terminal_function(self) -> cs.Function:
-        """(z(tf), p) -> (residual, terminal penalty)."""
-        return cs.Function("desensitized_terminal", [self.z, self.problem.p],
+        """(z(tf), u(tf), p, tf) -> (residual, terminal penalty)."""
+        m = self.problem
+        return cs.Function("desensitized_terminal", [self.z, m.u, m.p, m.t],
                            [self.terminal_residual, self.terminal_penalty])
 
-
-def _at_final_time(model: Problem, expression):
-    return cs.substitute(expression, model.t, model.tf)
+    @property
+    def stop_factor_uses_control(self) -> bool:
+        """c depends on u(tf): a desensitized solve could then move mu by changing the
+        control at tf alone (see augment)."""
+        return self.stop_factor is not None and cs.depends_on(self.stop_factor,
+                                                              self.problem.u)
 
 
 def augment(model: Problem, settings: dict | None = None) -> Desensitized:
-    """C-DOC: the co-state equations and the penalty alpha * sum_q w_q mu_q^2."""
+    """C-DOC: the co-state equations and the penalty alpha * sum_q w_q mu_q^2.
+
+    With a stopping condition s(x, p, t) = 0 that ends a replay, a perturbation moves the
+    final time too, and the co-states end on Bryson and Ho's stopping-condition adjoint:
+    lambda(tf) = phi_x - c s_x, mu(tf) = phi_p - c s_p, c = (phi_x f + phi_t + L) / sdot,
+    sdot = s_x f + s_t, all at tf with u(tf). Without one (fixed tf, or a free tf whose
+    replays end at the nominal tf), lambda(tf) = phi_x and mu(tf) = phi_p."""
     lam = cs.vertcat(*[cs.SX.sym(f"lambda_{s}") for s in model.states])
     mu = cs.vertcat(*[cs.SX.sym(f"mu_{q}") for q in model.parameters])
     hamiltonian = model.running + cs.dot(lam, model.f)
-    phi = _at_final_time(model, model.terminal)
+    phi = model.terminal
+    residual = cs.vertcat(lam - cs.gradient(phi, model.x), mu - cs.gradient(phi, model.p))
+    factor = None
+    if model.stop is not None:
+        # imposed times sdot, so that a guess with sdot = 0 is not a division by zero
+        rate, cost_rate = model.stop_rate, model.cost_rate_at_stop
+        factor = cost_rate / rate
+        s_z = cs.vertcat(cs.gradient(model.stop, model.x), cs.gradient(model.stop, model.p))
+        residual = rate * residual + cost_rate * s_z
     names = [f"lambda_{s}" for s in model.states] + [f"mu_{q}" for q in model.parameters]
     return Desensitized(
         problem=model, method="costate", extra=cs.vertcat(lam, mu),
@@ -110,9 +129,8 @@ def augment(model: Problem, settings: dict | None = None) -> Desensitized:
                              -cs.gradient(hamiltonian, model.p)),
         extra_names=names, penalty=cs.sum1(model.weights * mu**2),
         terminal_penalty=cs.SX(0.0),
-        terminal_residual=cs.vertcat(lam - cs.gradient(phi, model.x),
-                                     mu - cs.gradient(phi, model.p)),
-        counted_states=[*model.states, *model.parameters, *names])
+        terminal_residual=residual,
+        counted_states=[*model.states, *model.parameters, *names], stop_factor=factor)
 
 
 def _state_weights(model: Problem, settings: dict) -> cs.DM:
@@ -155,7 +173,7 @@ def sensitivity_function(model: Problem, settings: dict) -> Desensitized:
     extra_names = [f"d{model.states[i]}_d{model.parameters[q]}" for q in range(l)
                    for i in range(n)]
     final_only = bool(settings.get("final_only"))
-    terminal = _at_final_time(model, weighted) if final_only else cs.SX(0.0)
+    terminal = weighted if final_only else cs.SX(0.0)
     return Desensitized(
         problem=model, method="sensitivity-function", extra=flat, extra_dot=cs.vec(S_dot),
         extra_names=extra_names, penalty=cs.SX(0.0) if final_only else weighted,
@@ -175,6 +193,7 @@ class Method:
     count: str  # its state count as the paper writes it
     title: str  # what its added equations are, for `show`
     dJ_dp: str  # "costates": mu(t0); "replay": central difference of the replayed cost
+    free_time: bool = False  # takes a free final time (time.final as a mapping)
 
 
 @dataclass(frozen=True)
@@ -198,7 +217,7 @@ KEY_DEFAULTS = {key.name: key.unused for key in KEYS}
 
 METHODS: dict[str, Method] = {method.name: method for method in (
     Method("costate", augment, (), lambda n, l: n + l, "2(n + l)",
-           "co-state equations (lambda' = -dH/dx, mu' = -dH/dp)", "costates"),
+           "co-state equations (lambda' = -dH/dx, mu' = -dH/dp)", "costates", True),
     Method("sensitivity-matrix", sensitivity_matrix,
            ("state_weights", "perturbation_weights"), lambda n, l: (n + l) ** 2,
            "(n + l)^2 + n + l",

@@ -8,6 +8,14 @@ graph and the draws are its columns; the integrator is the Gragg-Bulirsch-Stoer
 extrapolated midpoint rule of order 12. The number of steps per segment is not guessed:
 it is doubled until J on probe draws (nominal and extremes) agrees with twice as many
 steps and with the adaptive replay to the tolerance.
+
+With a stopping condition (free final time, `time.stop`) the graph returns the state at
+every substep boundary, over the mesh and then over pieces of the held control u(tf)
+that reach EXTENSION of the duration past tf. The first sign change of s brackets each
+draw's stop inside one substep, and Newton's method on the fraction theta of that
+substep, with the extrapolated step of length theta h itself (order 12, so as accurate
+as the replay), puts the stop to about 1e-15 in time. Draws that have not stopped by the
+end of the extension are handed to the adaptive replay, which goes on to the limit.
 """
 
 from __future__ import annotations
@@ -15,7 +23,7 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .collocation import Mesh
+from .collocation import Mesh, segment_basis
 from .control_signal import ControlSignal
 from .problem import Problem
 from .simulate import Replay, Replayer
@@ -23,6 +31,8 @@ from .simulate import Replay, Replayer
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
 TOLERANCE = 1e-10  # on J, relative to max(1, |J|)
 MAX_SUBSTEPS = 64
+EXTENSION = 0.5  # with a stop: the fast replay covers tf + EXTENSION (tf - t0)
+NEWTON_STEPS = 12
 
 
 class FastReplayer:
@@ -30,7 +40,10 @@ class FastReplayer:
 
     def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
-        self.function = _build(problem, mesh, substeps)
+        if problem.stop is None:
+            self.function = _build(problem, mesh, substeps)
+        else:
+            self.stepped = _SteppedReplay(problem, mesh, substeps)
 
     def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None
             ) -> Replay:
@@ -41,6 +54,8 @@ class FastReplayer:
             raise ValueError("this fast replay was built for another mesh")
         P = np.atleast_2d(np.asarray(P, dtype=float))
         x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        if self.problem.stop is not None:
+            return self.stepped.run(control, P, x0)
         mapped = self.function.map(P.shape[1])
         J, x_final, running = mapped(cs.DM(control.values.ravel(order="F")), cs.DM(P),
                                      cs.DM(x0))
@@ -74,8 +89,165 @@ def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
         values = cs.reshape(U[m * points.start:m * points.stop], m, points.stop - points.start)
         y = segment_function(k)(y, values, Pall, mesh.boundaries[k])
     x_final = y[:n]
-    J = problem.terminal_function()(x_final, Pall) + y[n]
+    J = problem.terminal_function(mesh.tf)(x_final, Pall) + y[n]
     return cs.Function("fast_replay", [U, Pall, x0], [J, x_final, y[n]])
+
+
+def _lagrange(radau: np.ndarray, s):
+    """The Lagrange basis of `radau` at the symbolic fraction s, as a column."""
+    terms = []
+    for j, r_j in enumerate(radau):
+        term = cs.SX(1.0)
+        for k, r_k in enumerate(radau):
+            if k != j:
+                term = term * (s - r_k) / (r_j - r_k)
+        terms.append(term)
+    return cs.vertcat(*terms)
+
+
+class _SteppedReplay:
+    """The fixed-step replay with a stopping condition (see the module's docstring)."""
+
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
+        self.problem, self.mesh, self.substeps = problem, mesh, substeps
+        n, m, l = problem.n, problem.m, problem.l
+        self.rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
+                               [cs.vertcat(problem.f, problem.running)])
+        width = float(mesh.h[-1])
+        extension = int(np.ceil(EXTENSION * (mesh.tf - mesh.t0) / width))
+        # pieces: (degree of the control basis, start, width, first control column)
+        self.pieces = [(int(mesh.degrees[k]), float(mesh.boundaries[k]), float(mesh.h[k]),
+                        int(mesh.offsets[k])) for k in range(mesh.segments)]
+        self.pieces += [(1, mesh.tf + i * width, width, mesh.collocation_count - 1)
+                        for i in range(extension)]
+        fractions = np.arange(substeps) / substeps
+        self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
+                                                    for _, start, w, _ in self.pieces])
+        U = cs.SX.sym("U", m, mesh.collocation_count)
+        P, x0 = cs.SX.sym("P", l), cs.SX.sym("x0", n)
+        y, boundaries = cs.vertcat(x0, 0.0), [cs.vertcat(x0, 0.0)]
+        steps: dict[tuple, cs.Function] = {}
+        for degree, start, w, first in self.pieces:
+            key = (degree, round(w, 12))
+            if key not in steps:
+                steps[key] = self._steps_function(degree, w)
+            values = U[:, first:first + degree]
+            states = steps[key](y, values, P, start)
+            boundaries += [states[:, j] for j in range(substeps)]
+            y = states[:, -1]
+        self.function = cs.Function("stepped_replay", [cs.vec(U), P, x0],
+                                    [cs.horzcat(*boundaries)])
+        self.stop = problem.stop_function()
+        self.phi = problem.terminal_function_of_time()
+        self._partials: dict[int, cs.Function] = {}
+
+    def _radau(self, degree: int) -> np.ndarray:
+        return segment_basis(degree).radau if degree > 1 else np.array([1.0])
+
+    def _f(self, degree: int, Uk, P, start, width):
+        radau = self._radau(degree)
+        n = self.problem.n
+
+        def f(state, s):
+            return self.rhs(state[:n], cs.mtimes(Uk, _lagrange(radau, s)), P,
+                            start + width * s)
+        return f
+
+    def _steps_function(self, degree: int, width: float) -> cs.Function:
+        """A piece of `width`: the state after each of its substeps, (n + 1, substeps)."""
+        n, m, l = self.problem.n, self.problem.m, self.problem.l
+        y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, degree)
+        P, start = cs.SX.sym("P", l), cs.SX.sym("start")
+        f = self._f(degree, Uk, P, start, width)
+        y, states = y0, []
+        for j in range(self.substeps):
+            y = _extrapolated_step(f, y, j / self.substeps, 1.0 / self.substeps, width)
+            states.append(y)
+        return cs.Function("steps", [y0, Uk, P, start], [cs.horzcat(*states)])
+
+    def _partial(self, degree: int) -> cs.Function:
+        """(y0, Uk, P, start, width, s0, theta) -> (s, ds/dtheta, y, t): the step of
+        theta / substeps of the piece from fraction s0, and the stop function there."""
+        if degree not in self._partials:
+            n, m, l = self.problem.n, self.problem.m, self.problem.l
+            y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, degree)
+            P, start, width = cs.SX.sym("P", l), cs.SX.sym("start"), cs.SX.sym("width")
+            s0, theta = cs.SX.sym("s0"), cs.SX.sym("theta")
+            f = self._f(degree, Uk, P, start, width)
+            ds = theta / self.substeps
+            y = _extrapolated_step(f, y0, s0, ds, width)
+            t = start + width * (s0 + ds)
+            g = self.stop(y[:n], P, t)
+            self._partials[degree] = cs.Function(
+                "partial", [y0, cs.vec(Uk), P, start, width, s0, theta],
+                [g, cs.jacobian(g, theta), y, t])
+        return self._partials[degree]
+
+    def run(self, control: ControlSignal, P: np.ndarray, x0: np.ndarray) -> Replay:
+        problem, n = self.problem, self.problem.n
+        samples, count = P.shape[1], self.times.size
+        Y = np.asarray(self.function.map(samples)(
+            cs.DM(control.values.ravel(order="F")), cs.DM(P), cs.DM(x0)))
+        Y = Y.reshape(n + 1, samples, count)
+        X = Y[:n].reshape(n, -1)
+        S = np.asarray(self.stop(X, np.repeat(P, count, axis=1),
+                                 np.tile(self.times, samples)[None, :])).reshape(samples, count)
+        first = np.where(S[:, :1] == 0, S[:, 1:2], S[:, :1])  # a start on s = 0
+        before = np.concatenate([first, S[:, 1:-1]], axis=1)
+        crossing = (before != 0) & (before * S[:, 1:] <= 0)
+        crossing &= np.isfinite(S[:, 1:]) & np.isfinite(before)
+        stopped = crossing.any(axis=1)
+        index = np.argmax(crossing, axis=1)  # the substep ending at boundary index + 1
+        x_final = np.full((n, samples), np.nan)
+        running, t_final = np.full(samples, np.nan), np.full(samples, np.nan)
+        blown = ~np.all(np.isfinite(Y), axis=(0, 2)) & ~stopped
+        if stopped.any():
+            self._locate(control, P, Y, S, index, stopped, x_final, running, t_final)
+        J = np.asarray(self.phi(x_final, P, t_final[None, :])).reshape(-1) + running
+        replay = Replay(x_final=x_final, running=running, J=J, t_final=t_final)
+        later = ~stopped & ~blown  # not stopped within the extension: the adaptive replay
+        if later.any():
+            rest, failed = Replayer(problem).run_each(control, P[:, later], x0)
+            replay.x_final[:, later], replay.running[later] = rest.x_final, rest.running
+            replay.J[later], replay.t_final[later] = rest.J, rest.t_final
+            replay.no_stop[later] = rest.no_stop & ~failed
+        return replay
+
+    def _locate(self, control, P, Y, S, index, stopped, x_final, running, t_final):
+        """Newton on the fraction of the bracketing substep, per piece degree."""
+        K = self.substeps
+        draws = np.flatnonzero(stopped)
+        piece = index[draws] // K
+        for degree in sorted({self.pieces[k][0] for k in piece}):
+            group = draws[np.array([self.pieces[k][0] == degree for k in piece])]
+            pieces = [self.pieces[k] for k in index[group] // K]
+            s0 = (index[group] % K) / K
+            Uk = np.column_stack([control.values[:, first:first + degree].ravel(order="F")
+                                  for _, _, _, first in pieces])
+            start = np.array([p[1] for p in pieces])[None, :]
+            width = np.array([p[2] for p in pieces])[None, :]
+            y0 = Y[:, group, index[group]]
+            s_low, s_high = S[group, index[group]], S[group, index[group] + 1]
+            low, high = np.zeros(group.size), np.ones(group.size)
+            theta = np.clip(s_low / np.where(s_low != s_high, s_low - s_high, 1.0), 0, 1)
+            partial = self._partial(degree).map(group.size)
+            arguments = (y0, Uk, P[:, group], start, width, s0[None, :])
+            for _ in range(NEWTON_STEPS):
+                g, dg, _, _ = (np.asarray(v) for v in partial(*arguments, theta[None, :]))
+                g, dg = g.ravel(), dg.ravel()
+                same = np.sign(g) == np.sign(s_low)
+                low, high = np.where(same, theta, low), np.where(same, high, theta)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    step = theta - g / dg
+                inside = np.isfinite(step) & (step >= low) & (step <= high)
+                new = np.where(g == 0, theta, np.where(inside, step, 0.5 * (low + high)))
+                done = np.abs(new - theta) <= 1e-15
+                theta = new
+                if done.all():
+                    break
+            _, _, y, t = (np.asarray(v) for v in partial(*arguments, theta[None, :]))
+            x_final[:, group], running[group] = y[:-1], y[-1]
+            t_final[group] = t.ravel()
 
 
 def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: float,
@@ -131,13 +303,21 @@ def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.nd
     if not finite.any():
         return None  # no probe replays at all: leave every draw to the adaptive replay
     probes, reference = probes[:, finite], reference[finite]
+    if problem.stop is not None:  # J and the stop time must both agree
+        reference = np.concatenate([reference, replay.t_final[finite]])
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
     change = np.inf
+
+    def outcome(replayer):
+        result = replayer.run(control, probes, x_start)
+        return result.J if problem.stop is None else np.concatenate([result.J,
+                                                                     result.t_final])
+
     coarse = FastReplayer(problem, mesh, 1)
-    coarse_J = coarse.run(control, probes, x_start).J
+    coarse_J = outcome(coarse)
     while coarse.substeps <= MAX_SUBSTEPS:
         fine = FastReplayer(problem, mesh, 2 * coarse.substeps)
-        fine_J = fine.run(control, probes, x_start).J
+        fine_J = outcome(fine)
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
             if np.all(np.isfinite(fine_J)) else np.inf
         if difference <= 1.0 and np.all(np.abs(coarse_J - reference) <= 10 * allowed):

@@ -1,6 +1,7 @@
 """The optimal control problem with uncertain parameters, explicit: what the numerics need.
 
 x' = f(x, u, p, t) on [t0, tf], J = phi(x(tf), p, tf) + integral of L(x, u, p, t) dt, with
+tf fixed or free (then between bounds, and optionally set by a stopping condition s = 0),
 bounds, fixed initial and final values, guesses, labelled constraints, the nominal
 parameters p0 and the desensitization weights w(t). `build_problem` makes it once from
 a validated spec; nothing below this module (desensitize, transcribe, simulate,
@@ -71,6 +72,11 @@ class Problem:
     control_guess: list[Guess]
     terminal_constraints: list[TerminalConstraint] = field(default_factory=list)
     path_constraints: list[PathConstraint] = field(default_factory=list)
+    free_time: bool = False  # tf is a decision variable; then `tf` is its guess
+    tf_lower: float = np.nan
+    tf_upper: float = np.nan
+    replay_limit: float = np.nan  # free time: where an event-stopped replay gives up
+    stop: cs.SX | None = None  # s(x, p, t): a replay ends at its first zero after t0
 
     @property
     def n(self) -> int:
@@ -89,11 +95,34 @@ class Problem:
         return cs.Function("ode", [self.x, self.u, self.p, self.t], [self.f, self.running],
                            ["x", "u", "p", "t"], ["xdot", "L"])
 
-    def terminal_function(self) -> cs.Function:
-        """(x(tf), p) -> phi."""
+    def terminal_function(self, tf: float | None = None) -> cs.Function:
+        """(x(tf), p) -> phi at the final time `tf` (default: the problem's tf, which for
+        a free final time is its guess: pass the solved one)."""
+        final = self.tf if tf is None else float(tf)
         return cs.Function("phi", [self.x, self.p], [cs.substitute(self.terminal, self.t,
-                                                                    self.tf)], ["x", "p"],
+                                                                    final)], ["x", "p"],
                            ["phi"])
+
+    def terminal_function_of_time(self) -> cs.Function:
+        """(x(tf), p, tf) -> phi, for a free final time."""
+        return cs.Function("phi", [self.x, self.p, self.t], [self.terminal])
+
+    def stop_function(self) -> cs.Function:
+        """(x, p, t) -> s, the stopping condition (free final time with `stop` only)."""
+        return cs.Function("stop", [self.x, self.p, self.t], [self.stop])
+
+    @property
+    def stop_rate(self) -> cs.SX:
+        """ds/dt along the path, s_x f + s_t, in (x, u, p, t)."""
+        return cs.mtimes(cs.jacobian(self.stop, self.x), self.f) + cs.jacobian(self.stop,
+                                                                               self.t)
+
+    @property
+    def cost_rate_at_stop(self) -> cs.SX:
+        """d/dt of phi + the running cost accrued, phi_x f + phi_t + L, in (x, u, p, t):
+        how fast J grows when a replay runs on past its final time."""
+        return (cs.mtimes(cs.jacobian(self.terminal, self.x), self.f)
+                + cs.jacobian(self.terminal, self.t) + self.running)
 
 
 def _value(number) -> float:
@@ -150,7 +179,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         f=cs.vertcat(*[sx(spec.dynamics[s]) for s in states]),
         running=sx(spec.cost.running), terminal=sx(spec.cost.terminal),
         weights=cs.vertcat(*[sx(spec.weight(q)) for q in parameters]),
-        t0=float(spec.time.initial), tf=float(spec.time.final),
+        t0=float(spec.time.initial), tf=float(spec.time.final_guess),
         p0=np.array([spec.parameters[q].nominal for q in parameters]),
         x0=np.array([_value(s.initial) for s in state_specs]),
         xf=np.array([_value(s.final) for s in state_specs]),
@@ -160,4 +189,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         control_upper=np.array([_bound(c.upper, np.inf) for c in control_specs]),
         state_guess=[_state_guess(s) for s in state_specs],
         control_guess=[c.guess if c.guess is not None else 0.0 for c in control_specs],
-        terminal_constraints=terminal_constraints, path_constraints=path_constraints)
+        terminal_constraints=terminal_constraints, path_constraints=path_constraints,
+        free_time=spec.time.free, tf_lower=spec.time.final_lower,
+        tf_upper=spec.time.final_upper, replay_limit=spec.time.replay_limit,
+        stop=sx(spec.time.stop) if spec.time.stop is not None else None)

@@ -89,6 +89,8 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     clock = time.perf_counter()
     study = study if study is not None else Study(spec, source)
     timings["build_s"] = time.perf_counter() - clock
+    for note in study.notes:
+        reporter.note(f"{spec.name}: {note}")
     out = options.out if options.out is not None else options.results_root / spec.name
     with _claim(out, folder_key(spec), options, reporter, solution_key(spec)) as folder:
         outcome = _sweep_steps(folder, study, options, reporter, command, with_montecarlo,
@@ -162,8 +164,8 @@ def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
     with reporter.progress(f"{study.spec.name}: mesh check, degree + 2",
                            len(converged)) as advance:
         for solution in converged:
-            finer = study.transcription_on(solution.mesh.finer()).solve(solution.alpha,
-                                                                       warm=solution)
+            mesh = study.reference(solution.mesh.finer())
+            finer = study.transcription_on(mesh).solve(solution.alpha, warm=solution)
             finer.mu0 = study.sensitivity_of_cost(finer)
             refined[solution.alpha] = finer
             advance(1)

@@ -6,6 +6,13 @@ between segments. The integrator is restarted at every breakpoint of the signal,
 never steps across a jump.
 Many draws are integrated together as one stacked system (one CasADi call per stage
 evaluates the dynamics of every draw).
+
+With a stopping condition s(x, p, t) (free final time, `time.stop`) a replay ends at the
+first zero of s after its start: sign changes of s are looked for at every integrator
+step, and each draw's zero is located on the step's dense output (brentq, to about 1e-14
+in time; the interpolant is as accurate as the integration). Past the nominal tf the
+control holds u(tf); a draw that has not stopped by the problem's replay limit is marked
+as such, with NaN for its numbers.
 """
 
 from __future__ import annotations
@@ -27,7 +34,14 @@ class Replay:
 
     x_final: np.ndarray  # (n, S)
     running: np.ndarray  # (S,) integral of L from the start time to tf
-    J: np.ndarray  # (S,) phi(x(tf), p) + running
+    J: np.ndarray  # (S,) phi(x(tf), p, tf) + running
+    t_final: np.ndarray | None = None  # (S,) where each replay ended (its stop time)
+    no_stop: np.ndarray | None = None  # (S,) bool: never reached the stop by the limit
+
+    def __post_init__(self):
+        samples = self.J.shape[0]
+        if self.no_stop is None:
+            self.no_stop = np.zeros(samples, dtype=bool)
 
 
 class Replayer:
@@ -37,7 +51,8 @@ class Replayer:
         self.problem = problem
         self.rtol, self.atol = rtol, atol
         self.ode = problem.ode_function()
-        self.phi = problem.terminal_function()
+        self.phi = problem.terminal_function_of_time()
+        self.stop = problem.stop_function() if problem.stop is not None else None
 
     def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
             t_start: float | None = None) -> Replay:
@@ -47,10 +62,126 @@ class Replayer:
         replay from time t gives the cost-to-go from t.
         """
         P = self._columns(P)
+        if self.stop is not None:
+            return self._run_to_stop(control, P, x_start, t_start)
         y = self.integrate(control, P, x_start, t_start, control.tf)
         x_final, running = y[:-1], y[-1]
-        phi = np.asarray(self.phi(x_final, P)).reshape(-1)
-        return Replay(x_final=x_final, running=running, J=phi + running)
+        phi = np.asarray(self.phi(x_final, P, control.tf)).reshape(-1)
+        return Replay(x_final=x_final, running=running, J=phi + running,
+                      t_final=np.full(P.shape[1], control.tf))
+
+    def _start(self, x_start, samples: int) -> np.ndarray:
+        problem = self.problem
+        x = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
+        x = np.broadcast_to(x.reshape(problem.n, -1), (problem.n, samples)).copy()
+        return np.vstack([x, np.zeros((1, samples))])
+
+    def _run_to_stop(self, control: ControlSignal, P: np.ndarray, x_start, t_start
+                     ) -> Replay:
+        """Replay every column until its first zero of the stopping condition after the
+        start, holding u(tf) past tf, up to the problem's replay limit."""
+        from scipy.optimize import brentq
+
+        problem, mesh = self.problem, control.mesh
+        n, samples = problem.n, P.shape[1]
+        t_start = mesh.t0 if t_start is None else float(t_start)
+        y = self._start(x_start, samples)
+        t_stop = np.full(samples, np.nan)
+        y_stop = np.full((n + 1, samples), np.nan)
+        open_ = np.ones(samples, dtype=bool)
+        s_previous = self._stop_values(y, P, t_start)
+        pieces = [(k, max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1])
+                  for k in range(mesh.segments) if mesh.boundaries[k + 1] > t_start]
+        limit = max(problem.replay_limit, mesh.tf)
+        if limit > max(mesh.tf, t_start):
+            pieces.append((None, max(mesh.tf, t_start), limit))
+        for k, a, b in pieces:
+            if not np.all(np.isfinite(y[:, open_])):
+                raise FloatingPointError("replay diverged before reaching its stop")
+            steps, states, interpolants = self._dense(y, control, k, a, b, P, open_)
+            for i in range(1, steps.size):
+                s_now = self._stop_values(states[:, :, i], P, steps[i])
+                started = s_previous != 0
+                s_previous = np.where(started, s_previous, s_now)  # a start on s = 0
+                crossing = open_ & started & (s_previous * s_now <= 0)
+                for j in np.flatnonzero(crossing):
+                    t_j = self._locate(brentq, interpolants[i - 1], j, P[:, j], steps[i - 1],
+                                       steps[i], s_now[j])
+                    y_j = np.asarray(interpolants[i - 1](t_j)).reshape(n + 1, samples)[:, j]
+                    t_stop[j], y_stop[:, j], open_[j] = t_j, y_j, False
+                s_previous = s_now
+            y = states[:, :, -1]
+            if not open_.any():
+                break
+        x_final, running = y_stop[:-1], y_stop[-1]
+        with np.errstate(invalid="ignore"):
+            phi = np.asarray(self.phi(x_final, P, np.where(open_, mesh.tf, t_stop)[None, :])
+                             ).reshape(-1)
+        J = phi + running
+        return Replay(x_final=x_final, running=running, J=J, t_final=t_stop, no_stop=open_)
+
+    def _stop_values(self, y: np.ndarray, P: np.ndarray, t: float) -> np.ndarray:
+        return np.asarray(self.stop(y[:-1], P, t)).reshape(-1)
+
+    def _locate(self, brentq, interpolant, j: int, p: np.ndarray, a: float, b: float,
+                s_b: float) -> float:
+        """The zero of s for draw j inside the step [a, b] of the dense output."""
+        if s_b == 0:
+            return float(b)
+        n = self.problem.n
+
+        def s_of(t):
+            state = np.asarray(interpolant(t)).reshape(n + 1, -1)[:-1, j]
+            return float(np.asarray(self.stop(state, p, t)).ravel()[0])
+
+        s_a = s_of(a)
+        if s_a == 0:
+            return float(a)
+        if s_a * s_b > 0:  # the step's end values disagree with the interpolant: take b
+            return float(b)
+        return float(brentq(s_of, a, b, xtol=1e-15 * max(1.0, abs(b)), rtol=1e-15,
+                            maxiter=200))
+
+    def _dense(self, y, control: ControlSignal, k, a, b, P, active):
+        """Integrate segment k (None: the hold of u(tf) past tf) over [a, b] with dense
+        output; the draws not `active` are frozen. (step times, states (n + 1, S, T),
+        the step interpolants)."""
+        shape = y.shape
+        rate = self._rate(control, k, P, shape)
+        mask = np.where(active, 1.0, 0.0)[None, :]
+
+        def rhs(t, flat):
+            return (rate(t, flat).reshape(shape) * mask).ravel()
+
+        from scipy.integrate import solve_ivp
+
+        with np.errstate(over="ignore", invalid="ignore"):
+            result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
+                               atol=self.atol, dense_output=True)
+        if not result.success or not np.all(np.isfinite(result.y[:, -1])):
+            raise FloatingPointError(f"replay failed on [{a:.6g}, {b:.6g}]: {result.message}")
+        return result.t, result.y.reshape(*shape, -1), result.sol.interpolants
+
+    def _rate(self, control: ControlSignal, k, P, shape):
+        """rhs(t, flat) of the stacked system on segment k, or past tf when k is None."""
+        ode = self.ode
+        if k is None:
+            held = control(np.array([control.tf]))[:, :1]
+
+            def rate(t, flat):
+                state = flat.reshape(shape)
+                xdot, running = ode(state[:-1], held, P, t)
+                return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
+            return rate
+        values, _, start, width = control.segment(k)
+        basis = control.mesh.basis(k)
+
+        def rate(t, flat):
+            state = flat.reshape(shape)
+            u = values @ basis.control_at(np.array([(t - start) / width]))[0]
+            xdot, running = ode(state[:-1], u, P, t)
+            return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
+        return rate
 
     def run_each(self, control: ControlSignal, P: np.ndarray,
                  x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
@@ -63,16 +194,20 @@ class Replayer:
             pass
         n, samples = self.problem.n, P.shape[1]
         replay = Replay(x_final=np.full((n, samples), np.nan), running=np.full(samples, np.nan),
-                        J=np.full(samples, np.nan))
+                        J=np.full(samples, np.nan), t_final=np.full(samples, np.nan))
         failed = np.zeros(samples, dtype=bool)
+        x_columns = None if x_start is None else \
+            np.broadcast_to(np.asarray(x_start, dtype=float).reshape(n, -1), (n, samples))
         for j in range(samples):
             try:
-                one = self.run(control, P[:, j:j + 1], x_start)
+                one = self.run(control, P[:, j:j + 1],
+                               None if x_columns is None else x_columns[:, j])
             except (FloatingPointError, ValueError, OverflowError):
                 failed[j] = True
                 continue
             replay.x_final[:, j], replay.running[j], replay.J[j] = \
                 one.x_final[:, 0], one.running[0], one.J[0]
+            replay.t_final[j], replay.no_stop[j] = one.t_final[0], one.no_stop[0]
         return replay, failed
 
     def integrate(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None,
@@ -159,7 +294,7 @@ class CompiledReplay:
 
     def __init__(self, problem: Problem, rtol: float = 1e-10, atol: float = 1e-14):
         self.problem, self.rtol, self.atol = problem, rtol, atol
-        self.phi = problem.terminal_function()
+        self.phi = problem.terminal_function_of_time()
         self._integrators: dict[int, object] = {}
 
     def _integrator(self, degree: int, radau: np.ndarray):
@@ -204,4 +339,4 @@ class CompiledReplay:
                 y = np.asarray(result["xf"]).ravel()
         except RuntimeError:  # CVODES gave up (a blow-up, too many steps)
             return float("nan")
-        return float(np.asarray(self.phi(y[:-1], p)).ravel()[0]) + float(y[-1])
+        return float(np.asarray(self.phi(y[:-1], p, mesh.tf)).ravel()[0]) + float(y[-1])

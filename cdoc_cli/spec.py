@@ -24,7 +24,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     create_model,
     field_validator,
@@ -86,9 +88,62 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
+class FreeFinalTimeSpec(_Strict):
+    """A free final time (extension): tf is a decision variable within [lower, upper]."""
+
+    guess: Number
+    lower: Number | None = None
+    upper: Number | None = None
+
+
+def _final_kind(value: Any) -> str:
+    """Which form of time.final `value` is (a mapping when validating, the model when
+    serialising)."""
+    return FREE_TF if isinstance(value, (dict, FreeFinalTimeSpec)) else FIXED_TF
+
+
+# Tags of the two forms of time.final; yaml_path leaves them out of the paths it shows.
+FIXED_TF, FREE_TF = "<fixed tf>", "<free tf>"
+FinalTime = Annotated[Annotated[Number, Tag(FIXED_TF)] | Annotated[FreeFinalTimeSpec,
+                                                                   Tag(FREE_TF)],
+                      Discriminator(_final_kind)]
+
+
 class TimeSpec(_Strict):
     initial: Number = 0.0
-    final: Number
+    final: FinalTime
+    stop: Expression | None = None  # with a free final time: where a replay ends
+
+    @property
+    def free(self) -> bool:
+        return isinstance(self.final, FreeFinalTimeSpec)
+
+    @property
+    def final_guess(self) -> float:
+        """tf itself when fixed; the guess when free (the NLP's reference interval)."""
+        return self.final.guess if self.free else self.final
+
+    @property
+    def final_lower(self) -> float:
+        """The lowest tf allowed: the bound, or just above t0."""
+        if self.free and self.final.lower is not None:
+            return self.final.lower
+        return self.initial + 1e-9 * max(1.0, abs(self.final_guess - self.initial)) \
+            if self.free else self.final
+
+    @property
+    def final_upper(self) -> float:
+        if self.free:
+            return math.inf if self.final.upper is None else self.final.upper
+        return self.final
+
+    @property
+    def replay_limit(self) -> float:
+        """Where an event-stopped replay gives up: time.final.upper, or 3x the guessed
+        duration beyond t0 when there is no upper bound."""
+        if math.isfinite(self.final_upper):
+            return self.final_upper
+        return self.initial + 3.0 * (self.final_guess - self.initial)
 
 
 class StateSpec(_Strict):
@@ -230,9 +285,28 @@ class ProblemSpec(_Strict):
 def yaml_path(location: tuple) -> str:
     """YAML path as the user writes it: keys joined by dots, list items as [i]."""
     text = ""
-    for part in location:
+    for part in _without_tags(location):
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text
+
+
+def _without_tags(location: tuple) -> tuple:
+    """The location without pydantic's union tags (FIXED_TF, FREE_TF)."""
+    return tuple(part for part in location if part not in (FIXED_TF, FREE_TF))
+
+
+def _unwrap(model: Any) -> Any:
+    """The schema type under Annotated and Optional; of a union, its model member."""
+    while True:
+        if typing.get_origin(model) is Annotated:
+            model = typing.get_args(model)[0]
+        elif typing.get_origin(model) in (typing.Union, types.UnionType):
+            members = [a for a in typing.get_args(model) if a is not type(None)]
+            models = [a for a in members if isinstance(_unwrap(a), type) and
+                      issubclass(_unwrap(a), BaseModel)]
+            model = (models or members)[0]
+        else:
+            return model
 
 
 def first_error(error: ValidationError) -> dict:
@@ -244,9 +318,9 @@ def first_error(error: ValidationError) -> dict:
 def _allowed_keys(location: tuple, root: type[BaseModel]) -> list[str]:
     """The keys the schema `root` allows beside the last part of `location`."""
     model: Any = root
+    location = _without_tags(location)
     for part in location[:-1]:
-        while typing.get_origin(model) in (typing.Union, types.UnionType):
-            model = next(a for a in typing.get_args(model) if a is not type(None))
+        model = _unwrap(model)
         if typing.get_origin(model) is dict:  # `part` is the user's own key
             model = typing.get_args(model)[1]
         elif typing.get_origin(model) is list:  # `part` is an index
@@ -256,8 +330,7 @@ def _allowed_keys(location: tuple, root: type[BaseModel]) -> list[str]:
             model = model.model_fields[part].annotation
         else:
             return []
-    while typing.get_origin(model) in (typing.Union, types.UnionType):
-        model = next(a for a in typing.get_args(model) if a is not type(None))
+    model = _unwrap(model)
     if isinstance(model, type) and issubclass(model, BaseModel):
         return list(model.model_fields)
     return []
@@ -310,8 +383,7 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     def fail(path: str, message: str):
         raise InputError(source, path, message)
 
-    if spec.time.final <= spec.time.initial:
-        fail("time.final", f"must be greater than time.initial ({spec.time.initial})")
+    _check_time(spec.time, fail)
 
     seen: dict[str, str] = {}
     for group in ("states", "controls", "parameters", "constants"):
@@ -376,6 +448,11 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
             takers = [name for name, method in METHODS.items() if key in method.keys]
             fail(f"desensitize.{key}", f"only used with method {' or '.join(takers)}")
 
+    if spec.time.free and not METHODS[desensitize.method].free_time:
+        takers = [name for name, method in METHODS.items() if method.free_time]
+        fail("desensitize.method", f"{desensitize.method} does not take a free final time "
+             f"(time.final is a mapping); use {' or '.join(takers)}")
+
     for name, value in spec.solver.ipopt.items():
         refused = check_ipopt_option(name, value)
         if refused:
@@ -429,6 +506,28 @@ def _check_sizes(spec: ProblemSpec, fail) -> None:
              f"{cells:,} cells, more than {MAX_TABLE_CELLS:,}; use fewer draws or alphas")
 
 
+def _check_time(time: TimeSpec, fail) -> None:
+    t0 = time.initial
+    if not time.free:
+        if time.final <= t0:
+            fail("time.final", f"must be greater than time.initial ({t0})")
+        if time.stop is not None:
+            fail("time.stop", "a stopping condition needs a free final time (time.final: "
+                 "{guess: ..., lower: ..., upper: ...})")
+        return
+    final = time.final
+    for key in ("guess", "lower", "upper"):
+        value = getattr(final, key)
+        if value is not None and value <= t0:
+            fail(f"time.final.{key}", f"must be greater than time.initial ({t0})")
+    _check_bounds(fail, "time.final", final.lower, final.upper)
+    if not _within(final.guess, final.lower, final.upper):
+        fail("time.final.guess", f"{final.guess} lies outside [{final.lower}, {final.upper}]")
+    if isinstance(time.stop, float):
+        fail("time.stop", "must be an expression in the states, parameters, constants and "
+             "t, not a number")
+
+
 def _within(value, lower, upper) -> bool:
     return (lower is None or value >= lower) and (upper is None or value <= upper)
 
@@ -463,6 +562,9 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
     parse("cost.running", spec.cost.running, everything)
     parse("cost.terminal", spec.cost.terminal, terminal,
           "the terminal cost may use states, parameters, constants and t")
+    if spec.time.stop is not None:
+        parse("time.stop", spec.time.stop, terminal,
+              "the stopping condition may use states, parameters, constants and t")
     for name, text in spec.desensitize.weights.items():
         parse(f"desensitize.weights.{name}", text, weights,
                         "a weight may use t and constants only")

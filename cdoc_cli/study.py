@@ -23,6 +23,7 @@ from .control_signal import ControlSignal
 from .desensitize import KEY_DEFAULTS, METHODS, desensitize
 from .errors import InputError
 from .fastreplay import choose_fast_replayer, probe_columns
+from .freetime import check_free_time
 from .problem import Problem, build_problem
 from .refine import next_mesh
 from .simulate import CompiledReplay, Replayer
@@ -52,7 +53,7 @@ def solver_options(spec: ProblemSpec) -> SolverOptions:
 def file_mesh(spec: ProblemSpec) -> Mesh:
     """The mesh the file asks for: `segments` equal intervals of degree `degree`."""
     t = spec.transcription
-    return Mesh.uniform(spec.time.initial, spec.time.final, t.segments, t.degree)
+    return Mesh.uniform(spec.time.initial, spec.time.final_guess, t.segments, t.degree)
 
 
 class Study:
@@ -71,6 +72,7 @@ class Study:
         self.problem: Problem = build_problem(spec)
         self.method = METHODS[spec.desensitize.method]
         self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
+        self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name)
         self.solver = solver_options(spec)
         self.tolerance = spec.transcription.tolerance
         self.refine = spec.transcription.refine
@@ -92,6 +94,11 @@ class Study:
         other.__dict__.update(self.__dict__)
         other.transcription = self.transcription_on(mesh)
         return other
+
+    def reference(self, mesh: Mesh) -> Mesh:
+        """The NLP's mesh for a solution's mesh: itself, or for a free final time the
+        same layout on [t0, tf guess] (Transcription scales time onto it)."""
+        return mesh.rescaled(self.problem.tf) if self.problem.free_time else mesh
 
     def transcription_on(self, mesh: Mesh, graph: str = "SX") -> Transcription:
         """The NLP on `mesh`, built once per mesh (a sweep revisits its refined meshes);
@@ -150,8 +157,9 @@ class Study:
         """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a
         failed warm start is retried cold once), refined until its error estimate meets
         the tolerance, then checked. Carries its dJ/dp and its error estimate."""
-        transcription = self.transcription_on(warm.mesh) if warm is not None \
-            else self.transcription
+        transcription = self.transcription_on(
+            warm.nlp_mesh if warm.nlp_mesh is not None else self.reference(warm.mesh)) \
+            if warm is not None else self.transcription
         solution = transcription.solve(alpha, warm=warm)
         if not solution.converged and warm is not None:
             solution = transcription.solve(alpha)  # retry cold once
@@ -162,7 +170,7 @@ class Study:
 
     def _polished(self, solution: Solution) -> Solution:
         """The solution with its untouched inequalities removed (Transcription.polish)."""
-        return self.transcription_on(solution.mesh).polish(solution)
+        return self.transcription_on(solution.reference_mesh).polish(solution)
 
     def _refined(self, solution: Solution) -> Solution:
         """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
@@ -178,8 +186,8 @@ class Study:
                            "the size limit")
                 break
             # a refined mesh is usually solved once: cheap to build beats fast to evaluate
-            finer = self.transcription_on(mesh, graph="MX").solve(solution.alpha,
-                                                                  warm=solution)
+            finer = self.transcription_on(self.reference(mesh), graph="MX").solve(
+                solution.alpha, warm=solution)
             if not finer.converged:
                 stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
                     f"{finer.status}"
@@ -253,16 +261,20 @@ def _problem(spec_json: str) -> Problem:
 
 
 # "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
-DRAW_OK, DRAW_NAN, DRAW_DIVERGED = "ok", "nan_cost", "diverged"
+DRAW_OK, DRAW_NAN, DRAW_DIVERGED, DRAW_NO_STOP = "ok", "nan_cost", "diverged", "no_stop"
 
 
-def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray) -> np.ndarray:
+def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
+                no_stop: np.ndarray | None = None) -> np.ndarray:
     """Per draw: `ok`; `diverged` when the replay failed or its final state is not finite
     (a blow-up); `nan_cost` when the final state is finite but the cost is not (a cost
-    undefined at that draw, such as the log of a negative number)."""
+    undefined at that draw, such as the log of a negative number); `no_stop` when an
+    event-stopped replay did not reach its stop by the replay limit."""
     status = np.full(J.shape, DRAW_OK, dtype=object)
     status[~np.isfinite(J)] = DRAW_NAN
     status[np.isinf(J) | ~np.all(np.isfinite(x_final), axis=0) | failed] = DRAW_DIVERGED
+    if no_stop is not None:
+        status[no_stop & ~failed] = DRAW_NO_STOP
     return status
 
 
@@ -274,7 +286,8 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     converge, and replays in fixed chunks. Every number depends only on the alpha's control
     and the draws, never on the worker that computes it; a draw that fails is marked, not
     raised. `parent`, for a local worker process, is the pid whose death ends it.
-    Returns (J, x_final, J at p0, fast replay steps per segment or None, draw status).
+    Returns (J, x_final, J at p0, fast replay steps per segment or None, draw status,
+    the final time of each draw: its stop time, or the solved tf without a stop).
     """
     if parent is not None:
         _end_with_parent(parent)
@@ -294,10 +307,14 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     J = np.concatenate([part.J for part, _ in parts])
     x_final = np.hstack([part.x_final for part, _ in parts])
     failed = np.concatenate([mask for _, mask in parts])
-    status = draw_status(J, x_final, failed)
+    t_final = np.concatenate([part.t_final if part.t_final is not None else
+                              np.full(part.J.shape, control.tf) for part, _ in parts])
+    no_stop = np.concatenate([part.no_stop for part, _ in parts])
+    status = draw_status(J, x_final, failed, no_stop)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
+    t_final[status != DRAW_OK] = np.nan
     return (J, x_final, float(nominal[0]), None if fast is None else fast.substeps,
-            status)
+            status, t_final)
 
 
 _watched: set[int] = set()
@@ -339,7 +356,8 @@ class MonteCarlo:
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
     substeps: dict[float, int | None]  # alpha -> fast replay steps per segment (None: adaptive)
-    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged
+    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged, no_stop
+    t_final: dict[float, np.ndarray]  # alpha -> (S,) where each replay ended
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
@@ -382,7 +400,8 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       x_final={a: r[1] for a, r in zip(alphas, results)},
                       J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
                       substeps={a: r[3] for a, r in zip(alphas, results)},
-                      status={a: r[4] for a, r in zip(alphas, results)})
+                      status={a: r[4] for a, r in zip(alphas, results)},
+                      t_final={a: r[5] for a, r in zip(alphas, results)})
 
 
 def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:

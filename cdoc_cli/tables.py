@@ -59,7 +59,7 @@ def sweep_frame(study: Study, solutions: list[Solution],
     rows = []
     for solution in solutions:
         row = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
-               "J_s": solution.J_s, "sensitivity": solution.sensitivity}
+               "J_s": solution.J_s, "sensitivity": solution.sensitivity, "tf": solution.tf}
         mu0 = solution.mu0
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
@@ -71,7 +71,8 @@ def sweep_frame(study: Study, solutions: list[Solution],
             row.update(errors)
             row["message"] = "; ".join(filter(None, [row["message"], why]))
         rows.append(row)
-    columns = ["alpha", "status", "J", "J_s", "sensitivity",
+    free = ["tf"] if study.problem.free_time else []  # a column only where tf is free
+    columns = ["alpha", "status", "J", "J_s", "sensitivity", *free,
                *[f"mu0_{q}" for q in parameters], "solve_s", "iterations", "message",
                "error_estimate", "segments", "nodes"]
     if refined is not None:
@@ -119,7 +120,8 @@ def trajectory_frame(study: Study, solutions: list[Solution],
 
 def montecarlo_frame(study: Study, result: MonteCarlo):
     """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final, status
-    (`ok`, `nan_cost` or `diverged`; J is empty where the draw did not replay)."""
+    (`ok`, `nan_cost`, `diverged` or `no_stop`; J is empty where the draw did not replay);
+    with a free final time also `tf`, where each draw's replay ended."""
     import pandas as pd
 
     problem = study.problem
@@ -130,10 +132,12 @@ def montecarlo_frame(study: Study, result: MonteCarlo):
         data.update({q: result.draws[i] for i, q in enumerate(problem.parameters)})
         data["J"] = result.J[alpha]
         data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(problem.states)})
+        data["tf"] = result.t_final[alpha]
         data["status"] = result.status[alpha]
         frames.append(pd.DataFrame(data))
+    free = ["tf"] if problem.free_time else []  # each draw's stop time
     columns = ["alpha", "sample", *problem.parameters, "J", *[f"{s}_final" for s in problem.states],
-               "status"]
+               *free, "status"]
     if not frames:
         return pd.DataFrame(columns=columns)
     return pd.concat(frames, ignore_index=True)[columns]
@@ -145,7 +149,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
     The statistics are over the draws that replayed (`draws_ok`); `draws_failed` counts
-    the others (status `nan_cost` or `diverged` in montecarlo.csv).
+    the others (status `nan_cost`, `diverged` or `no_stop` in montecarlo.csv). With a
+    free final time, tf_mean and tf_std are the spread of the draws' stop times.
     """
     import pandas as pd
 
@@ -160,6 +165,11 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             costs = costs[np.isfinite(costs)]  # over the draws that replayed
             row.update(draws_ok=int(costs.size),
                        draws_failed=int(result.draws.shape[1] - costs.size))
+        times = result.t_final.get(solution.alpha)
+        if times is not None and np.isfinite(times).any():
+            times = times[np.isfinite(times)]
+            row.update(tf_mean=float(np.mean(times)),
+                       tf_std=float(np.std(times, ddof=1)) if times.size > 1 else 0.0)
         if costs is not None and costs.size:
             row.update(J_mean=float(np.mean(costs)),
                        J_std=float(np.std(costs, ddof=1)) if costs.size > 1 else 0.0,
@@ -177,6 +187,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
                "draws_failed"]
+    if study.problem.free_time:
+        columns += ["tf_mean", "tf_std"]
     return pd.DataFrame(rows, columns=columns)
 
 

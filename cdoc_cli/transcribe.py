@@ -7,6 +7,12 @@ sum(d_k) Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau p
 x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
 mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
 alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
+
+A free final time is one more unknown, T, last in the NLP vector. The mesh is then the
+reference mesh on [t0, tf guess], and time is scaled onto it: t = t0 + sigma (tau - t0),
+sigma = (T - t0) / (tf guess - t0), so the rates and the quadrature gain the factor sigma;
+a solution's own mesh is the reference mesh stretched onto [t0, T]. A stopping condition
+is imposed at T as a terminal equality s(x(T), p, T) = 0.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from dataclasses import dataclass, field
 import casadi as cs
 import numpy as np
 
-from .collocation import Mesh
+from .collocation import Mesh, lagrange_matrix
 from .control_signal import ControlSignal
 from .desensitize import Desensitized
 
@@ -114,6 +120,7 @@ class Solution:
     iterations: int
     solve_s: float
     n: int = 0  # the original states are the first n rows of Z
+    nlp_mesh: Mesh | None = None  # the NLP's reference mesh, where it is not `mesh`
     mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # dJ/dp at p0, set once
     error_estimate: float = float("nan")  # largest relative state error (accuracy.py)
     return_status: str = ""
@@ -124,6 +131,16 @@ class Solution:
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    @property
+    def tf(self) -> float:
+        """The final time: fixed, or solved for (free final time)."""
+        return self.mesh.tf
+
+    @property
+    def reference_mesh(self) -> Mesh:
+        """The mesh of the NLP this solution came from (a warm start needs the same)."""
+        return self.mesh if self.nlp_mesh is None else self.nlp_mesh
 
     @property
     def converged(self) -> bool:
@@ -186,8 +203,11 @@ class Transcription:
         U = symbolic.sym("U", problem.m, mesh.collocation_count)
         alpha = symbolic.sym("alpha")
         P = symbolic.sym("P", problem.l)
+        self.free_time = problem.free_time
+        T = symbolic.sym("T") if self.free_time else None
+        self._T = T if self.free_time else problem.tf
         defects, running, penalty = self._defects(Z, U, P)
-        cost, sensitivity, residual = self._objective_terms(Z, running, penalty, P)
+        cost, sensitivity, residual = self._objective_terms(Z, U, running, penalty, P)
         names = self.augmented_names
         constraints = [cs.vec(defects), residual]
         lower = [np.zeros(defects.numel() + residual.numel())]
@@ -197,7 +217,7 @@ class Transcription:
         labels += [(f"terminal condition of {name}", problem.tf)
                    for name in (names[problem.n:] if residual.numel() else [])]
         objective, bound = self._objective(cost, sensitivity, alpha)
-        for part in [bound, *self._user_constraints(Z, U, P)]:
+        for part in [bound, self._pinned_final_control(U), *self._user_constraints(Z, U, P)]:
             if part is not None:
                 constraints.append(part[0])
                 lower.append(part[1])
@@ -207,8 +227,10 @@ class Transcription:
         self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
                                 + [(c, t) for t in mesh.collocation_times
                                    for c in problem.controls])
+        if self.free_time:
+            self.variable_labels.append(("the final time tf", mesh.tf))
 
-        w = cs.veccat(Z, U)
+        w = cs.veccat(Z, U, T) if self.free_time else cs.veccat(Z, U)
         parameters = cs.vertcat(alpha, P)
         g = cs.vertcat(*constraints)
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
@@ -229,24 +251,40 @@ class Transcription:
         penalty integrands there."""
         mesh, nz = self.mesh, self.nz
         nodes, points = mesh.node_count, mesh.collocation_count
-        times = cs.DM(mesh.collocation_times).T
+        times = self._times(mesh.collocation_times)
         dynamics = self.augmented.dynamics_function().map(points)
         z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
-        h = cs.DM(mesh.step_sizes()).T
+        h = cs.DM(mesh.step_sizes()).T * self._stretch()
         rows, cols, values = mesh.differentiation()
         D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
         return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
 
-    def _objective_terms(self, Z, running, penalty, P):
+    def _stretch(self):
+        """sigma = d t / d tau: 1 on a fixed final time, (T - t0) / (tf guess - t0) free."""
+        if not self.free_time:
+            return 1.0
+        mesh = self.mesh
+        return (self._T - mesh.t0) / (mesh.tf - mesh.t0)
+
+    def _times(self, reference: np.ndarray):
+        """The physical times of reference-mesh times, as a row."""
+        if not self.free_time:
+            return cs.DM(reference).T
+        t0 = self.mesh.t0
+        return t0 + self._stretch() * cs.DM(reference - t0).T
+
+    def _objective_terms(self, Z, U, running, penalty, P):
         """(J, J_c, the method's terminal residual): Radau quadrature of the integrands."""
         weights = cs.DM(self.mesh.quadrature)
-        cost_running = cs.mtimes(running, weights)
-        sensitivity = cs.mtimes(penalty, weights)
-        z_final = Z[:, -1]
-        residual, terminal_penalty = self.augmented.terminal_function()(z_final, P)
+        cost_running = cs.mtimes(running, weights) * self._stretch()
+        sensitivity = cs.mtimes(penalty, weights) * self._stretch()
+        z_final, T = Z[:, -1], self._T
+        residual, terminal_penalty = self.augmented.terminal_function()(z_final, U[:, -1],
+                                                                        P, T)
         sensitivity = sensitivity + terminal_penalty
-        cost = self.problem.terminal_function()(z_final[:self.problem.n], P) + cost_running
-        return cost, sensitivity, residual
+        phi = self.problem.terminal_function_of_time()(z_final[:self.problem.n], P, T) \
+            if self.free_time else self.problem.terminal_function()(z_final[:self.problem.n], P)
+        return phi + cost_running, sensitivity, residual
 
     def _objective(self, cost, sensitivity, alpha):
         """The objective and, in the bound modes, the bound as a constraint part. alpha
@@ -260,6 +298,25 @@ class Transcription:
         return sensitivity, (cost - alpha, np.full(1, -np.inf), np.zeros(1),  # Problem 2
                              [("bound on the cost J <= J_bar", tf)])
 
+    def _pinned_final_control(self, U):
+        """With a free final time, u(tf) continues the last segment's polynomial through
+        its other Radau points. Left free, the control at the last point steers only the
+        final slopes: it barely moves J (O(h^2)) but moves the co-states' terminal values
+        (through x'(tf) and the stop's rate) by O(h), so IPOPT's choice of it would decide
+        mu(t0). None on a fixed final time or a last segment of degree 1."""
+        mesh = self.mesh
+        d = int(mesh.degrees[-1])
+        if not self.free_time or d < 2:
+            return None
+        radau = mesh.basis(mesh.segments - 1).radau
+        weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
+        last = U[:, -d:]
+        pinned = last[:, -1] - cs.mtimes(last[:, :-1], cs.DM(weights))
+        m = self.problem.m
+        return (pinned, np.zeros(m), np.zeros(m),
+                [(f"u(tf) on the last segment's polynomial ({c})", mesh.tf)
+                 for c in self.problem.controls])
+
     def _user_constraints(self, Z, U, P):
         """The problem's terminal equalities and path inequalities, as constraint parts
         (expression, lower, upper, labels)."""
@@ -269,9 +326,12 @@ class Transcription:
         parts = []
         for constraint in problem.terminal_constraints:
             psi = cs.Function("psi", [problem.x, problem.p, problem.t], [constraint.expression])
-            parts.append((psi(x_final, P, tf), np.zeros(1), np.zeros(1),
+            parts.append((psi(x_final, P, self._T), np.zeros(1), np.zeros(1),
                           [(f"terminal constraint {constraint.label}", tf)]))
-        times = cs.DM(mesh.collocation_times).T
+        if problem.stop is not None:
+            parts.append((problem.stop_function()(x_final, P, self._T), np.zeros(1),
+                          np.zeros(1), [("the stopping condition time.stop = 0", tf)]))
+        times = self._times(mesh.collocation_times)
         x_nodes = Z[:problem.n, 1:]
         for constraint in problem.path_constraints:
             g = cs.Function("g", [problem.x, problem.u, problem.p, problem.t],
@@ -330,8 +390,9 @@ class Transcription:
             lbz[n + index, 0] = ubz[n + index, 0] = value
         lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
         ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
-        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F")])
-        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F")])
+        final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])
+        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), final[0]])
+        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F"), final[1]])
 
     # -- guesses and solving ------------------------------------------------------------
 
@@ -347,14 +408,20 @@ class Transcription:
         for i, guess in enumerate(problem.control_guess):
             U[i] = np.clip(_profile(guess, fraction_u), problem.control_lower[i],
                            problem.control_upper[i])
-        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
+        return self._vector(Z, U, problem.tf)
+
+    def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+        final = [tf] if self.free_time else []
+        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F"), final])
 
     def start_from(self, solution: Solution) -> np.ndarray:
-        """A primal starting point from a solution on any mesh, interpolated onto this one."""
-        if solution.mesh == self.mesh:
-            return np.concatenate([solution.Z.ravel(order="F"), solution.U.ravel(order="F")])
-        Z, U = solution.mesh.interpolate(solution.Z, solution.U, self.mesh)
-        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F")])
+        """A primal starting point from a solution on any mesh, interpolated onto this one
+        (in the fraction of the horizon, when the final time is free)."""
+        target = self.mesh.rescaled(solution.tf) if self.free_time else self.mesh
+        if solution.mesh == target:
+            return self._vector(solution.Z, solution.U, solution.tf)
+        Z, U = solution.mesh.interpolate(solution.Z, solution.U, target)
+        return self._vector(Z, U, solution.tf)
 
     def solve(self, alpha: float, warm: Solution | None = None,
               parameters: np.ndarray | None = None, start: np.ndarray | None = None,
@@ -368,7 +435,7 @@ class Transcription:
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
         arguments.update(bounds or {})
         solver = self.solver
-        if warm is not None and warm.warm and warm.mesh == self.mesh:
+        if warm is not None and warm.warm and warm.reference_mesh == self.mesh:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
             solver = self.polish_solver if polish else self.warm_solver
@@ -390,16 +457,19 @@ class Transcription:
         if status == "solved" and not np.all(np.isfinite(w)):
             status = "nan_or_inf"
         Z, U = self._split(w)
+        mesh = self.mesh.rescaled(float(w[-1])) if self.free_time and np.isfinite(w[-1]) \
+            and w[-1] > self.mesh.t0 else self.mesh
         message = "" if status == "solved" else self.diagnose(w, par)
         if status == "acceptable":
             message = "; ".join(filter(None, [
                 "IPOPT stopped at its acceptable level, not at tol "
                 f"{self.solver_options.tol:g}: the optimum is not resolved to the tolerance",
                 message]))
-        return Solution(alpha=float(alpha), status=status, mesh=self.mesh, Z=Z, U=U, J=cost,
+        return Solution(alpha=float(alpha), status=status, mesh=mesh, Z=Z, U=U, J=cost,
                         J_s=objective, sensitivity=sensitivity,
                         iterations=int(stats.get("iter_count", 0)), solve_s=elapsed,
                         n=self.problem.n, return_status=return_status, message=message,
+                        nlp_mesh=self.mesh if self.free_time else None,
                         # CasADi DMs, handed back to IPOPT as they are by the next solve
                         warm={"x": result["x"], "lam_x": result["lam_x"],
                               "lam_g": result["lam_g"]})
@@ -412,7 +482,7 @@ class Transcription:
         (relative to 1 + |bound|); if the polished solution crosses one, that one is put
         back and the polish repeated. Returns `solution` itself when nothing is inactive
         or the polish does not converge."""
-        if solution.mesh != self.mesh or not solution.warm:
+        if solution.reference_mesh != self.mesh or not solution.warm:
             return solution
         w = np.asarray(solution.warm["x"]).ravel()
         par = np.concatenate([[solution.alpha], self.problem.p0])
@@ -449,7 +519,8 @@ class Transcription:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
         count = self.nz * self.mesh.node_count
         Z = w[:count].reshape((self.nz, self.mesh.node_count), order="F")
-        U = w[count:].reshape((self.problem.m, self.mesh.collocation_count), order="F")
+        U = w[count:count + self.problem.m * self.mesh.collocation_count].reshape(
+            (self.problem.m, self.mesh.collocation_count), order="F")
         return Z, U
 
     def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:

@@ -89,7 +89,7 @@ def test_out_that_is_a_file_is_refused(cli, tmp_path):
 
 @pytest.mark.parametrize("text, line", [
     ("dynamcs: {}", "dynamcs: unknown key; did you mean 'dynamics'?"),
-    ("time: {final: 1, strt: 0}", "time.strt: unknown key (allowed here: initial, final)"),
+    ("time: {final: 1, strt: 0}", "time.strt: unknown key (allowed here: initial, final, stop)"),
     ("solver: {maxiter: 3}", "solver.maxiter: unknown key; did you mean 'max_iter'?"),
 ])
 def test_misspelt_keys_get_a_suggestion(cli, tmp_path, text, line):

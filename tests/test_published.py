@@ -73,6 +73,9 @@ REFERENCES = {
     "min_energy": lambda: 6.0,  # u = 6 - 12 t
     "dido": lambda: -dido_area(),
     "riccati_tanh": lambda: math.tanh(1.0) / 2,  # P(t) = tanh(1 - t)
+    # free final time (issue 12): yapss' brachistochrone quotes 0.312480130708665
+    "brachistochrone": lambda: math.sqrt(math.pi / 32.174),  # the cycloid to its bottom
+    "min_time_double_integrator": lambda: 2.0,  # bang-bang, switch at tf / 2
 }
 
 
@@ -86,6 +89,7 @@ def test_the_references_are_what_the_literature_says():
     # infinite-horizon limit of the hyper-sensitive cost is (sqrt 2 - 1) x0^2 / 2
     # + (sqrt 2 + 1) xf^2 / 2.
     assert catenary_energy() == pytest.approx(5.06852, abs=5e-5)
+    assert REFERENCES["brachistochrone"]() == pytest.approx(0.312480130708665, rel=1e-14)
     r = math.sqrt(2.0)
     assert hypersensitive_cost() == pytest.approx((r - 1) * 1.5**2 / 2 + (r + 1) / 2,
                                                   rel=1e-12)
