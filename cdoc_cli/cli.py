@@ -451,18 +451,26 @@ def compare(problem: Path = ProblemArg,
     from .desensitize import METHODS
     from .runs import run_compare
 
-    methods = methods if methods is not None else ",".join(METHODS)
+    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine,
+                 samples=samples, seed=seed)
+    reporter = _RichReporter()
+    free = spec.time.free
+    takers = [name for name, m in METHODS.items() if m.free_time or not free]
+    if methods is None and len(takers) < len(METHODS):
+        reporter.note("a free final time: comparing " + ", ".join(takers) + " only (the "
+                      "other methods do not take a free tf)")
+    methods = methods if methods is not None else ",".join(takers)
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for method in chosen:
         if method not in METHODS:
             raise InputError("command line", "--methods", f"unknown method {method!r} "
                              f"(expected {', '.join(METHODS)})")
+        if method not in takers:
+            raise InputError("command line", "--methods", f"{method} does not take a free "
+                             f"final time (time.final is a mapping); use {', '.join(takers)}")
     if not chosen or len(set(chosen)) != len(chosen):
         raise InputError("command line", "--methods", "name each method once")
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine,
-                 samples=samples, seed=seed)
-    reporter = _RichReporter()
     options = _options(out, jobs, force, allow_other_files=allow_other_files,
                        reporter=reporter, oversubscribe=oversubscribe)
     frame, outcomes, root = run_compare(spec, chosen, options, reporter, str(problem))

@@ -232,21 +232,35 @@ class Replayer:
                      x_start: np.ndarray | None = None):
         """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
         signal's mesh (`per_segment` points a segment and tf), from x_start (default
-        x(t0))."""
+        x(t0)). With a stopping condition each draw's path ends at its stop (NaN after
+        it), the grid going on past tf, with u(tf) held, as far as the last stop."""
         problem, mesh = self.problem, control.mesh
         P = self._columns(P)
         samples = P.shape[1]
         x0 = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         y = np.vstack([np.tile(x0.reshape(-1, 1), (1, samples)), np.zeros((1, samples))])
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
-        for k in range(mesh.segments):
-            a, b = mesh.boundaries[k], mesh.boundaries[k + 1]
+        ends = None
+        if self.stop is not None:
+            ends = self._run_to_stop(control, P, x_start, None).t_final
+            ends = np.where(np.isfinite(ends), ends, max(problem.replay_limit, mesh.tf))
+        intervals = [(k, mesh.boundaries[k], mesh.boundaries[k + 1])
+                     for k in range(mesh.segments)]
+        if ends is not None and ends.max() > mesh.tf:
+            width = mesh.h[-1]
+            count = int(np.ceil((ends.max() - mesh.tf) / width))
+            intervals += [(None, mesh.tf + i * width, mesh.tf + (i + 1) * width)
+                          for i in range(count)]
+        for k, a, b in intervals:
             grid = a + (b - a) * np.arange(1, per_segment + 1) / per_segment
             path = self._segment(y, control, k, a, b, P, grid)
             pieces.append(path[:-1])
             times.append(grid)
             y = path[:, :, -1]
-        return np.concatenate(times), np.concatenate(pieces, axis=2)
+        t, x = np.concatenate(times), np.concatenate(pieces, axis=2)
+        if ends is not None:
+            x[:, t[None, :] > ends[:, None]] = np.nan
+        return t, x
 
     @staticmethod
     def grid(control: ControlSignal, per_segment: int = 10) -> np.ndarray:
@@ -261,18 +275,10 @@ class Replayer:
         return P if P.shape[0] == self.problem.l else P.reshape(self.problem.l, -1)
 
     def _segment(self, y, control: ControlSignal, k, a, b, P, t_eval=None):
-        """[x; running cost] of every draw at t_eval (default: b only), (n + 1, S, T)."""
-        ode = self.ode
+        """[x; running cost] of every draw at t_eval (default: b only), (n + 1, S, T), on
+        segment k (None: the hold of u(tf) past tf)."""
+        rhs = self._rate(control, k, P, y.shape)
         shape = y.shape
-        values, _, start, width = control.segment(k)
-        basis = control.mesh.basis(k)
-
-        def rhs(t, flat):
-            state = flat.reshape(shape)
-            s = (t - start) / width
-            u = values @ basis.control_at(np.array([s]))[0]
-            xdot, running = ode(state[:-1], u, P, t)
-            return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
 
         from scipy.integrate import solve_ivp  # 0.2 s to import: only when replaying
 
@@ -282,7 +288,8 @@ class Replayer:
             result = solve_ivp(rhs, (a, b), y.ravel(), method="DOP853", rtol=self.rtol,
                                atol=self.atol, t_eval=[b] if t_eval is None else t_eval)
         if not result.success or not np.all(np.isfinite(result.y)):
-            raise FloatingPointError(f"replay failed on segment {k}: {result.message}")
+            where = "past tf" if k is None else f"on segment {k}"
+            raise FloatingPointError(f"replay failed {where}: {result.message}")
         return result.y.reshape(*shape, -1)
 
 

@@ -174,3 +174,20 @@ def test_fast_replay_stops_where_the_adaptive_one_does(sweeps, name):
         reference = Replayer(study.problem).run(solution.control, draws, solution.x0)
         assert np.allclose(ours.t_final, reference.t_final, rtol=1e-12, atol=0)
         assert np.allclose(ours.J, reference.J, rtol=1e-11, atol=0)
+
+
+def test_show_prints_the_stop_and_the_terminal_costates(cli):
+    code, out, _ = cli("show", ROOT / "problems" / "rocket_soft_target.yaml")
+    assert code == 0
+    assert "tf free: 0.1 <= tf <= 5, guess 1" in out
+    assert "stopping condition:" in out and "c = (phi_x f + phi_t + L) / sdot" in out
+    assert "lambda_x(tf) =" in out and "mu_a(tf) =" in out
+
+
+def test_compare_takes_only_the_methods_that_take_a_free_tf(cli, tmp_path):
+    path = ROOT / "problems" / "rocket_min_time.yaml"
+    code, _, err = cli("compare", path, "--methods", "costate,sensitivity-function",
+                       "--out", tmp_path / "c")
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "sensitivity-function does not take a free final time" in err
+    assert not (tmp_path / "c").exists()
