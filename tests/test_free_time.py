@@ -191,3 +191,22 @@ def test_compare_takes_only_the_methods_that_take_a_free_tf(cli, tmp_path):
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "sensitivity-function does not take a free final time" in err
     assert not (tmp_path / "c").exists()
+
+
+def test_batch_and_frontier_take_a_free_final_time(cli, tmp_path):
+    import pandas as pd
+
+    config = tmp_path / "batch.yaml"
+    config.write_text(f"out: {tmp_path / 'b'}\njobs: 1\nplots: false\n"
+                      "overrides: {samples: 20, seed: 1}\nproblems:\n"
+                      f"  - {{file: {ROOT / 'problems' / 'rocket_min_time.yaml'}, "
+                      "alpha: [0, 1000]}\n")
+    code, _, err = cli("batch", config)
+    assert code == 0, err
+    summary = pd.read_csv(tmp_path / "b" / "rocket_min_time" / "montecarlo_summary.csv")
+    assert summary["tf_std"].iloc[1] < summary["tf_std"].iloc[0]
+    code, _, err = cli("frontier", ROOT / "problems" / "rocket_min_time.yaml", "--out",
+                       tmp_path / "f", "--points", "3")
+    assert code == 0, err
+    frontier = pd.read_csv(tmp_path / "f" / "frontier.csv")
+    assert (frontier["status"] == "solved").all() and len(frontier) == 3
