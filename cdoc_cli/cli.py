@@ -29,6 +29,8 @@ SegmentsOpt = typer.Option(None, "--segments", help="Mesh intervals (overrides t
 DegreeOpt = typer.Option(None, "--degree", help="Collocation points per interval.")
 JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo replays.")
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
+RtolOpt = typer.Option(1e-6, "--rtol", help="Relative tolerance of a number.")
+AtolOpt = typer.Option(1e-12, "--atol", help="Absolute tolerance of a number.")
 ToleranceOpt = typer.Option(None, "--tolerance", help="Relative accuracy the mesh is refined "
                             "to [default: the file's transcription.tolerance, 1e-6].")
 RefineOpt = typer.Option(None, "--refine/--no-refine", help="Refine the mesh until the "
@@ -407,7 +409,13 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
           tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
           jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
           force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt,
-          allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
+          allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
+          plots: bool = typer.Option(None, "--plots/--no-plots",
+                                     help="Write figures [default: the config's]."),
+          baseline: Path = typer.Option(None, "--baseline", help="A previous batch folder: "
+                                        "after the run, exit 1 if any table moved from it "
+                                        "(as cdoc diff).", show_default=False),
+          rtol: float = RtolOpt, atol: float = AtolOpt):
     """Several problems as one study: sweep, Monte-Carlo and figures for each."""
     from .batch import load_batch
     from .runs import run_batch
@@ -416,21 +424,64 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
                       degree=degree, tolerance=_tolerance(tolerance), refine=refine)
     settings, specs = load_batch(config, extra)
+    if baseline is not None and not baseline.is_dir():
+        raise InputError("command line", "--baseline", f"no such folder: {baseline}")
+    _check_tolerances(rtol, atol)
     root = out if out is not None else Path(settings.out)
     reporter = _RichReporter()
     options = _options(root, jobs if jobs is not None else settings.jobs, force,
-                       settings.plots, backend, scheduler,
+                       settings.plots if plots is None else plots, backend, scheduler,
                        allow_other_files=allow_other_files, reporter=reporter,
                        oversubscribe=oversubscribe)
     outcomes = run_batch(specs, options, reporter,
                          on_problem=lambda o: (_print_sweep(o, reporter.tables),
-                                               _print_montecarlo(o.summary, reporter.tables)))
-    reporter.note(f"wrote {root}/batch_summary.csv and one folder per problem under {root}/")
+                                               _print_montecarlo(o.summary, reporter.tables)),
+                         title=f"cdoc batch {config.name}")
+    reporter.note(f"wrote {root}/batch_summary.csv, {root}/report.md and one folder per "
+                  f"problem under {root}/")
+    if baseline is not None and _report_moved(root, baseline, rtol, atol):
+        _fail(f"tables moved from the baseline {baseline} (listed above)", 1)
     _finish_draws(outcomes)
     failed = [(o.study.spec.name, s) for o in outcomes for s in o.failed]
     if failed:
         listing = ", ".join(f"{name} alpha={s.alpha:g}: {s.status}" for name, s in failed)
         _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
+
+
+def _check_tolerances(rtol: float, atol: float) -> None:
+    for name, value in (("--rtol", rtol), ("--atol", atol)):
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError("command line", name, "must be a finite number >= 0")
+
+
+def _report_moved(results: Path, baseline: Path, rtol: float, atol: float) -> bool:
+    """Print what moved between two results folders; True when anything did."""
+    from .regression import compare_folders
+
+    moved, compared = compare_folders(results, baseline, rtol, atol)
+    shown = 50
+    for item in moved[:shown]:
+        typer.echo(str(item))
+    if len(moved) > shown:
+        typer.echo(f"... and {len(moved) - shown} more")
+    typer.echo(f"{compared} tables compared (rtol {rtol:g}, atol {atol:g}, timing columns "
+               f"left out): {len(moved) or 'nothing'} moved", err=bool(moved))
+    return bool(moved)
+
+
+@app.command()
+def diff(results: Path = typer.Argument(..., help="A results (or batch) folder.",
+                                        show_default=False),
+         baseline: Path = typer.Argument(..., help="The folder to compare it with.",
+                                         show_default=False),
+         rtol: float = RtolOpt, atol: float = AtolOpt):
+    """Compare every table of two results folders; exit 1 when anything moved."""
+    for name, folder in (("RESULTS", results), ("BASELINE", baseline)):
+        if not folder.is_dir():
+            raise InputError("command line", name, f"no such folder: {folder}")
+    _check_tolerances(rtol, atol)
+    if _report_moved(results, baseline, rtol, atol):
+        raise typer.Exit(1)
 
 
 @app.command()

@@ -22,6 +22,7 @@ import yaml
 from . import __version__
 from .spec import ProblemSpec, method_variant
 from .store import (
+    REPORT_FILE,
     RUN_FILE,
     ResultsFolder,
     claim_folder,
@@ -65,6 +66,7 @@ class Outcome:
     folder: ResultsFolder
     solutions: list[Solution]
     written: list[Path] = field(default_factory=list)
+    sweep: object = None  # the sweep table as a frame
     summary: object = None  # Monte-Carlo summary frame, when there is one
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
@@ -177,7 +179,9 @@ def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
     from .tables import sweep_frame, trajectory_frame, write_csv
 
     study, folder = outcome.study, outcome.folder
-    write_csv(sweep_frame(study, outcome.solutions, refined), folder.path("sweep.csv"))
+    sweep = sweep_frame(study, outcome.solutions, refined)
+    outcome.sweep = sweep.to_frame()
+    write_csv(sweep, folder.path("sweep.csv"))
     trajectory = trajectory_frame(study, outcome.solutions)
     write_csv(trajectory, folder.path("trajectory.csv"))
     outcome.written += [folder.path("sweep.csv"), folder.path("trajectory.csv")]
@@ -342,12 +346,14 @@ def compare_rows(outcome: Outcome) -> list[dict]:
 
 def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
               reporter: Reporter | None = None,
-              on_problem: Callable[[Outcome], object] | None = None) -> list[Outcome]:
+              on_problem: Callable[[Outcome], object] | None = None,
+              title: str = "cdoc batch") -> list[Outcome]:
     """Every problem of a run configuration: sweep, Monte-Carlo and figures, each in
-    <out>/<name>/, and batch_summary.csv in <out>. Every problem is built and its guess
-    checked before anything is written."""
+    <out>/<name>/, and batch_summary.csv and report.md in <out>. Every problem is built
+    and its guess checked before anything is written."""
     import pandas as pd
 
+    from .report import batch_report
     from .tables import write_csv
 
     reporter = reporter or Reporter()
@@ -373,6 +379,7 @@ def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
             frame.insert(0, "problem", outcome.study.spec.name)
             frames.append(frame)
         write_csv(pd.concat(frames, ignore_index=True), folder.path("batch_summary.csv"))
+        write_text(folder.path(REPORT_FILE), batch_report(outcomes, root, title))
         record = {"key": key, "command": "batch", "complete": True,
                   "started": started.isoformat(timespec="seconds"),
                   "problems": [spec.name for spec, _ in specs]}

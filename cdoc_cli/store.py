@@ -38,6 +38,7 @@ from .transcribe import Solution
 CACHE = ".cache"
 ARCHIVE = "archive"
 RUN_FILE = "run.yaml"
+REPORT_FILE = "report.md"  # a batch's one-page summary (report.py)
 MANIFEST = ".cdoc-manifest.json"
 LOCK = ".cdoc.lock"
 CACHE_MAGIC = b"cdoc-cache 3 "  # 3: a solution carries its mesh, dJ/dp and error estimate

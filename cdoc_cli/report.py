@@ -1,0 +1,80 @@
+"""`report.md` of a batch: one page to show as a CI job summary.
+
+Per problem: its sweep and Monte-Carlo tables, the alphas that failed with their
+messages, the draws that did not replay, and links to its figures (relative to the
+report, so the page works inside the uploaded results folder).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+SWEEP_COLUMNS = ("alpha", "status", "J", "J_s", "sensitivity", "tf", "error_estimate", "nodes")
+MONTECARLO_COLUMNS = ("alpha", "samples", "J_mean", "J_std", "J_std_linear", "J_min",
+                      "J_max", "tf_mean", "tf_std", "draws_failed")
+
+
+def markdown_table(frame, columns) -> list[str]:
+    """The columns of `frame` that it has, as a Markdown table (numbers to 7 digits)."""
+    shown = [c for c in columns if c in frame.columns]
+    lines = ["| " + " | ".join(shown) + " |",
+             "| " + " | ".join("---" if c == "status" else "---:" for c in shown) + " |"]
+    for row in frame[shown].itertuples(index=False):
+        lines.append("| " + " | ".join(_cell(v) for v in row) + " |")
+    return lines
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.7g}"
+    return str(value).replace("|", "\\|")
+
+
+def batch_report(outcomes, root: Path, title: str) -> str:
+    """The Markdown text of report.md for the outcomes of one batch run in `root`."""
+    from . import __version__
+
+    failed = sum(len(o.failed) for o in outcomes)
+    lines = [f"# {title}", "",
+             f"{len(outcomes)} problems, cdoc {__version__}: "
+             + ("every alpha solved." if not failed else f"{failed} alpha not solved."), "",
+             "| problem | alphas | solved | not solved | draws that did not replay |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for outcome in outcomes:
+        solutions = outcome.solutions
+        draws = sum(sum(kinds.values()) for kinds in outcome.failed_draws.values())
+        lines.append(f"| {outcome.study.spec.name} | {len(solutions)} | "
+                     f"{sum(s.solved for s in solutions)} | {len(outcome.failed)} | {draws} |")
+    for outcome in outcomes:
+        spec = outcome.study.spec
+        lines += ["", f"## {spec.name}: {spec.display_title}", ""]
+        if outcome.sweep is not None:
+            lines += ["Sweep:", ""] + markdown_table(outcome.sweep, SWEEP_COLUMNS)
+        if outcome.summary is not None:
+            lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,
+                                                               MONTECARLO_COLUMNS)
+        if outcome.failed:
+            lines += ["", "Not solved:", ""]
+            lines += [f"- alpha = {s.alpha:g}: {s.status}" + (f": {s.message}" if s.message
+                                                                else "")
+                      for s in outcome.failed]
+        if outcome.failed_draws:
+            lines += ["", "Draws that did not replay:", ""]
+            lines += [f"- alpha = {alpha:g}: " + ", ".join(f"{count} {kind}" for kind, count
+                                                           in kinds.items())
+                      for alpha, kinds in outcome.failed_draws.items()]
+        figures = [Path(p) for p in outcome.written if str(p).endswith(".png")]
+        if figures:
+            links = [f"[{p.stem}]({p.relative_to(root).as_posix()})" for p in figures
+                     if _inside(p, root)]
+            lines += ["", "Figures: " + ", ".join(links)]
+    return "\n".join(lines) + "\n"
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.relative_to(root)
+        return True
+    except ValueError:
+        return False
