@@ -240,6 +240,16 @@ def _print_montecarlo(summary, console) -> None:
 
 
 @app.command()
+def schema():
+    """Print the JSON Schema of the problem file (also docs/problem.schema.json)."""
+    import json
+
+    from .spec import json_schema
+
+    typer.echo(json.dumps(json_schema(), indent=2))
+
+
+@app.command()
 def show(problem: Path = ProblemArg):
     """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
     from .describe import describe

@@ -28,6 +28,7 @@ from pydantic import (
     Field,
     Tag,
     ValidationError,
+    WithJsonSchema,
     create_model,
     field_validator,
 )
@@ -78,22 +79,32 @@ def _range(value: Any) -> tuple[float, float]:
     return (_number(value[0]), _number(value[1]))
 
 
+_PAIR = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
 Number = Annotated[float, BeforeValidator(_number)]
-Range = Annotated[Any, BeforeValidator(_range)]
-Expression = Annotated[Any, BeforeValidator(_expression)]
-Guess = Annotated[Any, BeforeValidator(_guess)]
+Range = Annotated[Any, BeforeValidator(_range), WithJsonSchema(_PAIR)]
+Expression = Annotated[Any, BeforeValidator(_expression),
+                       WithJsonSchema({"type": ["string", "number"]})]
+Guess = Annotated[Any, BeforeValidator(_guess),
+                  WithJsonSchema({"oneOf": [{"type": "number"}, _PAIR]})]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+    """The docstring under a field is its description in the JSON Schema (cdoc schema)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True,
+                              use_attribute_docstrings=True)
 
 
 class FreeFinalTimeSpec(_Strict):
     """A free final time (extension): tf is a decision variable within [lower, upper]."""
 
     guess: Number
+    """Where the solve starts; the mesh is laid on [t0, guess] and scaled with tf."""
     lower: Number | None = None
+    """The smallest tf allowed (default: just above time.initial)."""
     upper: Number | None = None
+    """The largest tf allowed (default: none); also where a replay that has not stopped
+    gives up (default: t0 + 3 (guess - t0))."""
 
 
 def _final_kind(value: Any) -> str:
@@ -111,8 +122,14 @@ FinalTime = Annotated[Annotated[Number, Tag(FIXED_TF)] | Annotated[FreeFinalTime
 
 class TimeSpec(_Strict):
     initial: Number = 0.0
+    """t0."""
     final: FinalTime
-    stop: Expression | None = None  # with a free final time: where a replay ends
+    """tf > t0: a number fixes it; a mapping {guess, lower, upper} makes it free
+    (extension)."""
+    stop: Expression | None = None
+    """With a free final time (extension): a replay on a perturbed model ends at the
+    first t > t0 where this expression in states, parameters, constants and t reaches
+    zero; imposed at tf as a terminal equality."""
 
     @property
     def free(self) -> bool:
@@ -148,32 +165,50 @@ class TimeSpec(_Strict):
 
 class StateSpec(_Strict):
     initial: Number | None = None
+    """x(t0), fixed when given; free (chosen by the solve) when omitted."""
     final: Number | None = None
+    """x(tf), fixed when given (a terminal constraint); free when omitted."""
     lower: Number | None = None
+    """Lower bound along the whole path."""
     upper: Number | None = None
+    """Upper bound along the whole path."""
     guess: Guess | None = None
+    """Initial guess: a number, or [start, end] linear in time (default: from initial
+    and final, else 0)."""
 
 
 class ControlSpec(_Strict):
     lower: Number | None = None
+    """Lower bound."""
     upper: Number | None = None
+    """Upper bound."""
     guess: Guess | None = None
+    """Initial guess: a number, or [start, end] linear in time (default 0)."""
 
 
 class ParameterSpec(_Strict):
     nominal: Number
+    """p0, the value the solve assumes."""
     range: Range | None = None
+    """[low, high] with low <= nominal <= high: the uniform Monte-Carlo draws."""
     std: Number | None = None
+    """Standard deviation of the normal Monte-Carlo draws (>= 0)."""
 
 
 class CostSpec(_Strict):
     terminal: Expression = 0.0
+    """phi(x(tf), p, t): states, parameters, constants and t (= tf)."""
     running: Expression = 0.0
+    """L(x, u, p, t)."""
 
 
 class ConstraintsSpec(_Strict):
     terminal: list[str] = Field(default_factory=list)
+    """Equalities at tf, "lhs == rhs", in states, parameters, constants and t
+    (extension)."""
     path: list[str] = Field(default_factory=list)
+    """Inequalities along the path, "lhs <= rhs" or "lhs >= rhs", in states, controls,
+    parameters, constants and t (extension)."""
 
 
 class _DesensitizeBase(_Strict):
@@ -189,38 +224,54 @@ class _DesensitizeBase(_Strict):
 def _method_key_field(key) -> tuple:
     """The schema of a method's key (desensitize.KEYS), by its kind."""
     kind = {"state weights": dict[str, Number], "flag": bool}[key.kind]
+    takers = " or ".join(name for name, method in METHODS.items() if key.name in method.keys)
+    described = f"{key.meaning[0].upper()}{key.meaning[1:]} (method {takers}; extension)."
     if key.unused is None:
-        return (kind | None, None)
+        return (kind | None, Field(default=None, description=described))
     if isinstance(key.unused, dict):
-        return (kind, Field(default_factory=dict))
-    return (kind, key.unused)
+        return (kind, Field(default_factory=dict, description=described))
+    return (kind, Field(default=key.unused, description=described))
 
 
 # Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged): the
 # method and the keys its registry entry takes (desensitize.METHODS, KEYS).
 DesensitizeSpec = create_model(
     "DesensitizeSpec", __base__=_DesensitizeBase,
-    method=(Literal[tuple(METHODS)], "costate"),
-    weights=(dict[str, Expression], Field(default_factory=dict)),
+    method=(Literal[tuple(METHODS)],
+            Field(default="costate", description="The desensitization: costate (the "
+                  "paper's C-DOC), sensitivity-matrix or sensitivity-function "
+                  "(extension).")),
+    weights=(dict[str, Expression],
+             Field(default_factory=dict, description="w_q(t) per parameter, an expression "
+                   "in t and constants (0 for a parameter not named).")),
     **{key.name: _method_key_field(key) for key in KEYS},
-    alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000)),
+    alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000,
+                               description="The weights alpha >= 0 of the sweep.")),
 )
 
 
 class MonteCarloSpec(_Strict):
     samples: int = Field(default=100, ge=1, le=10_000_000)
+    """Draws of the parameters per alpha."""
     distribution: Literal["uniform", "normal"] = "uniform"
-    seed: int = Field(default=0, ge=-(2**63), le=2**64 - 1)  # any 64-bit integer
+    """uniform over each range, or normal with each std around the nominal."""
+    seed: int = Field(default=0, ge=-(2**63), le=2**64 - 1)
+    """Seed of the draws (any 64-bit integer): the same draws for every alpha."""
 
 
 class TranscriptionSpec(_Strict):
     method: Literal["radau"] = "radau"
+    """hp Legendre-Gauss-Radau collocation."""
     segments: int = Field(default=20, ge=1, le=20000)
+    """Segments of the starting mesh."""
     degree: int = Field(default=4, ge=1, le=60)
-    # Extensions: refinement to a relative accuracy (docs/problem-format.md).
+    """Collocation points per segment of the starting mesh."""
     tolerance: Number = 1e-6
+    """Relative accuracy the mesh is refined to, 1e-12..0.1 (extension)."""
     refine: bool = True
+    """Refine the mesh until the error estimate meets the tolerance (extension)."""
     max_refinements: int = Field(default=25, ge=0, le=100)
+    """At most this many refinements per alpha (extension)."""
 
     @field_validator("tolerance")
     @classmethod
@@ -236,13 +287,17 @@ def _ipopt_value(value: Any) -> str | int | float:
     return value
 
 
-IpoptValue = Annotated[Any, BeforeValidator(_ipopt_value)]
+IpoptValue = Annotated[Any, BeforeValidator(_ipopt_value),
+                       WithJsonSchema({"type": ["string", "number"]})]
 
 
 class SolverSpec(_Strict):
     tol: Number = 1e-8
+    """IPOPT's tolerance (at most 0.1 x transcription.tolerance is used)."""
     max_iter: int = Field(default=3000, ge=1, le=1_000_000)
+    """IPOPT's iteration limit."""
     ipopt: dict[str, IpoptValue] = Field(default_factory=dict)
+    """Numerical IPOPT options from an allow-list (docs/problem-format.md; extension)."""
 
     @field_validator("tol")
     @classmethod
@@ -253,21 +308,38 @@ class SolverSpec(_Strict):
 
 
 class ProblemSpec(_Strict):
+    """A cdoc problem file (docs/problem-format.md: format 1 and cdoc's extensions)."""
+
     format: Literal[1] = 1
+    """The format version; only 1 exists."""
     name: str = Field(pattern=NAME_PATTERN, max_length=64)
+    """Names the results folder."""
     title: str | None = Field(default=None, max_length=2000)
+    """Free text for plot titles (default: the name)."""
     time: TimeSpec
+    """The horizon."""
     states: dict[str, StateSpec] = Field(min_length=1)
+    """The states x, in order; each may fix its initial and final value."""
     controls: dict[str, ControlSpec] = Field(min_length=1)
+    """The controls u."""
     parameters: dict[str, ParameterSpec] = Field(min_length=1)
+    """The uncertain parameters p."""
     constants: dict[str, Number] = Field(default_factory=dict)
+    """Named numbers the expressions may use."""
     dynamics: dict[str, Expression]
+    """x_s' = f_s(x, u, p, t) for every state."""
     cost: CostSpec = Field(default_factory=CostSpec)
+    """J = phi(x(tf), p, tf) + integral of L dt."""
     constraints: ConstraintsSpec = Field(default_factory=ConstraintsSpec)
+    """Terminal equalities and path inequalities (extension)."""
     desensitize: DesensitizeSpec = Field(default_factory=DesensitizeSpec)
+    """The penalty alpha * integral of sum_q w_q mu_q^2, and the alpha sweep."""
     montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec)
+    """The parameter draws each solved control is replayed on."""
     transcription: TranscriptionSpec = Field(default_factory=TranscriptionSpec)
+    """The collocation mesh and its refinement."""
     solver: SolverSpec = Field(default_factory=SolverSpec)
+    """IPOPT's settings."""
 
     @property
     def display_title(self) -> str:
@@ -280,6 +352,23 @@ class ProblemSpec(_Strict):
     def weight(self, parameter: str):
         return self.desensitize.weights.get(parameter, 0.0)
 
+
+
+SCHEMA_URL = "https://json-schema.org/draft/2020-12/schema"
+
+
+def json_schema() -> dict:
+    """The JSON Schema of a problem file (`cdoc schema`, docs/problem.schema.json): every
+    key with its type, default and description. It checks what a schema can; cdoc checks
+    the rest (names, expressions, bounds) when it reads the file."""
+    def tidy(node):
+        if isinstance(node, dict):
+            return {key: " ".join(value.split()) if key == "description" and
+                    isinstance(value, str) else tidy(value) for key, value in node.items()}
+        return [tidy(item) for item in node] if isinstance(node, list) else node
+
+    schema = tidy(ProblemSpec.model_json_schema())
+    return {"$schema": SCHEMA_URL, "title": "cdoc problem file", **schema}
 
 
 def yaml_path(location: tuple) -> str:

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/problem.schema.json
 # LQR with uncertain unstable pole a, section 4.2 of the C-DOC paper: x' = a x + b u, J = integral of (R1 x^2 + R2 u^2)/2.
 # a uncertain (a0 = 0.1, range [0.08, 0.12]), b = 1.
 # The paper penalises (1/2) mu^T Q mu: weight 0.5 makes alpha here the paper's Q.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/problem.schema.json
 # Minimum time to a downrange distance through an uncertain wind shear: a planar point
 # mass with thrust acceleration a at angle theta against gravity g (without wind, Bryson
 # and Ho's linear tangent steering problem, section 2.4), carried downrange by a wind

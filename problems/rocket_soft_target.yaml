@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/problem.schema.json
 # Time against miss distance, with an uncertain thrust: the point mass of
 # rocket_min_time.yaml (no wind) flies to x = 1 (time.stop) and pays for its flight time
 # plus 10 (y(tf) - 0.2)^2 for missing the height 0.2, which is free. The cost mixes tf and

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/problem.schema.json
 # Zermelo's navigation problem, section 4.1 of the C-DOC paper.
 # Maximise the downstream distance x1(tf) with the current p*x2, returning to the shore.
 format: 1

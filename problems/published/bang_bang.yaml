@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Bang-bang: the farthest a unit double integrator goes from rest in tf = 2 with |u| <= 1,
 # arriving with speed 0.3. u = +1 until ts = (tf + vf) / 2 = 1.15, then -1:
 # x(tf) = ts^2 / 2 + ts (tf - ts) - (tf - ts)^2 / 2 = 1.2775, so J* = -1.2775.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # The brachistochrone with a free final time (yapss' test problem, g = 32.174 ft/s^2):
 # the fastest slide from rest at the origin to x = 1 with y (down) free. The optimum is
 # the cycloid x = R (phi - sin phi), y = R (1 - cos phi) that reaches x = 1 at its

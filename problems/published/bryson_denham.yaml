@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Bryson-Denham: a state-constrained double integrator (Bryson, Denham and Dreyfus 1963;
 # Bryson and Ho, Applied Optimal Control, 1975, section 3.11). With the bound x <= l and
 # l = 1/9 <= 1/6 the constraint is active on [3l, 1 - 3l] and J* = 4 / (9 l) = 4.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Dido's problem, the isoperimetric original: the curve of length L = 1.2 between (0, 0)
 # and (1, 0) that encloses the largest area is a circular arc. With the half-angle theta
 # of sin(theta) / theta = 1 / L and R = L / (2 theta), the area is

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # The hanging chain, COPS problem 4 (Dolan, More and Munson, Benchmarking optimization
 # software with COPS 3.0, 2004): a chain of length L = 4 between heights a = 1 and b = 3
 # minimises its potential energy. Isoperimetric: the length is a state s with s(1) = L.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # The hyper-sensitive problem, linear form (Rao and Mease 2000; the form dymos tests):
 # x' = -x + u, J = 1/2 integral of (x^2 + u^2), x(0) = 1.5, x(tf) = 1, tf = 10000. The
 # solution is two boundary layers of width about 1/sqrt(2) joined by x = 0: stiff for

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # The paper's scalar LQR (section 4.2, stable plant) with no mesh given: x' = a x + b u,
 # J = 1/2 integral of (R1 x^2 + R2 u^2) over [0, 20], x(0) = 1. J* = P(0) x0^2 / 2 from
 # the Riccati equation (tests/conftest.py integrates it independently).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Minimum energy rest-to-rest transfer of a double integrator (Bryson and Ho, Applied
 # Optimal Control, 1975, section 2.8): x'' = u from x = 0 to x = 1 in tf = 1, minimise
 # 1/2 integral of u^2. The optimum u = 6 - 12 t gives J* = 6.

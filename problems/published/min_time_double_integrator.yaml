@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Minimum time, rest to rest over a distance 1, for a unit double integrator with
 # |u| <= 1 (Bryson and Ho, section 7.2): full thrust for half the time, full braking for
 # the other half; x(tf) = 1 gives tf^2 / 4 = 1, so tf = 2.

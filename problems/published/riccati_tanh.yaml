@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # The scalar regulator with a closed-form Riccati solution (Bryson and Ho 1975, section
 # 5.2): x' = u, J = 1/2 integral of (x^2 + u^2) over [0, 1], x(0) = 1, x(1) free.
 # P' = P^2 - 1, P(1) = 0 gives P(t) = tanh(1 - t) and J* = tanh(1) / 2.

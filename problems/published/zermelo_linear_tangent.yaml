@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/problem.schema.json
 # Zermelo's navigation problem of the paper (section 4.1) with no mesh given: x1' =
 # cos u + p x2, x2' = sin u, x2(1) = 0, maximise x1(1). The optimum is the linear-tangent
 # law tan u = p (1/2 - t) (Bryson and Ho 1975, section 2.7).
