@@ -18,7 +18,7 @@ import typer
 from . import __version__
 from .errors import InputError, printable
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
                   help="Co-state desensitized optimal control (C-DOC): solve, sweep alpha, "
                        "Monte-Carlo, batch studies.")

@@ -7,12 +7,12 @@ import numpy as np
 
 from .collocation import Mesh
 from .desensitize import METHODS, Desensitized
+from .notation import write
 
 
 def _text(expression) -> str:
-    expression = cs.simplify(cs.densify(cs.SX(expression)))
-    text = str(expression)
-    return text[1:-1] if text.startswith("(") and text.endswith(")") else text
+    """In the problem file's notation (notation.write), after CasADi's simplification."""
+    return write(cs.simplify(cs.densify(cs.SX(expression))))
 
 
 def _time_line(model) -> str:

@@ -29,8 +29,8 @@ def test_show_prints_the_paper_equations(cli):
     code, out, _ = cli("show", ZERMELO)
     assert code == 0
     assert "lambda_x1' = 0" in out
-    assert "lambda_x2' = -(p*lambda_x1)" in out
-    assert "mu_p' = -(x2*lambda_x1)" in out
+    assert "lambda_x2' = -p*lambda_x1" in out
+    assert "mu_p' = -x2*lambda_x1" in out
     assert "mu_p(tf) = 0" in out and "lambda_x1(tf) = -1" in out
     assert "2(n + l) = 2(2 + 1) = 6" in out
 
@@ -100,3 +100,15 @@ def test_show_prints_other_methods(cli, tmp_path, method, count):
     code, out, err = cli("show", path)
     assert code == 0, err
     assert f"method: {method}" in out and count in out
+
+
+def test_shell_completion_is_on():
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "_CDOC_COMPLETE": "complete_bash", "COMP_WORDS": "cdoc sw",
+           "COMP_CWORD": "1"}
+    result = subprocess.run([sys.executable, "-c", "from cdoc_cli.cli import main; main()"],
+                            env=env, capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.split() == ["sweep"], result
