@@ -21,15 +21,14 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from test_published import PUBLISHED, REFERENCES  # noqa: E402
 
-from cdoc_cli.spec import Overrides, load_spec, resolve  # noqa: E402
-from cdoc_cli.study import Study  # noqa: E402
+import cdoc_cli as cdoc  # noqa: E402
 
 
 def solve(name: str, **overrides):
-    path = PUBLISHED / f"{name}.yaml"
-    spec = resolve(load_spec(path), Overrides(**overrides), str(path))
+    """One alpha = 0 solve through the public API, timed with the problem's build."""
+    problem = cdoc.load(PUBLISHED / f"{name}.yaml", **overrides)
     start = time.perf_counter()
-    solution = Study(spec, str(path)).sweep([0.0])[0]
+    solution = problem.sweep([0.0]).solutions[0]
     return solution, time.perf_counter() - start
 
 
