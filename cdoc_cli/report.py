@@ -50,7 +50,8 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         spec = outcome.study.spec
         lines += ["", f"## {spec.name}: {spec.display_title}", ""]
         if outcome.sweep is not None:
-            lines += ["Sweep:", ""] + markdown_table(outcome.sweep, SWEEP_COLUMNS)
+            lines += ["Sweep:", ""] + markdown_table(outcome.sweep.to_frame(),
+                                                        SWEEP_COLUMNS)
         if outcome.summary is not None:
             lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,
                                                                MONTECARLO_COLUMNS)

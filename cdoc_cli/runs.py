@@ -66,7 +66,7 @@ class Outcome:
     folder: ResultsFolder
     solutions: list[Solution]
     written: list[Path] = field(default_factory=list)
-    sweep: object = None  # the sweep table as a frame
+    sweep: object = None  # the sweep table (tables.Table)
     summary: object = None  # Monte-Carlo summary frame, when there is one
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
@@ -180,7 +180,7 @@ def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
 
     study, folder = outcome.study, outcome.folder
     sweep = sweep_frame(study, outcome.solutions, refined)
-    outcome.sweep = sweep.to_frame()
+    outcome.sweep = sweep  # a Table: pandas only where a frame is needed (report.md)
     write_csv(sweep, folder.path("sweep.csv"))
     trajectory = trajectory_frame(study, outcome.solutions)
     write_csv(trajectory, folder.path("trajectory.csv"))
