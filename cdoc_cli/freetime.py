@@ -85,3 +85,26 @@ def check_free_time(augmented: Desensitized, alphas: list[float], source: str) -
                          "and costs do not contain the control; alpha = 0 solves as it is")
     return [f"c = (phi_x f + phi_t + L) / sdot depends on the control at tf (through {where}): "
             "mu is that of this control, continued as u(tf) past tf; alpha > 0 is refused"]
+
+
+TANGENTIAL = 1e-6  # |sdot| (tf - t0) below this fraction of |s(t0)|: met tangentially
+
+
+def tangential_stop(problem, solution) -> str:
+    """Why the solved path meets its stop tangentially (then c is not defined and mu is
+    not the replay's gradient), or "" when it crosses it. What the static probe of
+    check_free_time cannot see: an sdot that merely happens to vanish at the optimum."""
+    if problem.stop is None:
+        return ""
+    n = problem.n
+    rate = cs.Function("rate", [problem.x, problem.u, problem.p, problem.t],
+                       [problem.stop_rate])
+    start = cs.Function("s", [problem.x, problem.p, problem.t], [problem.stop])
+    sdot = float(rate(solution.Z[:n, -1], solution.U[:, -1], problem.p0, solution.tf))
+    s0 = float(start(solution.Z[:n, 0], problem.p0, solution.mesh.t0))
+    duration = solution.tf - solution.mesh.t0
+    if abs(sdot) * duration < TANGENTIAL * max(abs(s0), 1e-300):
+        return (f"the solution meets the stop tangentially (sdot = {sdot:.3g} at tf): the "
+                "stop time of a perturbed replay is not differentiable there, so mu is not "
+                "its gradient")
+    return ""

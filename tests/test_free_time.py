@@ -210,3 +210,16 @@ def test_batch_and_frontier_take_a_free_final_time(cli, tmp_path):
     assert code == 0, err
     frontier = pd.read_csv(tmp_path / "f" / "frontier.csv")
     assert (frontier["status"] == "solved").all() and len(frontier) == 3
+
+
+def test_a_solution_that_meets_its_stop_tangentially_is_not_solved():
+    from types import SimpleNamespace
+
+    from cdoc_cli.freetime import tangential_stop
+
+    study = study_of(STOP_OR_NOT)
+    solution = study.sweep([0.0])[0]
+    assert tangential_stop(study.problem, solution) == ""  # crosses at rate p u = 1
+    flat = SimpleNamespace(Z=solution.Z, U=np.zeros_like(solution.U), tf=solution.tf,
+                           mesh=solution.mesh)  # u(tf) = 0: x' = p u = 0 at the stop
+    assert "meets the stop tangentially" in tangential_stop(study.problem, flat)
