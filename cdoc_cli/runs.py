@@ -250,17 +250,19 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
 
 def _trajectories_each(replayer, solution: Solution, draws):
     """Replayed paths of the draws that replay; the others are left out of the figure."""
-    kept = []
+    kept, t = [], replayer.grid(solution.control)
     for j in range(draws.shape[1]):
         try:
-            t, x = replayer.trajectories(solution.control, draws[:, j:j + 1],
-                                         x_start=solution.x0)
+            t_j, x = replayer.trajectories(solution.control, draws[:, j:j + 1],
+                                           x_start=solution.x0)
             kept.append(x)
+            t = t_j if t_j.size > t.size else t  # past tf, each draw runs to its own stop
         except FloatingPointError:
             pass
-    t = replayer.grid(solution.control)
     n = len(solution.x0)
-    return t, np.concatenate(kept, axis=1) if kept else np.zeros((n, 0, t.size))
+    padded = [np.concatenate([x, np.full((n, 1, t.size - x.shape[2]), np.nan)], axis=2)
+              for x in kept]
+    return t, np.concatenate(padded, axis=1) if padded else np.zeros((n, 0, t.size))
 
 
 @contextmanager
