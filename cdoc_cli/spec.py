@@ -89,10 +89,10 @@ Guess = Annotated[Any, BeforeValidator(_guess),
 
 
 class _Strict(BaseModel):
-    """The docstring under a field is its description in the JSON Schema (cdoc schema)."""
+    """The docstring under a field is its description in the JSON Schema (`json_schema`
+    reads them from this file's source when asked, so importing costs nothing)."""
 
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True,
-                              use_attribute_docstrings=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
 class FreeFinalTimeSpec(_Strict):
@@ -367,8 +367,33 @@ def json_schema() -> dict:
                     isinstance(value, str) else tidy(value) for key, value in node.items()}
         return [tidy(item) for item in node] if isinstance(node, list) else node
 
-    schema = tidy(ProblemSpec.model_json_schema())
-    return {"$schema": SCHEMA_URL, "title": "cdoc problem file", **schema}
+    schema = ProblemSpec.model_json_schema()
+    docstrings = _field_docstrings()
+    for model in [schema, *schema.get("$defs", {}).values()]:
+        for name, field in model.get("properties", {}).items():
+            text = docstrings.get((model.get("title"), name))
+            if text and "description" not in field:
+                field["description"] = text
+    return {"$schema": SCHEMA_URL, "title": "cdoc problem file", **tidy(schema)}
+
+
+def _field_docstrings() -> dict[tuple[str, str], str]:
+    """(class name, field) -> the string literal under the field in this module."""
+    import ast
+
+    tree = ast.parse(Path(__file__).read_text(encoding="utf-8"))
+    found = {}
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ClassDef):
+            continue
+        body = node.body
+        for field, following in zip(body, body[1:]):
+            if isinstance(field, ast.AnnAssign) and isinstance(field.target, ast.Name) and \
+                    isinstance(following, ast.Expr) and \
+                    isinstance(following.value, ast.Constant) and \
+                    isinstance(following.value.value, str):
+                found[(node.name, field.target.id)] = following.value.value
+    return found
 
 
 def yaml_path(location: tuple) -> str:
