@@ -275,9 +275,13 @@ def solve(problem: Path = ProblemArg,
 
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
-    first = [alpha] if alpha is not None else load_spec(problem).alphas[:1]
-    spec = _load(problem, alpha=first, segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine)
+    from .spec import Overrides, resolve
+
+    read = load_spec(problem)
+    first = [alpha] if alpha is not None else read.alphas[:1]
+    spec = resolve(read, Overrides(alpha=first, segments=segments, degree=degree,
+                                   tolerance=_tolerance(tolerance), refine=refine),
+                   str(problem))
     reporter = _RichReporter()
     options = _options(out, force=force, plots=plots, mesh_check=mesh_check,
                        allow_other_files=allow_other_files)
