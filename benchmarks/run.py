@@ -136,6 +136,33 @@ def montecarlo_throughput(name: str, samples: int, baseline_samples: int):
     return ours / theirs, ours, theirs, t_ours
 
 
+def compiled_throughput(name: str, samples: int):
+    """Draws per second of one worker's fast replay, compiled (solver.compile) against
+    interpreted, on the same control and draws; the compile (and the first load) is
+    timed on its own. Returns (compiled/interpreted, compiled draws/s, compile s) or None
+    without a C compiler."""
+    from cdoc_cli.compiled import compiler
+    from cdoc_cli.fastreplay import choose_fast_replayer, probe_columns
+
+    if compiler() is None:
+        return None
+    s = study(name)
+    solution = s.sweep([0.0])[0]
+    draws = draw_parameters(s.spec, samples, 0)
+    fast = choose_fast_replayer(s.problem, solution.control,
+                                probe_columns(s.problem.p0, draws), x_start=solution.x0)
+    t_interpreted = timed(lambda: fast.run(solution.control, draws, solution.x0), 3)
+    reference = fast.run(solution.control, draws, solution.x0).J
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        assert fast.compile(folder) == ""
+        t_compile = time.perf_counter() - start
+        t_compiled = timed(lambda: fast.run(solution.control, draws, solution.x0), 3)
+        assert np.allclose(fast.run(solution.control, draws, solution.x0).J, reference,
+                           rtol=1e-12, atol=0)
+    return t_interpreted / t_compiled, samples / t_compiled, t_compile
+
+
 def sweep_slope(name: str, counts: list[int]) -> tuple[float, list]:
     """Log-log slope of a whole `cdoc sweep` (solves, tables rewritten after each alpha,
     no figures) against the number of alphas: 1 is linear, nothing is redone per alpha."""
@@ -231,6 +258,15 @@ def main() -> None:
         if name == "zermelo":
             add("montecarlo_10000_draws_zermelo", seconds, "s", "< 2", seconds < 2,
                 "one alpha, jobs 1, step choice included")
+    measured = compiled_throughput("zermelo", 20000)
+    if measured is None:
+        print("montecarlo_compiled_zermelo: no C compiler on this machine, not measured")
+    else:
+        speedup, rate, t_compile = measured
+        add("montecarlo_compiled_draws_per_s_zermelo", rate, "draws/s", ">= 30000",
+            rate >= 30000, f"one worker, compiled in {t_compile:.2f} s (not counted)")
+        add("montecarlo_compiled_speedup_zermelo", speedup, "compiled/interp", "(shown)",
+            True, "the same fast replay, interpreted CasADi VM against C")
     counts = [20, 40, 80, 160] if args.quick else [20, 40, 80, 160, 320]
     for name in ["zermelo", "lqr_a_stable"]:
         fitted, points = slope(name, 4, counts)

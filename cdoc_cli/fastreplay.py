@@ -40,10 +40,27 @@ class FastReplayer:
 
     def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
+        self.compiled = False
         if problem.stop is None:
             self.function = _build(problem, mesh, substeps)
         else:
             self.stepped = _SteppedReplay(problem, mesh, substeps)
+
+    @property
+    def label(self) -> str:
+        """How it replays, for montecarlo_summary.csv's `replay` column."""
+        return f"gbs12x{self.substeps}" + (" compiled" if self.compiled else "")
+
+    def compile(self, folder) -> str:
+        """Replace the replay's function by its compiled C (compiled.compiled), which
+        gives the same numbers; "" on success, else why it stays interpreted."""
+        from .compiled import compiled
+
+        owner = self if self.problem.stop is None else self.stepped
+        function, why = compiled(owner.function, folder)
+        if function is not None:
+            owner.function, self.compiled = function, True
+        return why
 
     def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None
             ) -> Replay:

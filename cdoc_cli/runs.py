@@ -22,6 +22,7 @@ import yaml
 from . import __version__
 from .spec import ProblemSpec, method_variant
 from .store import (
+    CACHE,
     REPORT_FILE,
     RUN_FILE,
     ResultsFolder,
@@ -67,6 +68,7 @@ class Outcome:
     solutions: list[Solution]
     written: list[Path] = field(default_factory=list)
     sweep: object = None  # the sweep table (tables.Table)
+    replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
     summary: object = None  # Monte-Carlo summary frame, when there is one
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
@@ -100,7 +102,7 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
         if then is not None:
             then(outcome)
         write_run_file(folder, spec, command, options, started, timings, finished=True,
-                       solutions=outcome.solutions)
+                       solutions=outcome.solutions, replay=outcome.replay)
         outcome.written.append(folder.path(RUN_FILE))
     return outcome
 
@@ -202,9 +204,12 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
                            f"{len(solved)} alpha", total) as advance:
         result: MonteCarlo = montecarlo(study, solutions, draws, options.jobs, advance,
-                                        options.scheduler)
+                                        options.scheduler, folder.folder / CACHE / "compiled")
+    for note in result.notes:
+        reporter.note(f"{spec.name}: the Monte-Carlo replay is not compiled: {note}")
     samples = montecarlo_frame(study, result)
     outcome.finals = result.x_final
+    outcome.replay = result.replay
     outcome.failed_draws = result.failed_draws()
     outcome.summary = montecarlo_summary(study, solutions, result)
     write_csv(samples, folder.path("montecarlo.csv"))
@@ -292,9 +297,14 @@ def _interrupt_between_solves():
 
 def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    options: RunOptions, started: datetime, timings: dict,
-                   finished: bool, solutions: list[Solution] | None = None) -> None:
+                   finished: bool, solutions: list[Solution] | None = None,
+                   replay: dict | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
     from importlib.metadata import PackageNotFoundError, version
+
+    from .compiled import compiler
+
+    replays = {float(alpha): how or "adaptive" for alpha, how in (replay or {}).items()}
 
     def installed(package: str) -> str:
         try:  # read from the package metadata: importing pandas here would cost 0.2 s
@@ -316,6 +326,8 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "meshes": {float(s.alpha): s.mesh.record() for s in solutions or []},
+        "compile": {"setting": spec.solver.compile, "compiler": compiler(),
+                    "replays": replays},
         "versions": {"cdoc": __version__, "python": platform.python_version(),
                      **{package: installed(package) for package in
                         ("casadi", "numpy", "scipy", "pandas", "pydantic", "joblib")}},

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -282,21 +282,30 @@ def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
 
 
 def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.ndarray,
-                 x0: np.ndarray, parent: int | None = None):
+                 x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None):
     """Worker task: one alpha's control replayed from x0 at p0 and on every draw.
 
     Uses the fast replay validated on probe draws, or the adaptive one where that does not
     converge, and replays in fixed chunks. Every number depends only on the alpha's control
     and the draws, never on the worker that computes it; a draw that fails is marked, not
-    raised. `parent`, for a local worker process, is the pid whose death ends it.
-    Returns (J, x_final, J at p0, fast replay steps per segment or None, draw status,
-    the final time of each draw: its stop time, or the solved tf without a stop).
+    raised. `parent`, for a local worker process, is the pid whose death ends it. With
+    `compiled_in` (a folder) the fast replay is compiled there when solver.compile asks.
+    Returns (J, x_final, J at p0, how it replayed (FastReplayer.label, or None for the
+    adaptive replay), draw status, the final time of each draw: its stop time, or the
+    solved tf without a stop, and why a wanted compile did not happen, or "").
     """
     if parent is not None:
         _end_with_parent(parent)
     problem = _problem(spec_json)
     control = ControlSignal(Mesh.from_record(mesh_record), U)
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
+    why = ""
+    if fast is not None and compiled_in is not None:
+        from .compiled import wants_compile
+
+        setting = ProblemSpec.model_validate_json(spec_json).solver.compile
+        if wants_compile(setting, draws.shape[1]):
+            why = fast.compile(compiled_in)
     adaptive = Replayer(problem)
 
     def replay(P):
@@ -316,8 +325,8 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     status = draw_status(J, x_final, failed, no_stop)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
-    return (J, x_final, float(nominal[0]), None if fast is None else fast.substeps,
-            status, t_final)
+    return (J, x_final, float(nominal[0]), None if fast is None else fast.label,
+            status, t_final, why)
 
 
 _watched: set[int] = set()
@@ -358,9 +367,10 @@ class MonteCarlo:
     J: dict[float, np.ndarray]  # alpha -> (S,)
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
-    substeps: dict[float, int | None]  # alpha -> fast replay steps per segment (None: adaptive)
+    replay: dict[float, str | None]  # alpha -> FastReplayer.label (None: the adaptive replay)
     status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged, no_stop
     t_final: dict[float, np.ndarray]  # alpha -> (S,) where each replay ended
+    notes: list[str] = field(default_factory=list)  # why a wanted compile did not happen
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
@@ -373,11 +383,14 @@ class MonteCarlo:
 
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
-               progress: Progress | None = None, scheduler: str | None = None) -> MonteCarlo:
+               progress: Progress | None = None, scheduler: str | None = None,
+               compiled_in: str | None = None) -> MonteCarlo:
     """Replay each solved control on every draw (and once at p0), one task per alpha.
 
     Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
     dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
+    `compiled_in` is the folder of compiled replays (solver.compile; never on a cluster,
+    whose workers do not share it).
     """
     import os
 
@@ -385,7 +398,8 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     solved = [s for s in solutions if s.converged]
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
-    tasks = [(spec_json, s.mesh.record(), s.U, draws, s.x0, parent) for s in solved]
+    folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
+    tasks = [(spec_json, s.mesh.record(), s.U, draws, s.x0, parent, folder) for s in solved]
     results = []
     if not local_pool and scheduler is None:
         for task in tasks:
@@ -402,9 +416,10 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       J={a: r[0] for a, r in zip(alphas, results)},
                       x_final={a: r[1] for a, r in zip(alphas, results)},
                       J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
-                      substeps={a: r[3] for a, r in zip(alphas, results)},
+                      replay={a: r[3] for a, r in zip(alphas, results)},
                       status={a: r[4] for a, r in zip(alphas, results)},
-                      t_final={a: r[5] for a, r in zip(alphas, results)})
+                      t_final={a: r[5] for a, r in zip(alphas, results)},
+                      notes=sorted({r[6] for r in results if r[6]}))
 
 
 def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:

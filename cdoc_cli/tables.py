@@ -180,8 +180,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             mu0 = solution.mu0
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
-            steps = result.substeps.get(solution.alpha)
-            row["replay"] = "adaptive" if steps is None else f"gbs12x{steps}"
+            how = result.replay.get(solution.alpha)
+            row["replay"] = "adaptive" if how is None else how
         row["status"] = solution.status
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",

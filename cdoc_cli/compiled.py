@@ -1,0 +1,75 @@
+"""CasADi functions compiled to C with the system's compiler, cached by a hash of their
+source (`solver.compile`, docs/problem-format.md).
+
+The C code is CasADi's own code generation of a function cdoc built from the problem
+file's expressions (which passed the grammar of `expr`); the library goes to the results
+folder's `.cache/compiled/<hash>.so`, so a second run of the same function loads it
+instead of compiling again. A missing compiler or a failed compile gives None, and the
+caller goes on with the interpreted function (with a note).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as cs
+
+FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: most of -O3's speed at a third of its time
+COMPILE_TIMEOUT = 300.0  # seconds; beyond it the interpreted function is used
+AUTO_DRAWS = 20_000  # `auto` compiles a replay of at least this many draws per alpha
+
+
+def compiler() -> str | None:
+    """The C compiler: $CC if set, else cc or gcc on the PATH; None when there is none."""
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for name in candidates:
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def wants_compile(setting: str, draws: int) -> bool:
+    """Whether a Monte-Carlo replay of `draws` per alpha should be compiled."""
+    if setting == "never":
+        return False
+    return setting == "always" or draws >= AUTO_DRAWS
+
+
+def compiled(function: cs.Function, folder: str | Path) -> tuple[cs.Function | None, str]:
+    """(the compiled function, "") or (None, why not). The library is cached in `folder`
+    under the sha256 of its C source, the compiler and the flags."""
+    cc = compiler()
+    if cc is None:
+        return None, "no C compiler found (set CC or install gcc)"
+    folder = Path(folder)
+    with tempfile.TemporaryDirectory() as work:
+        name = "cdoc_function"
+        generator = cs.CodeGenerator(f"{name}.c")
+        generator.add(function)
+        generator.generate(work + os.sep)
+        source = Path(work) / f"{name}.c"
+        digest = hashlib.sha256(source.read_bytes() + cc.encode() +
+                                " ".join(FLAGS).encode()).hexdigest()[:24]
+        library = folder / f"{digest}.so"
+        if not library.is_file():
+            folder.mkdir(parents=True, exist_ok=True)
+            partial = folder / f".{digest}.{os.getpid()}.so.part"
+            try:
+                subprocess.run([cc, *FLAGS, str(source), "-o", str(partial), "-lm"],
+                               check=True, capture_output=True, timeout=COMPILE_TIMEOUT)
+                os.replace(partial, library)  # atomic: a parallel compile writes the same
+            except (OSError, subprocess.SubprocessError) as error:
+                partial.unlink(missing_ok=True)
+                detail = getattr(error, "stderr", b"") or b""
+                text = detail.decode(errors="replace").strip().splitlines()[:1]
+                return None, f"the C compiler failed ({text[0] if text else error})"
+    try:
+        return cs.external(function.name(), str(library)), ""
+    except RuntimeError as error:
+        return None, f"the compiled library did not load ({str(error).splitlines()[0]})"

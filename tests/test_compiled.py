@@ -1,0 +1,62 @@
+"""The compiled Monte-Carlo replay (issue 13, solver.compile): the same numbers as the
+interpreted one, cached by the hash of its source, and never required."""
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from cdoc_cli.compiled import compiler
+from cdoc_cli.spec import Overrides, load_spec, resolve
+from cdoc_cli.study import Study, draw_parameters, replay_alpha
+
+needs_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+
+
+def setup(name, setting):
+    path = ROOT / "problems" / f"{name}.yaml"
+    spec = resolve(load_spec(path), Overrides(alpha=[100.0], segments=10), str(path))
+    spec = spec.model_copy(update={"solver": spec.solver.model_copy(
+        update={"compile": setting})})
+    study = Study(spec, str(path))
+    solution = study.sweep([100.0])[0]
+    return spec, solution, draw_parameters(spec, 500, 3)
+
+
+def replay(spec, solution, draws, folder):
+    return replay_alpha(spec.model_dump_json(), solution.mesh.record(), solution.U, draws,
+                        solution.x0, None, None if folder is None else str(folder))
+
+
+@needs_compiler
+@pytest.mark.parametrize("name", ["zermelo", "lqr_b"])
+def test_compiled_replay_gives_the_interpreted_numbers(name, tmp_path):
+    spec, solution, draws = setup(name, "always")
+    interpreted = replay(spec, solution, draws, None)
+    compiled = replay(spec, solution, draws, tmp_path)
+    assert compiled[3].endswith("compiled") and not interpreted[3].endswith("compiled")
+    assert compiled[6] == ""
+    assert np.allclose(compiled[0], interpreted[0], rtol=1e-12, atol=0)
+    assert np.allclose(compiled[1], interpreted[1], rtol=1e-12, atol=1e-300)
+    # cached: a second replay loads the library instead of compiling again
+    libraries = list(tmp_path.glob("*.so"))
+    assert len(libraries) == 1
+    stamp = libraries[0].stat().st_mtime_ns
+    again = replay(spec, solution, draws, tmp_path)
+    assert libraries[0].stat().st_mtime_ns == stamp and again[3].endswith("compiled")
+    assert np.array_equal(again[0], compiled[0])
+
+
+def test_without_a_compiler_the_replay_is_interpreted(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-cdoc")
+    spec, solution, draws = setup("zermelo", "always")
+    result = replay(spec, solution, draws, tmp_path)
+    assert not result[3].endswith("compiled") and "no C compiler" in result[6]
+    assert np.all(np.isfinite(result[0])) and not list(tmp_path.glob("*.so"))
+
+
+def test_auto_and_never_leave_small_runs_interpreted(tmp_path):
+    for setting in ("auto", "never"):
+        spec, solution, draws = setup("zermelo", setting)
+        result = replay(spec, solution, draws, tmp_path)
+        assert not result[3].endswith("compiled") and result[6] == ""
+    assert not list(tmp_path.glob("*.so"))
