@@ -31,9 +31,37 @@ def lqr_a_augmented():
     return cs.Function("f", [z, u, a, t], [zdot, 0.5 * (R1 * x**2 + R2 * u**2), 0.5 * mu**2])
 
 
+def quadrotor_augmented():
+    """The planar quadrotor of benchmarks/quadrotor.yaml with its co-states, as a CasADi
+    user writes it: H = L + lambda^T f, lambda' = -H_x, mu' = -H_p by CasADi's AD."""
+    x = cs.SX.sym("x", 6)  # x, y, theta, vx, vy, omega
+    lam, mu = cs.SX.sym("lam", 6), cs.SX.sym("mu", 3)
+    u, p, t = cs.SX.sym("u", 2), cs.SX.sym("p", 3), cs.SX.sym("t")
+    m, inertia, c = p[0], p[1], p[2]
+    thrust = u[0] + u[1]
+    f = cs.vertcat(x[3], x[4], x[5], -thrust * cs.sin(x[2]) / m - c * x[3],
+                   thrust * cs.cos(x[2]) / m - 9.81 - c * x[4], (u[0] - u[1]) * 0.25 / inertia)
+    L = 0.05 * (u[0] ** 2 + u[1] ** 2) + 5 * ((x[0] - 1) ** 2 + (x[1] - 1) ** 2)
+    H = L + cs.dot(lam, f)
+    z = cs.vertcat(x, lam, mu)
+    zdot = cs.vertcat(f, -cs.gradient(H, x), -cs.gradient(H, p))
+    return cs.Function("f", [z, u, p, t], [zdot, L, cs.sumsqr(mu)])
+
+
+def quadrotor_terminal():
+    """phi and lambda(tf) = phi_x, mu(tf) = 0 of the quadrotor."""
+    z = cs.SX.sym("z", 15)
+    x = z[:6]
+    phi = 20 * ((x[0] - 1) ** 2 + (x[1] - 1) ** 2 + x[3] ** 2 + x[4] ** 2 + x[2] ** 2)
+    return (lambda zf: cs.Function("phi", [z], [phi])(zf),
+            lambda zf: cs.Function("r", [z], [cs.vertcat(z[6:12] - cs.gradient(phi, x),
+                                                         z[12:])])(zf))
+
+
 def baseline_nlp(f, nz, tf, segments, degree, z0_fixed, zf_fixed, lam_final, u_bounds,
-                 u_guess, terminal_cost):
-    """A plain hp-LGR transcription: Lagrange basis on [0, r_1..r_d], Radau quadrature."""
+                 u_guess, terminal_cost, m=1, l=1):
+    """A plain hp-LGR transcription: Lagrange basis on [0, r_1..r_d], Radau quadrature;
+    m controls (each with `u_bounds` and `u_guess`), l parameters."""
     # Flipped Radau points: the negated roots of P_{d-1} + P_d, mapped to [0, 1].
     roots = np.polynomial.legendre.legroots([0] * (degree - 1) + [1, 1])
     tau = np.append(0, np.sort((1 - np.real(roots)) / 2))
@@ -49,8 +77,8 @@ def baseline_nlp(f, nz, tf, segments, degree, z0_fixed, zf_fixed, lam_final, u_b
     h = tf / segments
     N = segments * degree
     Z = cs.SX.sym("Z", nz, N + 1)
-    U = cs.SX.sym("U", 1, N)
-    alpha, p = cs.SX.sym("alpha"), cs.SX.sym("p")
+    U = cs.SX.sym("U", m, N)
+    alpha, p = cs.SX.sym("alpha"), cs.SX.sym("p", l)
     times = np.concatenate([k * h + h * tau[1:] for k in range(segments)])
     zdot, L, pen = f.map(N)(Z[:, 1:], U, cs.repmat(p, 1, N), cs.DM(times).T)
     defects, cost, sens = [], 0, 0
@@ -72,24 +100,30 @@ def baseline_nlp(f, nz, tf, segments, degree, z0_fixed, zf_fixed, lam_final, u_b
         lbz[i, 0] = ubz[i, 0] = value
     for i, value in zf_fixed.items():
         lbz[i, -1] = ubz[i, -1] = value
-    lbw = np.concatenate([lbz.ravel(order="F"), np.full(N, u_bounds[0])])
-    ubw = np.concatenate([ubz.ravel(order="F"), np.full(N, u_bounds[1])])
+    lbw = np.concatenate([lbz.ravel(order="F"), np.full(m * N, u_bounds[0])])
+    ubw = np.concatenate([ubz.ravel(order="F"), np.full(m * N, u_bounds[1])])
     z_guess = np.zeros((nz, N + 1))
     for i, value in z0_fixed.items():  # as cdoc: a state with only x(t0) is guessed at it
         if i not in zf_fixed:
             z_guess[i] = value
-    u0 = u_guess(np.concatenate([[0], times])[1:] / tf)
+    u0 = np.repeat(u_guess(times / tf), m)  # column-major: every control at each point
     x0 = np.concatenate([z_guess.ravel(order="F"), u0])
     ng = int(cs.vertcat(*g).numel())
 
     def solve(alpha_value, p_value, start=None):
-        return solver(x0=x0 if start is None else start, p=[alpha_value, p_value], lbx=lbw,
+        return solver(x0=x0 if start is None else start,
+                      p=np.concatenate([[alpha_value], np.atleast_1d(p_value)]), lbx=lbw,
                       ubx=ubw, lbg=np.zeros(ng), ubg=np.zeros(ng))
 
     return solver, solve
 
 
 def baseline(name: str, segments: int, degree: int):
+    if name == "quadrotor":
+        phi, lam_final = quadrotor_terminal()
+        return baseline_nlp(
+            quadrotor_augmented(), 15, 3.0, segments, degree, {i: 0.0 for i in range(6)}, {},
+            lam_final, (0.0, 20.0), lambda s: 4.905 + 0.0 * s, phi, m=2, l=3)
     if name == "zermelo":
         return baseline_nlp(
             zermelo_augmented(), 5, 1.0, segments, degree, {0: 0.0, 1: 0.0}, {1: 0.0},

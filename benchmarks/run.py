@@ -58,6 +58,8 @@ def timed_pair(first, second, repeats: int) -> tuple[float, float]:
 
 def study(name: str, **overrides) -> Study:
     path = ROOT / "problems" / f"{name}.yaml"
+    if not path.exists():  # the large problem lives with the benchmarks
+        path = ROOT / "benchmarks" / f"{name}.yaml"
     return Study(resolve(load_spec(path), Overrides(**overrides), str(path)), str(path))
 
 
@@ -67,7 +69,7 @@ def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
     s = study(name)
     mesh = s.spec.transcription
     solver, solve = baseline(name, mesh.segments, mesh.degree)
-    p0 = float(s.problem.p0[0])
+    p0 = s.problem.p0
     reference = solve(0.0, p0)
     ours = s.transcription.solve(0.0)
     assert abs(float(reference["f"]) - ours.J_s) < 1e-6, (name, float(reference["f"]), ours.J_s)
@@ -243,8 +245,8 @@ def main() -> None:
         print(f"{metric:38s} {value:10.4g} {unit:14s} target {target:10s} "
               f"{'ok' if meets else 'MISSED'}  {note}", flush=True)
 
-    for name in ["zermelo", "lqr_a_stable"]:
-        ratio, ours, base = solve_ratio(name, repeats)
+    for name in ["zermelo", "lqr_a_stable", "quadrotor"]:
+        ratio, ours, base = solve_ratio(name, repeats if name != "quadrotor" else 1)
         add(f"solve_ratio_{name}", ratio, "cdoc/baseline", "<= 1.1", ratio <= 1.1,
             f"{ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms")
     for name in ["zermelo", "lqr_a_stable"]:
@@ -267,6 +269,12 @@ def main() -> None:
             rate >= 30000, f"one worker, compiled in {t_compile:.2f} s (not counted)")
         add("montecarlo_compiled_speedup_zermelo", speedup, "compiled/interp", "(shown)",
             True, "the same fast replay, interpreted CasADi VM against C")
+    measured = None if args.quick else compiled_throughput("quadrotor", 2000)
+    if measured is not None:
+        speedup, rate, t_compile = measured
+        add("montecarlo_compiled_speedup_quadrotor", speedup, "compiled/interp", ">= 3",
+            speedup >= 3, f"{rate:.0f} draws/s compiled; compiled in {t_compile:.0f} s "
+            "(not counted; auto does not compile a source this large)")
     counts = [20, 40, 80, 160] if args.quick else [20, 40, 80, 160, 320]
     for name in ["zermelo", "lqr_a_stable"]:
         fitted, points = slope(name, 4, counts)

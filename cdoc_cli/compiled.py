@@ -21,7 +21,9 @@ import casadi as cs
 
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: most of -O3's speed at a third of its time
 COMPILE_TIMEOUT = 300.0  # seconds; beyond it the interpreted function is used
-AUTO_DRAWS = 20_000  # `auto` compiles a replay of at least this many draws per alpha
+AUTO_DRAWS = 20_000  # `auto` compiles a replay of at least this many draws per alpha...
+AUTO_MAX_SOURCE = 2_000_000  # ...whose C is at most this many bytes (gcc -O1 takes about
+# 3.4 s a megabyte: 1.1 s for Zermelo's 0.3 MB, 69 s for the 100-segment quadrotor)
 
 
 def compiler() -> str | None:
@@ -41,9 +43,11 @@ def wants_compile(setting: str, draws: int) -> bool:
     return setting == "always" or draws >= AUTO_DRAWS
 
 
-def compiled(function: cs.Function, folder: str | Path) -> tuple[cs.Function | None, str]:
+def compiled(function: cs.Function, folder: str | Path, max_source: int | None = None
+             ) -> tuple[cs.Function | None, str]:
     """(the compiled function, "") or (None, why not). The library is cached in `folder`
-    under the sha256 of its C source, the compiler and the flags."""
+    under the sha256 of its C source, the compiler and the flags. A source larger than
+    `max_source` bytes is not compiled (unless its library is already cached)."""
     cc = compiler()
     if cc is None:
         return None, "no C compiler found (set CC or install gcc)"
@@ -57,6 +61,11 @@ def compiled(function: cs.Function, folder: str | Path) -> tuple[cs.Function | N
         digest = hashlib.sha256(source.read_bytes() + cc.encode() +
                                 " ".join(FLAGS).encode()).hexdigest()[:24]
         library = folder / f"{digest}.so"
+        size = source.stat().st_size
+        if not library.is_file() and max_source is not None and size > max_source:
+            return None, (f"its C source is {size / 1e6:.1f} MB, more than auto compiles "
+                          f"({max_source / 1e6:.0f} MB: about {3.4 * size / 1e6:.0f} s of "
+                          "compiling); solver.compile: always compiles it")
         if not library.is_file():
             folder.mkdir(parents=True, exist_ok=True)
             partial = folder / f".{digest}.{os.getpid()}.so.part"

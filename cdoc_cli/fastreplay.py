@@ -51,13 +51,13 @@ class FastReplayer:
         """How it replays, for montecarlo_summary.csv's `replay` column."""
         return f"gbs12x{self.substeps}" + (" compiled" if self.compiled else "")
 
-    def compile(self, folder) -> str:
+    def compile(self, folder, max_source: int | None = None) -> str:
         """Replace the replay's function by its compiled C (compiled.compiled), which
         gives the same numbers; "" on success, else why it stays interpreted."""
         from .compiled import compiled
 
         owner = self if self.problem.stop is None else self.stepped
-        function, why = compiled(owner.function, folder)
+        function, why = compiled(owner.function, folder, max_source)
         if function is not None:
             owner.function, self.compiled = function, True
         return why

@@ -301,11 +301,11 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
     why = ""
     if fast is not None and compiled_in is not None:
-        from .compiled import wants_compile
+        from .compiled import AUTO_MAX_SOURCE, wants_compile
 
         setting = ProblemSpec.model_validate_json(spec_json).solver.compile
         if wants_compile(setting, draws.shape[1]):
-            why = fast.compile(compiled_in)
+            why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
     adaptive = Replayer(problem)
 
     def replay(P):

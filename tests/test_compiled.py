@@ -60,3 +60,18 @@ def test_auto_and_never_leave_small_runs_interpreted(tmp_path):
         result = replay(spec, solution, draws, tmp_path)
         assert not result[3].endswith("compiled") and result[6] == ""
     assert not list(tmp_path.glob("*.so"))
+
+
+@needs_compiler
+def test_auto_leaves_a_source_too_large_to_pay(tmp_path):
+    import casadi as cs
+
+    from cdoc_cli.compiled import compiled
+
+    x = cs.SX.sym("x")
+    function = cs.Function("square", [x], [x**2])
+    missing, why = compiled(function, tmp_path, max_source=10)
+    assert missing is None and "more than auto compiles" in why
+    assert not list(tmp_path.glob("*.so"))
+    square, why = compiled(function, tmp_path)
+    assert why == "" and float(square(3.0)) == 9.0
