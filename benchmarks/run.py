@@ -295,7 +295,7 @@ def main() -> None:
     add("sweep_time_slope_alphas_zermelo", fitted, "log-log", "<= 1.1", fitted <= 1.1,
         " ".join(f"{n}:{t:.2f}s" for n, t in points))
     ratio, t_cdoc, t_bare = process_ratio(repeats)
-    add("process_ratio_solve_zermelo", ratio, "cdoc/bare", "<= 2", ratio <= 2,
+    add("process_ratio_solve_zermelo", ratio, "cdoc/bare", "<= 1.5", ratio <= 1.5,
         f"{t_cdoc:.2f} s vs {t_bare:.2f} s")
     ratio, one, two = jobs_speedup("zermelo", 2000 if args.quick else 10000)
     add("jobs2_speedup_montecarlo_zermelo", ratio, "jobs1/jobs2", ">= 1.6", ratio >= 1.6,
