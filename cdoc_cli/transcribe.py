@@ -457,9 +457,14 @@ class Transcription:
         if status == "solved" and not np.all(np.isfinite(w)):
             status = "nan_or_inf"
         Z, U = self._split(w)
-        mesh = self.mesh.rescaled(float(w[-1])) if self.free_time and np.isfinite(w[-1]) \
-            and w[-1] > self.mesh.t0 else self.mesh
+        mesh, collapsed = self._solved_mesh(w)
+        if collapsed and status in ("solved", "acceptable"):
+            status = "tf_collapsed"
         message = "" if status == "solved" else self.diagnose(w, par)
+        if collapsed:
+            message = "; ".join(filter(None, [
+                f"the final time collapsed onto t0 (tf = {w[-1]:.3g}): the cost is lowest "
+                "with no time at all; give time.final.lower", message]))
         if status == "acceptable":
             message = "; ".join(filter(None, [
                 "IPOPT stopped at its acceptable level, not at tol "
@@ -473,6 +478,19 @@ class Transcription:
                         # CasADi DMs, handed back to IPOPT as they are by the next solve
                         warm={"x": result["x"], "lam_x": result["lam_x"],
                               "lam_g": result["lam_g"]})
+
+    def _solved_mesh(self, w: np.ndarray) -> tuple[Mesh, bool]:
+        """(the solution's own mesh, whether its horizon collapsed): a free final time
+        stretches the reference mesh onto [t0, T], T held to its bounds (IPOPT may cross
+        them by its bound relaxation); T within COLLAPSED of t0 leaves no horizon."""
+        if not self.free_time:
+            return self.mesh, False
+        t0, reference = self.mesh.t0, self.mesh.tf
+        T = float(np.clip(w[-1], self.problem.tf_lower, self.problem.tf_upper)) \
+            if np.isfinite(w[-1]) else np.nan
+        if not np.isfinite(T) or T - t0 <= COLLAPSED * (reference - t0):
+            return self.mesh, True
+        return self.mesh.rescaled(T), False
 
     def polish(self, solution: Solution, rounds: int = 6) -> Solution:
         """The solution again with the inequalities it does not touch removed: IPOPT's
@@ -576,6 +594,7 @@ class Transcription:
 
 
 POLISH_GAP = 1e-9  # relative distance beyond which a bound counts as not touched
+COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration) is none
 POLISH_ITERATIONS = 60  # a polish starts at the solution: more means it is not one
 
 

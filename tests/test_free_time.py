@@ -223,3 +223,11 @@ def test_a_solution_that_meets_its_stop_tangentially_is_not_solved():
     flat = SimpleNamespace(Z=solution.Z, U=np.zeros_like(solution.U), tf=solution.tf,
                            mesh=solution.mesh)  # u(tf) = 0: x' = p u = 0 at the stop
     assert "meets the stop tangentially" in tangential_stop(study.problem, flat)
+
+
+def test_a_final_time_that_collapses_onto_t0_is_said_and_not_refined():
+    study = study_of(ROOT / "tests" / "problems" / "collapsing_tf.yaml")
+    solution = study.solve(0.0)
+    assert solution.status == "tf_collapsed" and not solution.converged
+    assert "collapsed onto t0" in solution.message and "time.final.lower" in solution.message
+    assert solution.mesh == study.mesh  # the reference mesh, never one stretched onto ~0
