@@ -108,3 +108,27 @@ def tangential_stop(problem, solution) -> str:
                 "stop time of a perturbed replay is not differentiable there, so mu is not "
                 "its gradient")
     return ""
+
+
+def early_stop(problem, solution, per_segment: int = 10) -> str:
+    """Where the solved path reaches its stop before tf, or "": a replay ends at the
+    first zero of s, so one that the nominal path meets early would end there, not at
+    the tf the NLP solved for (the NLP imposes s = 0 at tf only)."""
+    if problem.stop is None:
+        return ""
+    mesh = solution.mesh
+    t = mesh.fine_times(per_segment)
+    t = t[(t > mesh.t0) & (t < mesh.tf - 1e-9 * (mesh.tf - mesh.t0))]
+    if t.size < 2:
+        return ""
+    x = solution.states_at(t)[:problem.n]
+    stop = cs.Function("s", [problem.x, problem.p, problem.t], [problem.stop])
+    s = np.asarray(stop.map(t.size)(x, np.tile(problem.p0[:, None], (1, t.size)),
+                                    t[None, :])).ravel()
+    off = np.flatnonzero(s != 0)  # a sign change may pass through an exact zero
+    crossed = off[:-1][np.sign(s[off[1:]]) != np.sign(s[off[:-1]])]
+    if crossed.size == 0:
+        return ""
+    return (f"the solved path reaches the stop before tf, near t = {t[crossed[0]]:.4g} "
+            f"(tf = {mesh.tf:.6g}): a replay ends at the first zero of time.stop, so it "
+            "would not fly this trajectory to its end")

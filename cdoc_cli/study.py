@@ -23,7 +23,7 @@ from .control_signal import ControlSignal
 from .desensitize import KEY_DEFAULTS, METHODS, desensitize
 from .errors import InputError
 from .fastreplay import choose_fast_replayer, probe_columns
-from .freetime import check_free_time, tangential_stop
+from .freetime import check_free_time, early_stop, tangential_stop
 from .problem import Problem, build_problem
 from .refine import next_mesh
 from .simulate import CompiledReplay, Replayer
@@ -224,9 +224,8 @@ class Study:
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "
                             f"{solution.J:.10g}")
-        tangential = tangential_stop(problem, solution)
-        if tangential:
-            problems.append(tangential)
+        problems += [why for why in (tangential_stop(problem, solution),
+                                     early_stop(problem, solution)) if why]
         if problems:
             solution.status = "inaccurate"
             solution.message = "; ".join(problems + ([stopped] if stopped else []))

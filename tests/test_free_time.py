@@ -231,3 +231,21 @@ def test_a_final_time_that_collapses_onto_t0_is_said_and_not_refined():
     assert solution.status == "tf_collapsed" and not solution.converged
     assert "collapsed onto t0" in solution.message and "time.final.lower" in solution.message
     assert solution.mesh == study.mesh  # the reference mesh, never one stretched onto ~0
+
+
+def test_a_solved_path_that_reaches_its_stop_early_is_not_solved():
+    from types import SimpleNamespace
+
+    from cdoc_cli.freetime import early_stop
+
+    study = study_of(STOP_OR_NOT)
+    solution = study.sweep([0.0])[0]
+    assert early_stop(study.problem, solution) == ""  # x = t reaches 1 at tf only
+    mesh = solution.mesh
+
+    def overshooting(t):  # x passes 1 at t = tf / 2, comes back down to 1 at tf
+        tau = np.atleast_1d(t) / mesh.tf
+        return np.vstack([np.where(tau < 0.75, 2 * tau, 1.5 - 2 * (tau - 0.75))])
+
+    fake = SimpleNamespace(mesh=mesh, states_at=overshooting)
+    assert "reaches the stop before tf" in early_stop(study.problem, fake)
