@@ -150,19 +150,11 @@ class Problem:
               tolerance: float = 1e-3) -> CheckResult:
         """lambda(t) and mu(t) of each solved alpha against central differences of the
         replayed cost-to-go at `times` times in [t0, tf)."""
-        import pandas as pd
-
-        from .verify import check_costates, check_times
+        from .verify import check_table
 
         sweep = sweep if sweep is not None else self.sweep()
-        rows = []
-        for solution in sweep.solutions:
-            if solution.converged:
-                rows += check_costates(self.study, solution, check_times(solution, times))
-        table = pd.DataFrame(rows)
-        if not table.empty:
-            table["passed"] = table["rel_error"] <= tolerance
-        return CheckResult(table, tolerance)
+        return CheckResult(check_table(self.study, sweep.solutions, times, tolerance),
+                           tolerance)
 
 
 def _figures(problem: Problem, folder, trajectories, samples=None, summary=None) -> list[Path]:

@@ -139,10 +139,12 @@ def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
     return jobs
 
 
-def _load(problem: Path, **overrides):
+def _load(problem: Path, read=None, **overrides):
+    """The problem file with the command line's overrides; `read`: the file's spec when
+    the command has read it already."""
     from .spec import Overrides, load_spec, resolve
 
-    spec = load_spec(problem)
+    spec = read if read is not None else load_spec(problem)
     return resolve(spec, Overrides(**overrides), str(problem))
 
 
@@ -275,13 +277,10 @@ def solve(problem: Path = ProblemArg,
 
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
-    from .spec import Overrides, resolve
-
     read = load_spec(problem)
     first = [alpha] if alpha is not None else read.alphas[:1]
-    spec = resolve(read, Overrides(alpha=first, segments=segments, degree=degree,
-                                   tolerance=_tolerance(tolerance), refine=refine),
-                   str(problem))
+    spec = _load(problem, read, alpha=first, segments=segments, degree=degree,
+                 tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
     options = _options(out, force=force, plots=plots, mesh_check=mesh_check,
                        allow_other_files=allow_other_files)

@@ -57,6 +57,21 @@ def lagrange_matrix(nodes: np.ndarray, s: np.ndarray) -> np.ndarray:
     return basis
 
 
+def lagrange_symbolic(nodes: np.ndarray, s):
+    """The Lagrange basis of `nodes` at a symbolic (CasADi) point s, as a column: what a
+    replay that is one CasADi graph evaluates the control polynomial with."""
+    import casadi as cs
+
+    terms = []
+    for j, node_j in enumerate(nodes):
+        term = cs.SX(1.0)
+        for k, node_k in enumerate(nodes):
+            if k != j:
+                term = term * (s - node_k) / (node_j - node_k)
+        terms.append(term)
+    return cs.vertcat(*terms)
+
+
 def differentiation_matrix(nodes: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Derivatives of the Lagrange basis of `nodes` at the points `at`: (len(at), len(nodes))."""
     nodes = np.asarray(nodes, dtype=float)

@@ -36,11 +36,7 @@ def _stop_lines(problem: Desensitized) -> list[str]:
              "  c = (phi_x f + phi_t + L) / sdot, sdot = s_x f + s_t = "
              f"{_text(model.stop_rate)}, at tf with u(tf):",
              f"  c = {_text(c)}"]
-    finals = cs.vertcat(cs.gradient(model.terminal, model.x) - c * cs.gradient(model.stop,
-                                                                              model.x),
-                        cs.gradient(model.terminal, model.p) - c * cs.gradient(model.stop,
-                                                                              model.p))
-    lines += [f"  {name}(tf) = {_text(finals[i])}" for i, name in
+    lines += [f"  {name}(tf) = {_text(problem.stop_values[i])}" for i, name in
               enumerate(problem.extra_names)]
     return lines
 

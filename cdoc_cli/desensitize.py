@@ -54,6 +54,7 @@ class Desensitized:
     initial_values: dict[int, float] = field(default_factory=dict)  # extra index -> value
     counted_states: list[str] = field(default_factory=list)  # the method's state count
     stop_factor: cs.SX | None = None  # c of the stopping-condition adjoint (free tf, stop)
+    stop_values: cs.SX | None = None  # [lambda; mu](tf) = [phi_x; phi_p] - c [s_x; s_p]
 
     @property
     def z(self) -> cs.SX:
@@ -94,12 +95,6 @@ class Desensitized:
         return cs.Function("desensitized_terminal", [self.z, m.u, m.p, m.t],
                            [self.terminal_residual, self.terminal_penalty])
 
-    @property
-    def stop_factor_uses_control(self) -> bool:
-        """c depends on u(tf): a desensitized solve could then move mu by changing the
-        control at tf alone (see augment)."""
-        return self.stop_factor is not None and cs.depends_on(self.stop_factor,
-                                                              self.problem.u)
 
 
 def augment(model: Problem, settings: dict | None = None) -> Desensitized:
@@ -115,13 +110,15 @@ def augment(model: Problem, settings: dict | None = None) -> Desensitized:
     hamiltonian = model.running + cs.dot(lam, model.f)
     phi = model.terminal
     residual = cs.vertcat(lam - cs.gradient(phi, model.x), mu - cs.gradient(phi, model.p))
-    factor = None
+    factor = values = None
     if model.stop is not None:
         # imposed times sdot, so that a guess with sdot = 0 is not a division by zero
         rate, cost_rate = model.stop_rate, model.cost_rate_at_stop
         factor = cost_rate / rate
         s_z = cs.vertcat(cs.gradient(model.stop, model.x), cs.gradient(model.stop, model.p))
         residual = rate * residual + cost_rate * s_z
+        values = cs.vertcat(cs.gradient(phi, model.x), cs.gradient(phi, model.p)) \
+            - factor * s_z
     names = [f"lambda_{s}" for s in model.states] + [f"mu_{q}" for q in model.parameters]
     return Desensitized(
         problem=model, method="costate", extra=cs.vertcat(lam, mu),
@@ -130,7 +127,8 @@ def augment(model: Problem, settings: dict | None = None) -> Desensitized:
         extra_names=names, penalty=cs.sum1(model.weights * mu**2),
         terminal_penalty=cs.SX(0.0),
         terminal_residual=residual,
-        counted_states=[*model.states, *model.parameters, *names], stop_factor=factor)
+        counted_states=[*model.states, *model.parameters, *names], stop_factor=factor,
+        stop_values=values)
 
 
 def _state_weights(model: Problem, settings: dict) -> cs.DM:

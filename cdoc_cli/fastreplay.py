@@ -23,7 +23,7 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .collocation import Mesh, segment_basis
+from .collocation import Mesh, lagrange_symbolic, segment_basis
 from .control_signal import ControlSignal
 from .problem import Problem
 from .simulate import Replay, Replayer
@@ -110,18 +110,6 @@ def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
     return cs.Function("fast_replay", [U, Pall, x0], [J, x_final, y[n]])
 
 
-def _lagrange(radau: np.ndarray, s):
-    """The Lagrange basis of `radau` at the symbolic fraction s, as a column."""
-    terms = []
-    for j, r_j in enumerate(radau):
-        term = cs.SX(1.0)
-        for k, r_k in enumerate(radau):
-            if k != j:
-                term = term * (s - r_k) / (r_j - r_k)
-        terms.append(term)
-    return cs.vertcat(*terms)
-
-
 class _SteppedReplay:
     """The fixed-step replay with a stopping condition (see the module's docstring)."""
 
@@ -158,15 +146,12 @@ class _SteppedReplay:
         self.phi = problem.terminal_function_of_time()
         self._partials: dict[int, cs.Function] = {}
 
-    def _radau(self, degree: int) -> np.ndarray:
-        return segment_basis(degree).radau if degree > 1 else np.array([1.0])
-
     def _f(self, degree: int, Uk, P, start, width):
-        radau = self._radau(degree)
+        radau = segment_basis(degree).radau  # degree 1 (the hold of u(tf)): [1], a constant
         n = self.problem.n
 
         def f(state, s):
-            return self.rhs(state[:n], cs.mtimes(Uk, _lagrange(radau, s)), P,
+            return self.rhs(state[:n], cs.mtimes(Uk, lagrange_symbolic(radau, s)), P,
                             start + width * s)
         return f
 

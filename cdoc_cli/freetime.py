@@ -43,8 +43,7 @@ def _control_terms(problem) -> list[str]:
 def _rate_is_zero_at_tf(problem) -> bool:
     """sdot vanishes at tf at every probe once the fixed final values are put in."""
     fixed = ~np.isnan(problem.xf)
-    rate = cs.Function("rate", [problem.x, problem.u, problem.p, problem.t],
-                       [problem.stop_rate])
+    rate = problem.stop_rate_function()
     rng = np.random.default_rng(0)
     for _ in range(PROBES):
         x = np.where(fixed, np.nan_to_num(problem.xf), rng.uniform(0.5, 1.5, problem.n))
@@ -97,11 +96,9 @@ def tangential_stop(problem, solution) -> str:
     if problem.stop is None:
         return ""
     n = problem.n
-    rate = cs.Function("rate", [problem.x, problem.u, problem.p, problem.t],
-                       [problem.stop_rate])
-    start = cs.Function("s", [problem.x, problem.p, problem.t], [problem.stop])
-    sdot = float(rate(solution.Z[:n, -1], solution.U[:, -1], problem.p0, solution.tf))
-    s0 = float(start(solution.Z[:n, 0], problem.p0, solution.mesh.t0))
+    sdot = float(problem.stop_rate_function()(solution.Z[:n, -1], solution.U[:, -1],
+                                              problem.p0, solution.tf))
+    s0 = float(problem.stop_function()(solution.Z[:n, 0], problem.p0, solution.mesh.t0))
     duration = solution.tf - solution.mesh.t0
     if abs(sdot) * duration < TANGENTIAL * max(abs(s0), 1e-300):
         return (f"the solution meets the stop tangentially (sdot = {sdot:.3g} at tf): the "
@@ -122,8 +119,7 @@ def early_stop(problem, solution, per_segment: int = 10) -> str:
     if t.size < 2:
         return ""
     x = solution.states_at(t)[:problem.n]
-    stop = cs.Function("s", [problem.x, problem.p, problem.t], [problem.stop])
-    s = np.asarray(stop.map(t.size)(x, np.tile(problem.p0[:, None], (1, t.size)),
+    s = np.asarray(problem.stop_function().map(t.size)(x, np.tile(problem.p0[:, None], (1, t.size)),
                                     t[None, :])).ravel()
     off = np.flatnonzero(s != 0)  # a sign change may pass through an exact zero
     crossed = off[:-1][np.sign(s[off[1:]]) != np.sign(s[off[:-1]])]

@@ -111,6 +111,10 @@ class Problem:
         """(x, p, t) -> s, the stopping condition (free final time with `stop` only)."""
         return cs.Function("stop", [self.x, self.p, self.t], [self.stop])
 
+    def stop_rate_function(self) -> cs.Function:
+        """(x, u, p, t) -> sdot = s_x f + s_t."""
+        return cs.Function("stop_rate", [self.x, self.u, self.p, self.t], [self.stop_rate])
+
     @property
     def stop_rate(self) -> cs.SX:
         """ds/dt along the path, s_x f + s_t, in (x, u, p, t)."""

@@ -68,14 +68,6 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         figures = [Path(p) for p in outcome.written if str(p).endswith(".png")]
         if figures:
             links = [f"[{p.stem}]({p.relative_to(root).as_posix()})" for p in figures
-                     if _inside(p, root)]
+                     if p.is_relative_to(root)]
             lines += ["", "Figures: " + ", ".join(links)]
     return "\n".join(lines) + "\n"
-
-
-def _inside(path: Path, root: Path) -> bool:
-    try:
-        path.relative_to(root)
-        return True
-    except ValueError:
-        return False

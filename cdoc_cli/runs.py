@@ -476,25 +476,15 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
               reporter: Reporter, source: str):
     """The sweep, then Theorem 1 at `times` times for every solved alpha; check.csv.
     Returns (table, sweep outcome)."""
-    import pandas as pd
-
     from .tables import write_csv
-    from .verify import check_costates, check_times
+    from .verify import check_table
 
     tables = []
 
     def check(outcome: Outcome) -> None:
-        study = outcome.study
-        rows = []
         solved = [s for s in outcome.solutions if s.converged]
         with reporter.progress(f"{spec.name}: checking co-states", len(solved)) as advance:
-            for solution in solved:
-                rows += check_costates(study, solution, check_times(solution, times))
-                advance(1)
-        columns = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
-                   "costate_name"]
-        frame = pd.DataFrame(rows, columns=columns)
-        frame["passed"] = frame["rel_error"] <= tol  # NaN (a failed replay) does not pass
+            frame = check_table(outcome.study, solved, times, tol, advance)
         write_csv(frame, outcome.folder.path("check.csv"))
         outcome.written.append(outcome.folder.path("check.csv"))
         tables.append(frame)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .collocation import lagrange_symbolic
 from .control_signal import ControlSignal
 from .problem import Problem
 
@@ -71,6 +72,7 @@ class Replayer:
                       t_final=np.full(P.shape[1], control.tf))
 
     def _start(self, x_start, samples: int) -> np.ndarray:
+        """[x; 0] for every draw: x_start (n,) or (n, S), default x(t0)."""
         problem = self.problem
         x = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         x = np.broadcast_to(x.reshape(problem.n, -1), (problem.n, samples)).copy()
@@ -213,13 +215,11 @@ class Replayer:
     def integrate(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None,
                   t_start: float | None, t_end: float) -> np.ndarray:
         """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
-        problem, mesh = self.problem, control.mesh
+        mesh = control.mesh
         P = self._columns(P)
         samples = P.shape[1]
         t_start = mesh.t0 if t_start is None else float(t_start)
-        x = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
-        x = np.broadcast_to(x.reshape(problem.n, -1), (problem.n, samples)).copy()
-        y = np.vstack([x, np.zeros((1, samples))])
+        y = self._start(x_start, samples)
         first = int(mesh.segment_of(np.array([t_start]))[0])
         for k in range(first, mesh.segments):
             a, b = max(mesh.boundaries[k], t_start), min(mesh.boundaries[k + 1], t_end)
@@ -237,8 +237,7 @@ class Replayer:
         problem, mesh = self.problem, control.mesh
         P = self._columns(P)
         samples = P.shape[1]
-        x0 = problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
-        y = np.vstack([np.tile(x0.reshape(-1, 1), (1, samples)), np.zeros((1, samples))])
+        y = self._start(x_start, samples)
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         ends = None
         if self.stop is not None:
@@ -313,14 +312,7 @@ class CompiledReplay:
             y, s = cs.SX.sym("y", n + 1), cs.SX.sym("s")
             start, width = cs.SX.sym("start"), cs.SX.sym("width")
             values, p = cs.SX.sym("U", m, degree), cs.SX.sym("p", l)
-            basis = []
-            for j in range(degree):
-                term = cs.SX(1.0)
-                for k in range(degree):
-                    if k != j:
-                        term = term * (s - radau[k]) / (radau[j] - radau[k])
-                basis.append(term)
-            u = cs.mtimes(values, cs.vertcat(*basis))
+            u = cs.mtimes(values, lagrange_symbolic(radau, s))
             rate = cs.substitute(cs.vertcat(problem.f, problem.running),
                                  cs.vertcat(problem.x, problem.u, problem.p, problem.t),
                                  cs.vertcat(y[:n], u, p, start + width * s))

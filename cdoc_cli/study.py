@@ -157,8 +157,7 @@ class Study:
         """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a
         failed warm start is retried cold once), refined until its error estimate meets
         the tolerance, then checked. Carries its dJ/dp and its error estimate."""
-        transcription = self.transcription_on(
-            warm.nlp_mesh if warm.nlp_mesh is not None else self.reference(warm.mesh)) \
+        transcription = self.transcription_on(self._nlp_mesh(warm)) \
             if warm is not None else self.transcription
         solution = transcription.solve(alpha, warm=warm)
         if not solution.converged and warm is not None:
@@ -170,7 +169,13 @@ class Study:
 
     def _polished(self, solution: Solution) -> Solution:
         """The solution with its untouched inequalities removed (Transcription.polish)."""
-        return self.transcription_on(solution.reference_mesh).polish(solution)
+        return self.transcription_on(self._nlp_mesh(solution)).polish(solution)
+
+    def _nlp_mesh(self, solution: Solution) -> Mesh:
+        """The NLP mesh `solution` came from; for one read from the cache (which keeps
+        only its own mesh), the reference of that mesh."""
+        return solution.nlp_mesh if solution.nlp_mesh is not None else \
+            self.reference(solution.mesh)
 
     def _refined(self, solution: Solution) -> Solution:
         """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
@@ -258,8 +263,13 @@ def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
+def _spec(spec_json: str) -> ProblemSpec:
+    return ProblemSpec.model_validate(json.loads(spec_json))
+
+
+@lru_cache(maxsize=8)
 def _problem(spec_json: str) -> Problem:
-    return build_problem(ProblemSpec.model_validate(json.loads(spec_json)))
+    return build_problem(_spec(spec_json))
 
 
 # "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
@@ -302,7 +312,7 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     if fast is not None and compiled_in is not None:
         from .compiled import AUTO_MAX_SOURCE, wants_compile
 
-        setting = ProblemSpec.model_validate_json(spec_json).solver.compile
+        setting = _spec(spec_json).solver.compile
         if wants_compile(setting, draws.shape[1]):
             why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
     adaptive = Replayer(problem)

@@ -187,6 +187,7 @@ class Transcription:
         self.graph = graph
         self.augmented = augmented
         self.problem = augmented.problem
+        self.free_time = self.problem.free_time  # then T, the final time, ends the vector
         self.mesh = mesh
         self.solver_options = solver or SolverOptions()
         self.nz = augmented.z.numel()
@@ -203,7 +204,6 @@ class Transcription:
         U = symbolic.sym("U", problem.m, mesh.collocation_count)
         alpha = symbolic.sym("alpha")
         P = symbolic.sym("P", problem.l)
-        self.free_time = problem.free_time
         T = symbolic.sym("T") if self.free_time else None
         self._T = T if self.free_time else problem.tf
         defects, running, penalty = self._defects(Z, U, P)

@@ -79,6 +79,26 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
     return rows
 
 
+CHECK_COLUMNS = ["alpha", "t", "name", "costate", "finite_difference", "rel_error",
+                 "costate_name"]
+
+
+def check_table(study: Study, solutions: list[Solution], times: int, tol: float,
+                advance=None):
+    """check.csv as a frame: every converged alpha at `times` check times, and `passed`
+    (rel_error <= tol; NaN, a failed replay, does not pass). `advance(1)` after each."""
+    import pandas as pd
+
+    rows = []
+    for solution in (s for s in solutions if s.converged):
+        rows += check_costates(study, solution, check_times(solution, times))
+        if advance is not None:
+            advance(1)
+    frame = pd.DataFrame(rows, columns=CHECK_COLUMNS)
+    frame["passed"] = frame["rel_error"] <= tol
+    return frame
+
+
 def _replay_each(replayer: Replayer, control: ControlSignal, P, X, t) -> np.ndarray:
     """Costs-to-go J from (X[:, j], t) under P[:, j]; NaN where a replay fails."""
     try:
