@@ -135,3 +135,25 @@ def baseline(name: str, segments: int, degree: int):
         lambda z: 0.0)
 
 
+
+
+def replay_model(name: str):
+    """The original (not augmented) model of a Monte-Carlo replay, from the equations:
+    (rates f(x, u, p) with the running cost L appended, phi(x, p), x0)."""
+    if name == "zermelo":  # x1' = cos u + p x2, x2' = sin u; J = -x1(tf)
+        return (lambda x, u, p: np.array([np.cos(u[0]) + p[0] * x[1], np.sin(u[0]), 0.0]),
+                lambda x, p: -x[0], np.array([0.0, 0.0]))
+    if name == "lqr_a_stable":  # x' = a x + u; J = integral of (2 x^2 + 2 u^2) / 2
+        return (lambda x, u, p: np.array([p[0] * x[0] + u[0], x[0] ** 2 + u[0] ** 2]),
+                lambda x, p: 0.0, np.array([1.0]))
+    raise ValueError(f"no replay model for {name}")
+
+
+def lagrange_at(points: np.ndarray, s: float) -> np.ndarray:
+    """The Lagrange basis through `points`, evaluated at s."""
+    basis = np.ones(points.size)
+    for j in range(points.size):
+        for r in range(points.size):
+            if r != j:
+                basis[j] *= (s - points[r]) / (points[j] - points[r])
+    return basis

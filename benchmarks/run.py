@@ -20,17 +20,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import casadi as cs
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "problems" / "published"
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.baseline import baseline  # noqa: E402
-from cdoc_cli.runs import RunOptions, run_sweep  # noqa: E402
-from cdoc_cli.spec import Overrides, load_spec, resolve  # noqa: E402
-from cdoc_cli.study import Study, draw_parameters, montecarlo  # noqa: E402
+import cdoc_cli as cdoc  # noqa: E402 - only its public API (README "Python API")
+from benchmarks.baseline import baseline, lagrange_at, replay_model  # noqa: E402
 
 SWEEP_ALPHAS = np.logspace(-1, 4, 20)
 
@@ -56,65 +53,68 @@ def timed_pair(first, second, repeats: int) -> tuple[float, float]:
     return statistics.median(times[0]), statistics.median(times[1])
 
 
-def study(name: str, **overrides) -> Study:
+def problem_path(name: str) -> Path:
     path = ROOT / "problems" / f"{name}.yaml"
-    if not path.exists():  # the large problem lives with the benchmarks
-        path = ROOT / "benchmarks" / f"{name}.yaml"
-    return Study(resolve(load_spec(path), Overrides(**overrides), str(path)), str(path))
+    return path if path.exists() else ROOT / "benchmarks" / f"{name}.yaml"  # the large one
+
+
+def problem(name: str, **overrides) -> cdoc.Problem:
+    return cdoc.load(problem_path(name), **overrides)
+
+
+def replayed_J(result: cdoc.MonteCarloResult, alpha: float) -> np.ndarray:
+    table = result.table
+    return table.loc[table["alpha"] == alpha, "J"].to_numpy()
 
 
 # -- the metrics ------------------------------------------------------------------------
 
 def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
-    s = study(name)
-    mesh = s.spec.transcription
+    ours = problem(name)
+    mesh = ours.spec.transcription
     solver, solve = baseline(name, mesh.segments, mesh.degree)
-    p0 = s.problem.p0
+    p0 = ours.nominal
     reference = solve(0.0, p0)
-    ours = s.transcription.solve(0.0)
-    assert abs(float(reference["f"]) - ours.J_s) < 1e-6, (name, float(reference["f"]), ours.J_s)
-    t_ours, t_base = timed_pair(lambda: s.transcription.solve(0.0), lambda: solve(0.0, p0),
+    J_s = ours.solve_nlp(0.0).J_s
+    assert abs(float(reference["f"]) - J_s) < 1e-6, (name, float(reference["f"]), J_s)
+    t_ours, t_base = timed_pair(lambda: ours.solve_nlp(0.0), lambda: solve(0.0, p0),
                                 5 * repeats)
     return t_ours / t_base, t_ours, t_base
 
 
 def warm_speedup(name: str, repeats: int) -> tuple[float, float, float]:
     """The continuation against the same alphas solved cold, each with the same error
-    estimate, refinement and replay check (Study.solve without a warm start)."""
-    s = study(name)
-    t_warm, t_cold = timed_pair(lambda: s.sweep(SWEEP_ALPHAS),
-                                lambda: [s.solve(a) for a in SWEEP_ALPHAS], repeats)
+    estimate, refinement and replay check (sweep(warm=False))."""
+    ours = problem(name)
+    t_warm, t_cold = timed_pair(lambda: ours.sweep(SWEEP_ALPHAS),
+                                lambda: ours.sweep(SWEEP_ALPHAS, warm=False), repeats)
     return t_cold / t_warm, t_warm, t_cold
 
 
 def refinement_cost(path: Path, alpha: float, repeats: int) -> tuple[float, float, float, str]:
     """A solve that refines its mesh from the file's, against one solve on the final mesh
-    it reaches; both from a new Study (NLP builds included), both estimated and checked."""
-    spec = resolve(load_spec(path), Overrides(alpha=[alpha]), str(path))
-    final = Study(spec).solve(alpha).mesh
-    t_refined, t_direct = timed_pair(lambda: Study(spec).solve(alpha),
-                                     lambda: Study(spec, mesh=final).solve(alpha), repeats)
+    it reaches; both built anew (NLP builds included), both estimated and checked."""
+    base = cdoc.load(path, alpha=[alpha])
+    start, final = base.mesh, base.solve(alpha).solutions[0].mesh
+    t_refined, t_direct = timed_pair(lambda: base.on_mesh(start).solve(alpha),
+                                     lambda: base.on_mesh(final).solve(alpha), repeats)
     return t_refined / t_direct, t_refined, t_direct, final.describe()
 
 
-def scipy_loop(s: Study, U: np.ndarray, draws: np.ndarray, rtol: float, atol: float):
-    """One solve_ivp per draw over [t0, tf], the control polynomial evaluated in Python."""
+def scipy_loop(name: str, control, draws: np.ndarray, rtol: float, atol: float):
+    """One solve_ivp per draw over each segment, the hand-written model of
+    benchmarks/baseline.py, the solved control's polynomials evaluated in Python."""
     from scipy.integrate import solve_ivp
 
-    mesh, problem = s.mesh, s.problem
-    f = cs.Function("f", [problem.x, problem.u, problem.p, problem.t],
-                    [cs.vertcat(problem.f, problem.running)])
-    phi = problem.terminal_function()
+    rates, phi, x0 = replay_model(name)
+    segments = [control.segment(k) for k in range(len(control.breakpoints) - 1)]
     costs = []
     for q in draws.T:
-        y = np.concatenate([problem.x0, [0.0]])
-        for k in range(mesh.segments):
-            values = U[:, mesh.points(k)]
-            start, width, basis = mesh.boundaries[k], mesh.h[k], mesh.basis(k)
-
-            def rhs(t, y, values=values, start=start, width=width, q=q, basis=basis):
-                u = values @ basis.control_at(np.array([(t - start) / width]))[0]
-                return np.asarray(f(y[:-1], u, q, t)).ravel()
+        y = np.concatenate([x0, [0.0]])
+        for values, points, start, width in segments:
+            def rhs(t, y, values=values, points=points, start=start, width=width, q=q):
+                u = values @ lagrange_at(points, (t - start) / width)
+                return rates(y[:-1], u, q)
 
             y = solve_ivp(rhs, (start, start + width), y, rtol=rtol, atol=atol,
                           method="DOP853").y[:, -1]
@@ -123,59 +123,63 @@ def scipy_loop(s: Study, U: np.ndarray, draws: np.ndarray, rtol: float, atol: fl
 
 
 def montecarlo_throughput(name: str, samples: int, baseline_samples: int):
-    s = study(name)
-    solution = s.sweep([0.0])
-    draws = draw_parameters(s.spec, samples, 0)
+    ours = problem(name)
+    solved = ours.sweep([0.0])
     start = time.perf_counter()
-    result = montecarlo(s, solution, draws, jobs=1)
+    result = ours.montecarlo(solved, samples=samples, seed=0)
     t_ours = time.perf_counter() - start
     start = time.perf_counter()
-    reference = scipy_loop(s, solution[0].U, draws[:, :baseline_samples], 1e-10, 1e-12)
+    reference = scipy_loop(name, solved.solutions[0].control,
+                           result.draws[:, :baseline_samples], 1e-10, 1e-12)
     t_base = time.perf_counter() - start
-    difference = np.max(np.abs(result.J[0.0][:baseline_samples] - reference))
+    difference = np.max(np.abs(replayed_J(result, 0.0)[:baseline_samples] - reference))
     assert difference < 1e-8 * max(1.0, np.max(np.abs(reference))), difference
-    ours, theirs = samples / t_ours, baseline_samples / t_base
-    return ours / theirs, ours, theirs, t_ours
+    rate, theirs = samples / t_ours, baseline_samples / t_base
+    return rate / theirs, rate, theirs, t_ours
 
 
 def compiled_throughput(name: str, samples: int):
-    """Draws per second of one worker's fast replay, compiled (solver.compile) against
-    interpreted, on the same control and draws; the compile (and the first load) is
-    timed on its own. Returns (compiled/interpreted, compiled draws/s, compile s) or None
-    without a C compiler."""
-    from cdoc_cli.compiled import compiler
-    from cdoc_cli.fastreplay import choose_fast_replayer, probe_columns
+    """Draws per second of a one-worker Monte-Carlo (step choice and tables included),
+    compiled (solver.compile: always) against interpreted, on the same control and draws;
+    the compile (with the first load) is timed on its own. Returns (compiled/interpreted,
+    compiled draws/s, compile s), or None without a C compiler."""
+    import shutil
 
-    if compiler() is None:
-        return None
-    s = study(name)
-    solution = s.sweep([0.0])[0]
-    draws = draw_parameters(s.spec, samples, 0)
-    fast = choose_fast_replayer(s.problem, solution.control,
-                                probe_columns(s.problem.p0, draws), x_start=solution.x0)
-    t_interpreted = timed(lambda: fast.run(solution.control, draws, solution.x0), 3)
-    reference = fast.run(solution.control, draws, solution.x0).J
+    import yaml
+
+    data = yaml.safe_load(problem_path(name).read_text())
+    data.setdefault("solver", {})["compile"] = "always"
+    ours = cdoc.load(data)
+    solved = ours.sweep([0.0])
+    replay = lambda cache=None: ours.montecarlo(solved, samples=samples, seed=0,  # noqa: E731
+                                                compile_cache=cache)
+    reference = replayed_J(replay(), 0.0)
+    t_interpreted = timed(replay, 3)
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        assert fast.compile(folder) == ""
-        t_compile = time.perf_counter() - start
-        t_compiled = timed(lambda: fast.run(solution.control, draws, solution.x0), 3)
-        assert np.allclose(fast.run(solution.control, draws, solution.x0).J, reference,
-                           rtol=1e-12, atol=0)
+        first = replay(folder)
+        t_compile = time.perf_counter() - start - t_interpreted
+        if "compiled" not in first.replay[0.0]:
+            if not any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
+                return None
+            raise AssertionError(f"not compiled: {first.notes}")
+        t_compiled = timed(lambda: replay(folder), 3)
+        assert np.allclose(replayed_J(replay(folder), 0.0), reference, rtol=1e-12, atol=0)
     return t_interpreted / t_compiled, samples / t_compiled, t_compile
 
 
 def sweep_slope(name: str, counts: list[int]) -> tuple[float, list]:
     """Log-log slope of a whole `cdoc sweep` (solves, tables rewritten after each alpha,
     no figures) against the number of alphas: 1 is linear, nothing is redone per alpha."""
-    spec = load_spec(ROOT / "problems" / f"{name}.yaml")
     points = []
     with tempfile.TemporaryDirectory() as folder:
         for count in counts:
-            resolved = resolve(spec, Overrides(alpha=list(np.logspace(-1, 4, count))), name)
-            options = RunOptions(out=Path(folder) / str(count), force=True, plots=False)
-            run_sweep(resolved, options)  # builds, and warms every cache
-            points.append((count, timed(lambda o=options, r=resolved: run_sweep(r, o), 3)))
+            def whole_run(count=count):  # a new load and build each time, as the command
+                cdoc.load(problem_path(name), alpha=list(np.logspace(-1, 4, count))).run(
+                    Path(folder) / str(count), force=True, plots=False)
+
+            whole_run()  # warms every cache
+            points.append((count, timed(whole_run, 3)))
     counts_, times = zip(*points)
     return float(np.polyfit(np.log(counts_), np.log(times), 1)[0]), points
 
@@ -183,8 +187,9 @@ def sweep_slope(name: str, counts: list[int]) -> tuple[float, list]:
 def slope(name: str, degree: int, segment_counts: list[int]) -> tuple[float, list]:
     points = []
     for segments in segment_counts:
-        s = study(name, segments=segments, degree=degree)
-        solve_time = timed(lambda s=s: s.transcription.solve(0.0), 3)
+        ours = problem(name, segments=segments, degree=degree)
+        ours.solve_nlp(0.0)  # builds the NLP
+        solve_time = timed(lambda ours=ours: ours.solve_nlp(0.0), 3)
         points.append((segments * degree, solve_time))
     nodes, times = zip(*points)
     fitted = np.polyfit(np.log(nodes), np.log(times), 1)[0]
@@ -218,17 +223,15 @@ def process_ratio(repeats: int) -> tuple[float, float, float]:
 
 
 def jobs_speedup(name: str, samples: int) -> tuple[float, float, float]:
-    s = study(name)
-    solutions = s.sweep(SWEEP_ALPHAS)
-    draws = draw_parameters(s.spec, samples, 0)
+    ours = problem(name)
+    solved = ours.sweep(SWEEP_ALPHAS)
     start = time.perf_counter()
-    one = montecarlo(s, solutions, draws, jobs=1)
+    one = ours.montecarlo(solved, samples=samples, seed=0, jobs=1)
     t_one = time.perf_counter() - start
     start = time.perf_counter()
-    two = montecarlo(s, solutions, draws, jobs=2)
+    two = ours.montecarlo(solved, samples=samples, seed=0, jobs=2)
     t_two = time.perf_counter() - start
-    for alpha in one.J:
-        assert np.array_equal(one.J[alpha], two.J[alpha])
+    assert one.table["J"].equals(two.table["J"])
     return t_one / t_two, t_one, t_two
 
 

@@ -1,13 +1,16 @@
 """cdoc: batch studies of co-state desensitized optimal control (C-DOC).
 
-The public Python API is `load` and what it returns (`cdoc_cli.api`, README "Python
-API"); every other module is internal. The names are imported on first use, so
-`cdoc --version` does not pay for CasADi.
+The public Python API is `load`, `load_batch` and what they return, with `run_batch`,
+`diff` and `schema` (`cdoc_cli.api`, README "Python API"); the command line and the
+benchmarks use nothing else. Every other module is internal. The names are imported on
+first use, so `cdoc --version` does not pay for CasADi.
 """
 
 __version__ = "0.3.0"
 
-__all__ = ["CheckResult", "InputError", "MonteCarloResult", "Problem", "SweepResult", "load"]
+__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "Diff", "Frontier",
+           "InputError", "MonteCarloResult", "Problem", "Reporter", "Run", "SweepResult",
+           "diff", "load", "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
 
 
 def __getattr__(name: str):

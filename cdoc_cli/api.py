@@ -22,9 +22,16 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .progress import Reporter
 from .spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
 
-__all__ = ["CheckResult", "InputError", "MonteCarloResult", "Problem", "SweepResult", "load"]
+__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "Diff", "Frontier",
+           "InputError", "MonteCarloResult", "Problem", "Reporter", "Run", "SweepResult",
+           "diff", "load", "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
+
+# What Problem.run and the other runs take besides the folder, with their defaults.
+RUN_OPTIONS = {"jobs": 1, "force": False, "plots": True, "scheduler": None,
+               "mesh_check": False, "allow_other_files": False}
 
 
 def load(source: str | Path | dict, **overrides) -> Problem:
@@ -68,6 +75,8 @@ class MonteCarloResult:
     table: object
     summary: object
     draws: np.ndarray = field(repr=False)
+    replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
+    notes: list = field(default_factory=list)  # why a replay was not compiled, if it was not
 
     def save_figures(self, folder: str | Path) -> list[Path]:
         """The figures of a Monte-Carlo run (with the spread and the trade-off) as PNGs."""
@@ -88,16 +97,132 @@ class CheckResult:
         return bool(self.table["passed"].all())
 
 
+@dataclass
+class Run:
+    """A results folder that a run wrote (`Problem.run` and the commands): its files, the
+    solved alphas, and, with Monte-Carlo, the summary frame and the draws that failed."""
+
+    problem: Problem
+    folder: Path
+    written: list[Path]
+    solutions: list
+    summary: object = None  # montecarlo_summary.csv as a DataFrame, with Monte-Carlo
+    failed_draws: dict = field(default_factory=dict)  # alpha -> {status: count}
+    replay: dict = field(default_factory=dict)
+
+    @property
+    def failed(self) -> list:
+        """The alphas not solved (any status but `solved`)."""
+        return [s for s in self.solutions if not s.solved]
+
+    @classmethod
+    def of(cls, problem: Problem, outcome) -> Run:
+        return cls(problem, outcome.folder.folder, list(outcome.written), outcome.solutions,
+                   outcome.summary, outcome.failed_draws, outcome.replay)
+
+
+@dataclass
+class Comparison:
+    """`cdoc compare`: compare.csv as `table`, each method's run, the root folder."""
+
+    table: object
+    runs: list[Run]
+    folder: Path
+
+
+@dataclass
+class Frontier:
+    """`cdoc frontier`: frontier.csv as `table` (bound, J, J_c, status), its folder."""
+
+    table: object
+    folder: Path
+
+
+@dataclass
+class Batch:
+    """A run configuration (configs/): its settings and its problems, resolved."""
+
+    config: Path
+    out: Path
+    jobs: int
+    plots: bool
+    problems: list[Problem]
+
+
+@dataclass
+class Diff:
+    """`cdoc diff`: every number that moved beyond tolerance, and the tables compared."""
+
+    moved: list  # each prints as "file row k (key) column: old -> new"
+    compared: int
+
+
 class Problem:
     """A loaded problem: its spec, built once (the NLP included) on first use."""
 
-    def __init__(self, spec: ProblemSpec, source: str = "<dict>"):
+    def __init__(self, spec: ProblemSpec, source: str = "<dict>", mesh=None):
         self.spec, self.source = spec, source
+        self._mesh = mesh
         self._study = None
+
+    # -- what the problem is -------------------------------------------------------------
 
     @property
     def name(self) -> str:
         return self.spec.name
+
+    @property
+    def alphas(self) -> list[float]:
+        """The file's alphas (after the overrides), in the file's order."""
+        return list(self.spec.alphas)
+
+    @property
+    def states(self) -> list[str]:
+        return list(self.spec.states)
+
+    @property
+    def controls(self) -> list[str]:
+        return list(self.spec.controls)
+
+    @property
+    def parameters(self) -> list[str]:
+        """The uncertain parameters, in the order of mu0 and of the draws."""
+        return list(self.spec.parameters)
+
+    @property
+    def nominal(self) -> np.ndarray:
+        """p0, the parameters' nominal values."""
+        return self.study.problem.p0.copy()
+
+    @property
+    def free_time(self) -> bool:
+        return self.spec.time.free
+
+    @property
+    def method(self) -> str:
+        return self.spec.desensitize.method
+
+    @property
+    def has_costates(self) -> bool:
+        """The method carries co-states (C-DOC), so mu(t0) is dJ/dp and `check` applies."""
+        from .desensitize import METHODS
+
+        return METHODS[self.method].dJ_dp == "costates"
+
+    @property
+    def tolerance(self) -> float:
+        """The relative accuracy every solve is refined to and checked against."""
+        return self.spec.transcription.tolerance
+
+    @property
+    def mesh(self):
+        """The mesh solves start on (the file's, or the one given to `on_mesh`)."""
+        return self.study.mesh
+
+    @property
+    def notes(self) -> list[str]:
+        """What the problem's build noticed (free final time, unused keys), one line each."""
+        return list(self.study.notes)
 
     @property
     def study(self):
@@ -105,8 +230,22 @@ class Problem:
         if self._study is None:
             from .study import Study
 
-            self._study = Study(self.spec, self.source)
+            self._study = Study(self.spec, self.source, mesh=self._mesh)
         return self._study
+
+    def only(self, alphas) -> Problem:
+        """The same problem with other alphas (a new Problem, built again on first use)."""
+        values = [float(a) for a in alphas]
+        if any(not np.isfinite(a) or a < 0 for a in values):
+            raise InputError(self.source, "desensitize.alpha", "alphas must be finite and "
+                             ">= 0")
+        return Problem(resolve(self.spec, Overrides(alpha=values), self.source), self.source,
+                       self._mesh)
+
+    def on_mesh(self, mesh) -> Problem:
+        """The same problem started on `mesh` (a solution's `mesh`, say) instead of the
+        file's."""
+        return Problem(self.spec, self.source, mesh)
 
     def describe(self) -> str:
         """What `cdoc show` prints: the augmented problem in the file's notation."""
@@ -114,12 +253,21 @@ class Problem:
 
         return describe(self.study.augmented, self.study.mesh, self.spec.alphas)
 
+    # -- in memory ---------------------------------------------------------------------
+
     def solve(self, alpha: float | None = None) -> SweepResult:
         """One alpha (default: the file's first)."""
         return self.sweep([self.spec.alphas[0] if alpha is None else alpha])
 
-    def sweep(self, alphas=None) -> SweepResult:
-        """Every alpha (default: the file's) in increasing order, with continuation."""
+    def solve_nlp(self, alpha: float):
+        """One IPOPT solve on `mesh` from the file's guess, and nothing else: no error
+        estimate, refinement or replay check (so its status is IPOPT's). What a
+        hand-written transcription does; for timing and for one's own loops."""
+        return self.study.transcription.solve(float(alpha))
+
+    def sweep(self, alphas=None, warm: bool = True) -> SweepResult:
+        """Every alpha (default: the file's) in increasing order, each started from the
+        previous solution (`warm=False`: each from the file's guess)."""
         from .tables import sweep_frame, trajectory_frame
 
         alphas = self.spec.alphas if alphas is None else [float(a) for a in alphas]
@@ -127,14 +275,18 @@ class Problem:
             raise InputError(self.source, "desensitize.alpha", "alphas must be finite and "
                              ">= 0")
         study = self.study
-        solutions = study.sweep(alphas)
+        solutions = study.sweep(alphas) if warm else \
+            [study.solve(alpha) for alpha in sorted(set(alphas))]
         return SweepResult(self, solutions, sweep_frame(study, solutions).to_frame(),
                            trajectory_frame(study, solutions).to_frame())
 
     def montecarlo(self, sweep: SweepResult | None = None, samples: int | None = None,
-                   seed: int | None = None, jobs: int = 1) -> MonteCarloResult:
+                   seed: int | None = None, jobs: int = 1,
+                   compile_cache: str | Path | None = None) -> MonteCarloResult:
         """Replay the solved controls of `sweep` (default: the file's sweep) on `samples`
-        draws from `seed` (default: the file's), on `jobs` local workers."""
+        draws from `seed` (default: the file's), on `jobs` local workers. With a
+        `compile_cache` folder the replay is compiled as `solver.compile` says (the
+        library kept there); without one it is interpreted."""
         from .study import draw_parameters, montecarlo
         from .tables import montecarlo_frame, montecarlo_summary
 
@@ -142,9 +294,11 @@ class Problem:
         settings = self.spec.montecarlo
         draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
                                 settings.seed if seed is None else seed)
-        result = montecarlo(self.study, sweep.solutions, draws, jobs=jobs)
+        result = montecarlo(self.study, sweep.solutions, draws, jobs=jobs,
+                            compiled_in=None if compile_cache is None else str(compile_cache))
         return MonteCarloResult(sweep, montecarlo_frame(self.study, result),
-                                montecarlo_summary(self.study, sweep.solutions, result), draws)
+                                montecarlo_summary(self.study, sweep.solutions, result), draws,
+                                result.replay, result.notes)
 
     def check(self, sweep: SweepResult | None = None, times: int = 5,
               tolerance: float = 1e-3) -> CheckResult:
@@ -156,6 +310,60 @@ class Problem:
         return CheckResult(check_table(self.study, sweep.solutions, times, tolerance),
                            tolerance)
 
+    # -- results folders (what the commands write) -------------------------------------
+
+    def run(self, out: str | Path | None = None, *, montecarlo: bool = False,
+            command: str | None = None, progress: Reporter | None = None,
+            **options) -> Run:
+        """`cdoc sweep` (`montecarlo=True`: `cdoc montecarlo`): solve, replay, write the
+        tables, figures and run.yaml to `out` (default results/<name>). Options: jobs,
+        force, plots, scheduler, mesh_check, allow_other_files (RUN_OPTIONS)."""
+        from .runs import run_sweep
+
+        command = command or ("montecarlo" if montecarlo else "sweep")
+        outcome = run_sweep(self.spec, _run_options(out, options), progress, command=command,
+                            with_montecarlo=montecarlo, source=self.source, study=self.study)
+        return Run.of(self, outcome)
+
+    def run_check(self, out: str | Path | None = None, *, times: int = 5,
+                  tolerance: float = 1e-3, progress: Reporter | None = None,
+                  **options) -> tuple[CheckResult, Run]:
+        """`cdoc check`: the sweep's folder, and check.csv in it."""
+        from .runs import run_check
+
+        frame, outcome = run_check(self.spec, times, tolerance,
+                                   _run_options(out, {"plots": False, **options}),
+                                   progress or Reporter(), self.source, self.study)
+        return CheckResult(frame, tolerance), Run.of(self, outcome)
+
+    def run_compare(self, methods: list[str], out: str | Path | None = None, *,
+                    progress: Reporter | None = None, **options) -> Comparison:
+        """`cdoc compare`: each method's sweep and Monte-Carlo on the same draws, one folder
+        each under `out` (default results/<name>/compare), compare.csv and a figure."""
+        from .runs import run_compare
+
+        frame, outcomes, root = run_compare(self.spec, methods, _run_options(out, options),
+                                            progress or Reporter(), self.source)
+        return Comparison(frame, [Run.of(Problem._built(o.study, self.source), o)
+                                  for o in outcomes], root)
+
+    def run_frontier(self, bound: str = "sensitivity", points: int = 12,
+                     out: str | Path | None = None, *, progress: Reporter | None = None,
+                     **options) -> Frontier:
+        """`cdoc frontier`: the alpha sweep, then Problem 1 (`bound="sensitivity"`) or 2
+        (`"cost"`) at `points` bounds spanning it; frontier.csv, sweep.csv, a figure."""
+        from .runs import run_frontier
+
+        frame, _, root = run_frontier(self.spec, bound, points, _run_options(out, options),
+                                      progress or Reporter(), self.source, self.study)
+        return Frontier(frame, root)
+
+    @classmethod
+    def _built(cls, study, source: str) -> Problem:
+        problem = cls(study.spec, source)
+        problem._study = study
+        return problem
+
 
 def _figures(problem: Problem, folder, trajectories, samples=None, summary=None) -> list[Path]:
     from .plots import plot_study
@@ -165,3 +373,78 @@ def _figures(problem: Problem, folder, trajectories, samples=None, summary=None)
     model = problem.study.problem
     return plot_study(lambda name: folder / name, model.title, model.states, model.controls,
                       model.parameters, trajectories, samples, summary)
+
+
+def _run_options(out, options: dict):
+    from .runs import RunOptions
+
+    unknown = set(options) - set(RUN_OPTIONS)
+    if unknown:
+        raise TypeError(f"unknown run options: {', '.join(sorted(unknown))} (expected "
+                        f"{', '.join(RUN_OPTIONS)})")
+    return RunOptions(out=None if out is None else Path(out), **{**RUN_OPTIONS, **options})
+
+
+def load_batch(config: str | Path, **overrides) -> Batch:
+    """A run configuration and every problem it names, resolved (nothing is run), with
+    optional overrides for every problem (those of `load`) over the configuration's."""
+    from .batch import load_batch as read
+
+    settings, specs = read(config, Overrides(**overrides))
+    return Batch(Path(config), Path(settings.out), settings.jobs, settings.plots,
+                 [Problem(spec, source) for spec, source in specs])
+
+
+def run_batch(batch: Batch, out: str | Path | None = None, *,
+              progress: Reporter | None = None, on_problem=None, **options) -> list[Run]:
+    """`cdoc batch`: every problem's sweep, Monte-Carlo and figures in <out>/<name>/, then
+    batch_summary.csv and report.md in `out` (default: the configuration's). Every problem
+    is built, and its guess checked, before anything is written. `on_problem(run)` is
+    called after each problem."""
+    from .runs import run_batch as run
+
+    options = {"jobs": batch.jobs, "plots": batch.plots, **options}
+    studies = [problem.study for problem in batch.problems]
+    by_study = {id(problem.study): problem for problem in batch.problems}
+
+    def finished(outcome) -> None:
+        if on_problem is not None:
+            on_problem(Run.of(by_study[id(outcome.study)], outcome))
+
+    outcomes = run(studies, _run_options(out if out is not None else batch.out, options),
+                   progress, finished, title=f"cdoc batch {batch.config.name}")
+    return [Run.of(by_study[id(o.study)], o) for o in outcomes]
+
+
+def diff(results: str | Path, baseline: str | Path, rtol: float = 1e-6,
+         atol: float = 1e-12) -> Diff:
+    """Every table of two results (or batch) folders compared column by column, timing
+    columns left out: what moved beyond atol + rtol |old|."""
+    from .regression import compare_folders
+
+    moved, compared = compare_folders(Path(results), Path(baseline), rtol, atol)
+    return Diff(moved, compared)
+
+
+def schema() -> dict:
+    """The JSON Schema of the problem file (docs/problem.schema.json)."""
+    from .spec import json_schema
+
+    return json_schema()
+
+
+def methods(problem: Problem | None = None) -> list[str]:
+    """The desensitization methods: all of them, or those that take `problem` (a free
+    final time takes costate only)."""
+    from .desensitize import METHODS
+
+    return [name for name, method in METHODS.items()
+            if problem is None or method.free_time or not problem.free_time]
+
+
+def reach_scheduler(address: str) -> str | None:
+    """Why the dask.distributed scheduler at `address` cannot be used, or None when it
+    answers (asked before any work, under a deadline)."""
+    from .study import reach_scheduler as reach
+
+    return reach(address)

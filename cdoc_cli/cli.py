@@ -139,23 +139,20 @@ def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
     return jobs
 
 
-def _load(problem: Path, read=None, **overrides):
-    """The problem file with the command line's overrides; `read`: the file's spec when
-    the command has read it already."""
-    from .spec import Overrides, load_spec, resolve
+def _load(problem: Path, **overrides):
+    """The problem file with the command line's overrides (cdoc_cli.load)."""
+    from .api import load
 
-    spec = read if read is not None else load_spec(problem)
-    return resolve(spec, Overrides(**overrides), str(problem))
+    return load(problem, **overrides)
 
 
-def _options(out, jobs=1, force=False, plots=True, backend="loky", scheduler=None,
-             mesh_check=False, allow_other_files=False, reporter=None, oversubscribe=False):
-    from .runs import RunOptions
-
-    return RunOptions(out=out, jobs=_check_jobs(jobs, reporter, oversubscribe), force=force,
-                      plots=plots,
-                      scheduler=_scheduler(backend, scheduler), mesh_check=mesh_check,
-                      allow_other_files=allow_other_files)
+def _options(jobs=1, force=False, plots=True, backend="loky", scheduler=None,
+             mesh_check=False, allow_other_files=False, reporter=None,
+             oversubscribe=False) -> dict:
+    """The run options of the API's runs (cdoc_cli.RUN_OPTIONS), checked."""
+    return {"jobs": _check_jobs(jobs, reporter, oversubscribe), "force": force,
+            "plots": plots, "scheduler": _scheduler(backend, scheduler),
+            "mesh_check": mesh_check, "allow_other_files": allow_other_files}
 
 
 def _scheduler(backend: str, scheduler: str | None) -> str | None:
@@ -174,7 +171,7 @@ def _scheduler(backend: str, scheduler: str | None) -> str | None:
     except ImportError:
         raise InputError("command line", "--backend", "dask.distributed is not installed: "
                          "pip install 'cdoc-cli[dask]'") from None
-    from .study import reach_scheduler
+    from .api import reach_scheduler
 
     refused = reach_scheduler(scheduler)
     if refused:
@@ -182,41 +179,40 @@ def _scheduler(backend: str, scheduler: str | None) -> str | None:
     return scheduler
 
 
-def _finish(outcome, reporter) -> None:
+def _finish(run, reporter) -> None:
     """Say where the results are; exit 1 when any alpha failed or any draw did not replay."""
-    folder = outcome.folder.folder
-    reporter.note(f"wrote {len(outcome.written)} files to {folder}/")
-    failed = outcome.failed
+    reporter.note(f"wrote {len(run.written)} files to {run.folder}/")
+    failed = run.failed
     for solution in failed:
         if solution.message:
             reporter.note(f"alpha={solution.alpha:g} {solution.status}: {solution.message}")
     if failed:
         listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
-        _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
-    _finish_draws([outcome])
+        _fail(f"{len(failed)} of {len(run.solutions)} alpha not solved ({listing})", 1)
+    _finish_draws([run])
 
 
-def _finish_draws(outcomes) -> None:
+def _finish_draws(runs) -> None:
     """Exit 1 when a Monte-Carlo draw did not replay (the others are written and counted)."""
-    listing = [f"{o.study.spec.name} alpha={alpha:g}: "
+    listing = [f"{run.problem.name} alpha={alpha:g}: "
                + ", ".join(f"{count} {kind}" for kind, count in kinds.items())
-               for o in outcomes for alpha, kinds in o.failed_draws.items()]
+               for run in runs for alpha, kinds in run.failed_draws.items()]
     if listing:
         _fail("some Monte-Carlo draws did not replay (status in montecarlo.csv; statistics "
               f"over the others): {'; '.join(listing)}", 1)
 
 
-def _print_sweep(outcome, console) -> None:
+def _print_sweep(run, console) -> None:
     from rich.table import Table
 
-    study = outcome.study
-    table = Table(title=f"{study.spec.name}: sweep", title_justify="left")
-    parameters = study.problem.parameters
-    free = study.problem.free_time
+    problem = run.problem
+    table = Table(title=f"{problem.name}: sweep", title_justify="left")
+    parameters = problem.parameters
+    free = problem.free_time
     for column in ["alpha", "status", "J", "J_s", "sensitivity", *(["tf"] if free else []),
                    *[f"mu0_{q}" for q in parameters], "error", "nodes", "iter", "solve_s"]:
         table.add_column(column, justify="right")
-    for solution in outcome.solutions:
+    for solution in run.solutions:
         mu0 = solution.mu0
         table.add_row(f"{solution.alpha:g}", solution.status, f"{solution.J:.8g}",
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
@@ -246,7 +242,7 @@ def schema():
     """Print the JSON Schema of the problem file (also docs/problem.schema.json)."""
     import json
 
-    from .spec import json_schema
+    from .api import schema as json_schema
 
     typer.echo(json.dumps(json_schema(), indent=2))
 
@@ -254,12 +250,9 @@ def schema():
 @app.command()
 def show(problem: Path = ProblemArg):
     """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
-    from .describe import describe
-    from .study import Study
-
-    study = Study(_load(problem), str(problem))  # builds the NLP and checks the guess
-    typer.echo(describe(study.augmented, study.mesh, study.spec.alphas))
-    for note in study.notes:
+    loaded = _load(problem)
+    typer.echo(loaded.describe())  # builds the NLP and checks the guess
+    for note in loaded.notes:
         typer.echo(f"note: {note}")
 
 
@@ -272,34 +265,30 @@ def solve(problem: Path = ProblemArg,
           plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve one alpha; write sweep.csv (one row) and trajectory.csv."""
-    from .runs import run_sweep
-    from .spec import load_spec
-
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
-    read = load_spec(problem)
-    first = [alpha] if alpha is not None else read.alphas[:1]
-    spec = _load(problem, read, alpha=first, segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine)
+    loaded = _load(problem, alpha=None if alpha is None else [alpha], segments=segments,
+                   degree=degree, tolerance=_tolerance(tolerance), refine=refine)
+    if alpha is None:
+        loaded = loaded.only(loaded.alphas[:1])
     reporter = _RichReporter()
-    options = _options(out, force=force, plots=plots, mesh_check=mesh_check,
-                       allow_other_files=allow_other_files)
-    outcome = run_sweep(spec, options, reporter, command="solve", source=str(problem))
-    solution = outcome.solutions[0]
-    mu0 = solution.mu0
-    label = "mu_{}(t0)" if outcome.study.augmented.has_costates else "dJ/d{} (replayed)"
+    run = loaded.run(out, command="solve", progress=reporter,
+                     **_options(force=force, plots=plots, mesh_check=mesh_check,
+                                allow_other_files=allow_other_files))
+    solution = run.solutions[0]
+    label = "mu_{}(t0)" if loaded.has_costates else "dJ/d{} (replayed)"
     mu_text = ", ".join(f"{label.format(q)} = {v:.10g}"
-                        for q, v in zip(outcome.study.problem.parameters, mu0))
-    typer.echo(f"{spec.name}  alpha = {solution.alpha:g}  status: {solution.status}")
+                        for q, v in zip(loaded.parameters, solution.mu0))
+    typer.echo(f"{loaded.name}  alpha = {solution.alpha:g}  status: {solution.status}")
     typer.echo(f"  J = {solution.J:.10g}   J_s = {solution.J_s:.10g}   "
                f"sensitivity = {solution.sensitivity:.6g}")
-    if outcome.study.problem.free_time:
+    if loaded.free_time:
         typer.echo(f"  tf = {solution.tf:.10g} (free)")
     typer.echo(f"  {mu_text}")
     typer.echo(f"  error estimate: {solution.error_estimate:.2g} (tolerance "
-               f"{outcome.study.tolerance:g}) on {solution.mesh.describe()}")
+               f"{loaded.tolerance:g}) on {solution.mesh.describe()}")
     typer.echo(f"  iterations: {solution.iterations}   solve time: {solution.solve_s:.3f} s")
-    _finish(outcome, reporter)
+    _finish(run, reporter)
 
 
 @app.command()
@@ -312,16 +301,14 @@ def sweep(problem: Path = ProblemArg,
           plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
-    from .runs import run_sweep
-
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine)
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                   tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
-    options = _options(out, jobs, force, plots, mesh_check=mesh_check,
-                       allow_other_files=allow_other_files, reporter=reporter)
-    outcome = run_sweep(spec, options, reporter, command="sweep", source=str(problem))
-    _print_sweep(outcome, reporter.tables)
-    _finish(outcome, reporter)
+    run = loaded.run(out, progress=reporter,
+                     **_options(jobs, force, plots, mesh_check=mesh_check,
+                                allow_other_files=allow_other_files, reporter=reporter))
+    _print_sweep(run, reporter.tables)
+    _finish(run, reporter)
 
 
 @app.command()
@@ -336,20 +323,16 @@ def montecarlo(problem: Path = ProblemArg,
                backend: str = BackendOpt, scheduler: str = SchedulerOpt,
                allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
-    from .runs import run_sweep
-
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine,
-                 samples=samples, seed=seed)
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed)
     reporter = _RichReporter()
-    options = _options(out, jobs, force, plots, backend, scheduler,
-                       allow_other_files=allow_other_files, reporter=reporter,
-                       oversubscribe=oversubscribe)
-    outcome = run_sweep(spec, options, reporter,
-                        command="montecarlo", with_montecarlo=True, source=str(problem))
-    _print_sweep(outcome, reporter.tables)
-    _print_montecarlo(outcome.summary, reporter.tables)
-    _finish(outcome, reporter)
+    run = loaded.run(out, montecarlo=True, progress=reporter,
+                     **_options(jobs, force, plots, backend, scheduler,
+                                allow_other_files=allow_other_files, reporter=reporter,
+                                oversubscribe=oversubscribe))
+    _print_sweep(run, reporter.tables)
+    _print_montecarlo(run.summary, reporter.tables)
+    _finish(run, reporter)
 
 
 @app.command()
@@ -362,31 +345,29 @@ def check(problem: Path = ProblemArg,
           tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
           force: bool = ForceOpt, allow_other_files: bool = AllowOpt):
     """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
-    from .runs import run_check
-
     if not 1 <= times <= 1000:
         raise InputError("command line", "--times", f"must be between 1 and 1000, got {times}")
     if not (math.isfinite(tol) and tol > 0):
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine)
-    from .desensitize import METHODS
-
-    if METHODS[spec.desensitize.method].dJ_dp != "costates":
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                   tolerance=_tolerance(tolerance), refine=refine)
+    if not loaded.has_costates:
         raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
-                         f"method {spec.desensitize.method} carries none")
+                         f"method {loaded.method} carries none")
     reporter = _RichReporter()
-    options = _options(out, force=force, plots=False, allow_other_files=allow_other_files)
-    frame, outcome = run_check(spec, times, tol, options, reporter, str(problem))
+    result, run = loaded.run_check(out, times=times, tolerance=tol, progress=reporter,
+                                   **_options(force=force, plots=False,
+                                              allow_other_files=allow_other_files))
+    frame = result.table
     _print_check(frame, tol, reporter.tables)
-    reporter.note(f"wrote {outcome.folder.folder / 'check.csv'}")
+    reporter.note(f"wrote {run.folder / 'check.csv'}")
     if len(frame) and not frame["passed"].all():
         worst = _worst(frame)
         failing = int((~frame["passed"]).sum())
         _fail(f"{failing} co-state check(s) failed (above tol {tol:g}, or no finite "
               f"difference); worst {worst['costate_name']} at alpha={worst['alpha']:g}, "
               f"t={worst['t']:.4g}: rel_error {worst['rel_error']:.3g}", 1)
-    _finish(outcome, reporter)
+    _finish(run, reporter)
 
 
 def _worst(frame):
@@ -430,32 +411,29 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                                         "(as cdoc diff).", show_default=False),
           rtol: float = RtolOpt, atol: float = AtolOpt):
     """Several problems as one study: sweep, Monte-Carlo and figures for each."""
-    from .batch import load_batch
-    from .runs import run_batch
-    from .spec import Overrides
+    from .api import load_batch, run_batch
 
-    extra = Overrides(alpha=_alphas(alpha), samples=samples, segments=segments,
-                      degree=degree, tolerance=_tolerance(tolerance), refine=refine)
-    settings, specs = load_batch(config, extra)
+    loaded = load_batch(config, alpha=_alphas(alpha), samples=samples, segments=segments,
+                        degree=degree, tolerance=_tolerance(tolerance), refine=refine)
     if baseline is not None and not baseline.is_dir():
         raise InputError("command line", "--baseline", f"no such folder: {baseline}")
     _check_tolerances(rtol, atol)
-    root = out if out is not None else Path(settings.out)
+    root = out if out is not None else loaded.out
     reporter = _RichReporter()
-    options = _options(root, jobs if jobs is not None else settings.jobs, force,
-                       settings.plots if plots is None else plots, backend, scheduler,
+    options = _options(jobs if jobs is not None else loaded.jobs, force,
+                       loaded.plots if plots is None else plots, backend, scheduler,
                        allow_other_files=allow_other_files, reporter=reporter,
                        oversubscribe=oversubscribe)
-    outcomes = run_batch(specs, options, reporter,
-                         on_problem=lambda o: (_print_sweep(o, reporter.tables),
-                                               _print_montecarlo(o.summary, reporter.tables)),
-                         title=f"cdoc batch {config.name}")
+    runs = run_batch(loaded, root, progress=reporter,
+                     on_problem=lambda run: (_print_sweep(run, reporter.tables),
+                                             _print_montecarlo(run.summary, reporter.tables)),
+                     **options)
     reporter.note(f"wrote {root}/batch_summary.csv, {root}/report.md and one folder per "
                   f"problem under {root}/")
     if baseline is not None and _report_moved(root, baseline, rtol, atol):
         _fail(f"tables moved from the baseline {baseline} (listed above)", 1)
-    _finish_draws(outcomes)
-    failed = [(o.study.spec.name, s) for o in outcomes for s in o.failed]
+    _finish_draws(runs)
+    failed = [(run.problem.name, s) for run in runs for s in run.failed]
     if failed:
         listing = ", ".join(f"{name} alpha={s.alpha:g}: {s.status}" for name, s in failed)
         _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
@@ -469,9 +447,10 @@ def _check_tolerances(rtol: float, atol: float) -> None:
 
 def _report_moved(results: Path, baseline: Path, rtol: float, atol: float) -> bool:
     """Print what moved between two results folders; True when anything did."""
-    from .regression import compare_folders
+    from .api import diff as compare_folders
 
-    moved, compared = compare_folders(results, baseline, rtol, atol)
+    found = compare_folders(results, baseline, rtol, atol)
+    moved, compared = found.moved, found.compared
     shown = 50
     for item in moved[:shown]:
         typer.echo(str(item))
@@ -512,35 +491,33 @@ def compare(problem: Path = ProblemArg,
             tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
             allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
-    from .desensitize import METHODS
-    from .runs import run_compare
+    from .api import methods as known_methods
 
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine,
-                 samples=samples, seed=seed)
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed)
     reporter = _RichReporter()
-    free = spec.time.free
-    takers = [name for name, m in METHODS.items() if m.free_time or not free]
-    if methods is None and len(takers) < len(METHODS):
+    every, takers = known_methods(), known_methods(loaded)
+    if methods is None and len(takers) < len(every):
         reporter.note("a free final time: comparing " + ", ".join(takers) + " only (the "
                       "other methods do not take a free tf)")
     methods = methods if methods is not None else ",".join(takers)
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for method in chosen:
-        if method not in METHODS:
+        if method not in every:
             raise InputError("command line", "--methods", f"unknown method {method!r} "
-                             f"(expected {', '.join(METHODS)})")
+                             f"(expected {', '.join(every)})")
         if method not in takers:
             raise InputError("command line", "--methods", f"{method} does not take a free "
                              f"final time (time.final is a mapping); use {', '.join(takers)}")
     if not chosen or len(set(chosen)) != len(chosen):
         raise InputError("command line", "--methods", "name each method once")
-    options = _options(out, jobs, force, allow_other_files=allow_other_files,
-                       reporter=reporter, oversubscribe=oversubscribe)
-    frame, outcomes, root = run_compare(spec, chosen, options, reporter, str(problem))
-    _print_compare(frame, reporter.tables)
+    comparison = loaded.run_compare(chosen, out, progress=reporter,
+                                    **_options(jobs, force, allow_other_files=allow_other_files,
+                                               reporter=reporter, oversubscribe=oversubscribe))
+    root = comparison.folder
+    _print_compare(comparison.table, reporter.tables)
     reporter.note(f"wrote {root}/compare.csv, {root}/compare.png and one folder per method")
-    failed = [(o.study.spec.desensitize.method, s) for o in outcomes for s in o.failed]
+    failed = [(run.problem.method, s) for run in comparison.runs for s in run.failed]
     if failed:
         listing = ", ".join(f"{m} alpha={s.alpha:g}: {s.status}" for m, s in failed)
         _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
@@ -573,24 +550,23 @@ def frontier(problem: Path = ProblemArg,
              tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
              allow_other_files: bool = AllowOpt):
     """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
-    from .runs import run_frontier
-
     if bound not in ("sensitivity", "cost"):
         raise InputError("command line", "--bound", f"expected sensitivity or cost, got "
                          f"{bound!r}")
     if not 2 <= points <= 500:
         raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
-    spec = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                 tolerance=_tolerance(tolerance), refine=refine)
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
+                   tolerance=_tolerance(tolerance), refine=refine)
     reporter = _RichReporter()
-    options = _options(out, force=force, allow_other_files=allow_other_files)
-    frame, front, root = run_frontier(spec, bound, points, options, reporter, str(problem))
+    front = loaded.run_frontier(bound, points, out, progress=reporter,
+                                **_options(force=force, allow_other_files=allow_other_files))
+    root, statuses = front.folder, front.table["status"]
     reporter.note(f"wrote {root}/frontier.csv, {root}/sweep.csv and {root}/frontier.png")
-    if not front:
+    if not len(statuses):
         _fail("the alpha sweep has no solved point with a positive sensitivity to span", 1)
-    failed = [p for p in front if p.status != "solved"]
+    failed = int((statuses != "solved").sum())
     if failed:
-        _fail(f"{len(failed)} of {len(front)} frontier points not solved", 1)
+        _fail(f"{failed} of {len(statuses)} frontier points not solved", 1)
 
 
 def _is_usage_error(error: Exception) -> bool:

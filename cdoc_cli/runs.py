@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from . import __version__
+from .progress import Reporter
 from .spec import ProblemSpec, method_variant
 from .store import (
     CACHE,
@@ -34,17 +35,6 @@ from .store import (
 )
 from .study import MonteCarlo, Study, draw_parameters, montecarlo
 from .transcribe import Solution
-
-
-class Reporter:
-    """Receives progress and notes; the default one is silent."""
-
-    @contextmanager
-    def progress(self, description: str, total: int):
-        yield lambda advance=1: None
-
-    def note(self, message: str) -> None:
-        pass
 
 
 @dataclass
@@ -358,32 +348,31 @@ def compare_rows(outcome: Outcome) -> list[dict]:
     return rows
 
 
-def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
-              reporter: Reporter | None = None,
+def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | None = None,
               on_problem: Callable[[Outcome], object] | None = None,
               title: str = "cdoc batch") -> list[Outcome]:
-    """Every problem of a run configuration: sweep, Monte-Carlo and figures, each in
-    <out>/<name>/, and batch_summary.csv and report.md in <out>. Every problem is built
-    and its guess checked before anything is written."""
+    """Every problem of a run configuration, built (its guess checked) before anything is
+    written: sweep, Monte-Carlo and figures, each in <out>/<name>/, and batch_summary.csv
+    and report.md in <out>."""
     import pandas as pd
 
     from .report import batch_report
     from .tables import write_csv
 
     reporter = reporter or Reporter()
-    studies = [Study(spec, source) for spec, source in specs]
+    specs = [study.spec for study in studies]
     root = Path(options.out if options.out is not None else options.results_root)
-    key = run_key({"batch": [folder_key(spec) for spec, _ in specs]})
+    key = run_key({"batch": [folder_key(spec) for spec in specs]})
     started = datetime.now(timezone.utc)
     outcomes = []
     with _claim(root, key, options, reporter) as folder:
-        for (spec, source), study in zip(specs, studies):
+        for spec, study in zip(specs, studies):
             problem_options = RunOptions(out=root / spec.name, jobs=options.jobs,
                                          force=options.force, plots=options.plots,
                                          scheduler=options.scheduler,
                                          allow_other_files=options.allow_other_files)
             outcome = run_sweep(spec, problem_options, reporter, command="batch",
-                                with_montecarlo=True, source=source, study=study)
+                                with_montecarlo=True, source=study.source, study=study)
             if on_problem is not None:
                 on_problem(outcome)
             outcomes.append(outcome)
@@ -396,7 +385,7 @@ def run_batch(specs: list[tuple[ProblemSpec, str]], options: RunOptions,
         write_text(folder.path(REPORT_FILE), batch_report(outcomes, root, title))
         record = {"key": key, "command": "batch", "complete": True,
                   "started": started.isoformat(timespec="seconds"),
-                  "problems": [spec.name for spec, _ in specs]}
+                  "problems": [spec.name for spec in specs]}
         write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
     return outcomes
 
@@ -434,7 +423,7 @@ def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
 
 
 def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions,
-                 reporter: Reporter, source: str):
+                 reporter: Reporter, source: str, study: Study | None = None):
     """The alpha sweep, then Problem 1 (bound = "sensitivity") or 2 ("cost") over bounds
     spanning it; frontier.csv, sweep.csv, frontier.png. Returns (table, points, root)."""
     import pandas as pd
@@ -443,7 +432,7 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     from .plots import plot_frontier
     from .tables import sweep_frame, write_csv
 
-    study = Study(spec, source)
+    study = study if study is not None else Study(spec, source)
     root = options.out if options.out is not None else \
         options.results_root / spec.name / "frontier"
     key = run_key({"frontier": folder_key(spec), "bound": bound, "points": points})
@@ -473,7 +462,7 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
 
 
 def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
-              reporter: Reporter, source: str):
+              reporter: Reporter, source: str, study: Study | None = None):
     """The sweep, then Theorem 1 at `times` times for every solved alpha; check.csv.
     Returns (table, sweep outcome)."""
     from .tables import write_csv
@@ -489,5 +478,6 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
         outcome.written.append(outcome.folder.path("check.csv"))
         tables.append(frame)
 
-    outcome = run_sweep(spec, options, reporter, command="check", source=source, then=check)
+    outcome = run_sweep(spec, options, reporter, command="check", source=source, study=study,
+                        then=check)
     return tables[0], outcome

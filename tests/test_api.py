@@ -8,10 +8,10 @@ import pytest
 from conftest import ROOT
 
 
-def readme_example() -> str:
+def readme_example(which: int = 0) -> str:
     text = (ROOT / "README.md").read_text()
-    section = text.split("### Python API", 1)[1]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    section = text.split("### Python API", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, re.S)[which]
 
 
 def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
@@ -27,6 +27,25 @@ def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     assert {p.name for p in (tmp_path / "figs").glob("*.png")} >= {"summary.png",
                                                                  "montecarlo.png"}
     assert "lambda_x2' = -p*lambda_x1" in capsys.readouterr().out
+
+
+def test_the_readme_commands_example_runs_as_written(tmp_path, monkeypatch):
+    """The second example: every command through the API, in a fresh folder."""
+    monkeypatch.chdir(tmp_path)
+    for folder in ("problems", "configs"):
+        (tmp_path / folder).symlink_to(ROOT / folder)
+    first = readme_example(0).splitlines()
+    setup = "\n".join(line for line in first if "cdoc.load(" in line or "import" in line)
+    example = readme_example(1).replace('"baseline/smoke"', '"results/smoke"')
+    namespace = {}
+    exec(compile(setup + "\n" + example, "README.md", "exec"), namespace)  # noqa: S102
+    run, check, runs = namespace["run"], namespace["check"], namespace["runs"]
+    assert check.passed and not run.failed
+    assert (tmp_path / "results" / "zermelo" / "check.csv").exists()
+    assert (tmp_path / "results" / "zermelo" / "montecarlo_summary.csv").exists()
+    assert [r.problem.name for r in runs] == ["zermelo", "lqr_b"]
+    assert (tmp_path / "results" / "smoke" / "report.md").exists()
+    assert namespace["moved"] == []
 
 
 def test_the_api_gives_the_command_lines_numbers(cli, tmp_path):
@@ -64,7 +83,99 @@ def test_a_dict_problem_and_bad_input():
 def test_only_the_api_is_public():
     import cdoc_cli
 
-    assert set(cdoc_cli.__all__) == {"load", "Problem", "SweepResult", "MonteCarloResult",
-                                     "CheckResult", "InputError"}
+    assert {"load", "Problem", "SweepResult", "MonteCarloResult", "CheckResult", "InputError",
+            "Run", "load_batch", "run_batch", "diff", "schema"} <= set(cdoc_cli.__all__)
     with pytest.raises(AttributeError):
         cdoc_cli.Study  # noqa: B018 - internal
+
+
+def _imports(path):
+    """(module, name) of every import in a file, relative ones as '.module'."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            module = "." * node.level + (node.module or "")
+            found += [(module, alias.name) for alias in node.names]
+        elif isinstance(node, ast.Import):
+            found += [(alias.name, None) for alias in node.names]
+    return found
+
+
+def test_the_command_line_and_the_benchmarks_use_only_the_api():
+    import cdoc_cli
+
+    cli = {module for module, _ in _imports(ROOT / "cdoc_cli" / "cli.py")
+           if module.startswith(".")}
+    # .errors is the API's exception (cdoc_cli.InputError) and its one-line text
+    assert cli <= {".", ".api", ".errors"}, cli
+    assert {name for module, name in _imports(ROOT / "cdoc_cli" / "cli.py")
+            if module == ".api"} <= set(cdoc_cli.__all__)
+    for script in ("run.py", "published.py"):
+        used = [(m, n) for m, n in _imports(ROOT / "benchmarks" / script)
+                if m.startswith("cdoc_cli")]
+        assert used and all(m == "cdoc_cli" for m, _ in used), (script, used)
+
+
+def test_the_api_names_are_the_packages():
+    import cdoc_cli
+    from cdoc_cli import api
+
+    assert set(cdoc_cli.__all__) == set(api.__all__)
+    for name in api.__all__:
+        assert getattr(cdoc_cli, name) is getattr(api, name)
+
+
+def test_a_problem_with_other_alphas_and_on_another_mesh():
+    import cdoc_cli as cdoc
+
+    problem = cdoc.load(ROOT / "problems" / "zermelo.yaml", segments=10)
+    one = problem.only([100.0])
+    assert one.alphas == [100.0] and problem.alphas != [100.0]
+    with pytest.raises(cdoc.InputError, match="desensitize.alpha"):
+        problem.only([-1.0])
+    solved = one.solve().solutions[0]
+    again = one.on_mesh(solved.mesh).solve().solutions[0]
+    assert again.mesh == solved.mesh
+    assert again.J == pytest.approx(solved.J, abs=1e-9)
+    # one IPOPT solve on the file's mesh: no refinement, IPOPT's status
+    nlp = one.solve_nlp(100.0)
+    assert nlp.mesh == one.mesh and nlp.J == pytest.approx(solved.J, rel=1e-6)
+    assert problem.parameters == ["p"] and problem.has_costates and not problem.free_time
+
+
+def test_a_cold_sweep_finds_the_warm_sweeps_optima():
+    import cdoc_cli as cdoc
+
+    problem = cdoc.load(ROOT / "problems" / "zermelo.yaml", segments=10)
+    warm, cold = problem.sweep([0, 100, 1e4]), problem.sweep([0, 100, 1e4], warm=False)
+    assert cold.solved and warm.solved
+    # the same optima to the solves' tolerance, not the same iterates
+    assert cold.table["J"].to_numpy() == pytest.approx(warm.table["J"].to_numpy(), rel=1e-7)
+    assert cold.table["iterations"].sum() > warm.table["iterations"].sum()
+
+
+def test_a_run_writes_the_command_lines_folder_and_diff_sees_a_change(tmp_path):
+    import cdoc_cli as cdoc
+
+    problem = cdoc.load(ROOT / "problems" / "lqr_b.yaml", segments=10, alpha=[0, 1000],
+                        samples=20)
+    notes = []
+
+    class Notes(cdoc.Reporter):
+        def note(self, message):
+            notes.append(message)
+
+    run = problem.run(tmp_path / "a", montecarlo=True, plots=False, progress=Notes())
+    assert {p.name for p in run.written} == {"sweep.csv", "trajectory.csv", "montecarlo.csv",
+                                             "montecarlo_summary.csv", "run.yaml"}
+    assert run.folder == tmp_path / "a" and not run.failed
+    assert list(run.summary["alpha"]) == [0.0, 1000.0]
+    again = problem.run(tmp_path / "a", montecarlo=True, plots=False, progress=Notes())
+    assert all(s.from_cache for s in again.solutions)
+    assert any("reused 2 cached alpha" in n for n in notes)
+    assert cdoc.diff(tmp_path / "a", tmp_path / "a").moved == []
+    with pytest.raises(TypeError, match="unknown run options: plot "):
+        problem.run(tmp_path / "b", plot=False)
+    assert cdoc.methods() == ["costate", "sensitivity-matrix", "sensitivity-function"]
