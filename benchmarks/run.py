@@ -158,12 +158,13 @@ def compiled_throughput(name: str, samples: int):
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         first = replay(folder)
-        t_compile = time.perf_counter() - start - t_interpreted
+        t_first = time.perf_counter() - start
         if "compiled" not in first.replay[0.0]:
             if not any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
                 return None
             raise AssertionError(f"not compiled: {first.notes}")
         t_compiled = timed(lambda: replay(folder), 3)
+        t_compile = t_first - t_compiled  # the first run compiles, the others load
         assert np.allclose(replayed_J(replay(folder), 0.0), reference, rtol=1e-12, atol=0)
     return t_interpreted / t_compiled, samples / t_compiled, t_compile
 
@@ -210,15 +211,25 @@ print(float(result["f"]))
 
 
 def process_ratio(repeats: int) -> tuple[float, float, float]:
+    """Both processes with Python's bytecode cache on, as an installed package runs (an
+    editable install under PYTHONDONTWRITEBYTECODE would compile cdoc's source every
+    time); the first run of each writes it."""
+    import os
+
     problem = ROOT / "problems" / "zermelo.yaml"
+    environment = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+    def run(command):
+        subprocess.run(command, check=True, capture_output=True, env=environment)
+
     with tempfile.TemporaryDirectory() as folder:
         cdoc = [sys.executable, "-m", "cdoc_cli", "solve", str(problem), "--out",
                 str(Path(folder) / "out")]
         bare = [sys.executable, "-c", BARE_SCRIPT.format(root=str(ROOT))]
-        subprocess.run(cdoc, check=True, capture_output=True)  # warm the file cache
-        t_cdoc, t_bare = timed_pair(
-            lambda: subprocess.run(cdoc + ["--force"], check=True, capture_output=True),
-            lambda: subprocess.run(bare, check=True, capture_output=True), repeats)
+        run(cdoc)  # warms the file and bytecode caches
+        run(bare)
+        t_cdoc, t_bare = timed_pair(lambda: run(cdoc + ["--force"]), lambda: run(bare),
+                                    repeats)
     return t_cdoc / t_bare, t_cdoc, t_bare
 
 
@@ -272,12 +283,12 @@ def main() -> None:
             rate >= 30000, f"one worker, compiled in {t_compile:.2f} s (not counted)")
         add("montecarlo_compiled_speedup_zermelo", speedup, "compiled/interp", "(shown)",
             True, "the same fast replay, interpreted CasADi VM against C")
-    measured = None if args.quick else compiled_throughput("quadrotor", 2000)
+    measured = compiled_throughput("quadrotor", 2000 if args.quick else 10000)
     if measured is not None:
         speedup, rate, t_compile = measured
         add("montecarlo_compiled_speedup_quadrotor", speedup, "compiled/interp", ">= 3",
-            speedup >= 3, f"{rate:.0f} draws/s compiled; compiled in {t_compile:.0f} s "
-            "(not counted; auto does not compile a source this large)")
+            speedup >= 3, f"{rate:.0f} draws/s compiled, step choice included; compiled "
+            f"in {t_compile:.2f} s (not counted)")
     counts = [20, 40, 80, 160] if args.quick else [20, 40, 80, 160, 320]
     for name in ["zermelo", "lqr_a_stable"]:
         fitted, points = slope(name, 4, counts)

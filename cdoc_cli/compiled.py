@@ -21,9 +21,12 @@ import casadi as cs
 
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: most of -O3's speed at a third of its time
 COMPILE_TIMEOUT = 300.0  # seconds; beyond it the interpreted function is used
-AUTO_DRAWS = 20_000  # `auto` compiles a replay of at least this many draws per alpha...
-AUTO_MAX_SOURCE = 2_000_000  # ...whose C is at most this many bytes (gcc -O1 takes about
-# 3.4 s a megabyte: 1.1 s for Zermelo's 0.3 MB, 69 s for the 100-segment quadrotor)
+# `auto` compiles a replay of at least AUTO_WORK draw-points a worker: draws x collocation
+# points x substeps. The compile of the per-segment C takes 0.1-0.4 s and saves about
+# 0.4-1.2 us a draw-point (Zermelo, the quadrotor), so it pays from about 750,000.
+AUTO_WORK = 1_000_000
+AUTO_MAX_SOURCE = 2_000_000  # ...and whose C is at most this many bytes (gcc -O1 takes
+# about 3.4 s a megabyte; the replays of problems/ are 30-110 kB)
 
 
 def compiler() -> str | None:
@@ -36,11 +39,11 @@ def compiler() -> str | None:
     return None
 
 
-def wants_compile(setting: str, draws: int) -> bool:
-    """Whether a Monte-Carlo replay of `draws` per alpha should be compiled."""
+def wants_compile(setting: str, work: int) -> bool:
+    """Whether a Monte-Carlo replay of `work` draw-points (AUTO_WORK) should be compiled."""
     if setting == "never":
         return False
-    return setting == "always" or draws >= AUTO_DRAWS
+    return setting == "always" or work >= AUTO_WORK
 
 
 def compiled(function: cs.Function, folder: str | Path, max_source: int | None = None

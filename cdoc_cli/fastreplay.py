@@ -41,10 +41,32 @@ class FastReplayer:
     def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
         self.compiled = False
-        if problem.stop is None:
-            self.function = _build(problem, mesh, substeps)
-        else:
+        self._inlined = self._calls = None  # the two graphs, each built on first use
+        if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps)
+
+    @property
+    def function(self) -> cs.Function:
+        """The replay for many draws: the SX graph with every segment inlined (the
+        fastest interpreted), or its compiled C."""
+        if self._inlined is None:
+            self._inlined = _build(self.problem, self.mesh, self.substeps)
+        return self._inlined
+
+    @property
+    def calls(self) -> cs.Function:
+        """The same replay as an MX graph of calls of the segment functions: a third of
+        the inlined graph's build time, about 10 % slower to evaluate; for the probes of
+        the step choice, and what is compiled."""
+        if self._calls is None:
+            self._calls = _build(self.problem, self.mesh, self.substeps, cs.MX)
+        return self._calls
+
+    @property
+    def work(self) -> int:
+        """Evaluations of the extrapolated step a draw costs, in collocation points x
+        substeps (what `solver.compile: auto` weighs)."""
+        return self.mesh.collocation_count * self.substeps
 
     @property
     def label(self) -> str:
@@ -53,34 +75,52 @@ class FastReplayer:
 
     def compile(self, folder, max_source: int | None = None) -> str:
         """Replace the replay's function by its compiled C (compiled.compiled), which
-        gives the same numbers; "" on success, else why it stays interpreted."""
+        gives the same numbers; "" on success, else why it stays interpreted.
+
+        What is compiled is the same replay as an MX graph of calls of the segment
+        functions, not the inlined SX graph: the C then holds each distinct segment once
+        (65 kB for the 100-segment quadrotor, against 20 MB inlined), compiles in a
+        fraction of a second and stays in the instruction cache (4x the interpreted
+        replay there, against 1.8x inlined). The operations, and so the bits, are the
+        same."""
         from .compiled import compiled
 
-        owner = self if self.problem.stop is None else self.stepped
-        function, why = compiled(owner.function, folder, max_source)
-        if function is not None:
-            owner.function, self.compiled = function, True
+        if self.problem.stop is None:
+            function, why = compiled(self.calls, folder, max_source)
+            if function is not None:
+                self._inlined = function
+        else:
+            calls = _SteppedReplay(self.problem, self.mesh, self.substeps, cs.MX).function
+            function, why = compiled(calls, folder, max_source)
+            if function is not None:
+                self.stepped.function = function
+        self.compiled = function is not None
         return why
 
-    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None
-            ) -> Replay:
+    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
+            probe: bool = False) -> Replay:
         """The replay of `control` (on this replayer's mesh) for parameter columns P (l, S)
         from x_start (default x(t0)), as the adaptive Replayer returns it; a draw that
-        blows up gives NaN or inf."""
+        blows up gives NaN or inf. `probe`: a few columns, on the graph that is cheaper to
+        build (the same numbers)."""
         if control.mesh != self.mesh:
             raise ValueError("this fast replay was built for another mesh")
         P = np.atleast_2d(np.asarray(P, dtype=float))
         x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         if self.problem.stop is not None:
             return self.stepped.run(control, P, x0)
-        mapped = self.function.map(P.shape[1])
+        function = self.calls if probe and not self.compiled else self.function
+        mapped = function.map(P.shape[1])
         J, x_final, running = mapped(cs.DM(control.values.ravel(order="F")), cs.DM(P),
                                      cs.DM(x0))
         return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
                       J=np.asarray(J).reshape(-1))
 
 
-def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
+def _build(problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX) -> cs.Function:
+    """The replay of a control on `mesh`: (U, P, x0) -> (J, x(tf), the running cost). On
+    SX symbols the segment functions are inlined (fastest interpreted); on MX they stay
+    calls (compact C)."""
     n, m, l = problem.n, problem.m, problem.l
     rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
                       [cs.vertcat(problem.f, problem.running)])
@@ -97,9 +137,9 @@ def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
         segments[d].append((width, function))
         return function
 
-    U = cs.SX.sym("U", m * mesh.collocation_count)
-    Pall = cs.SX.sym("P", l)
-    x0 = cs.SX.sym("x0", n)
+    U = symbolic.sym("U", m * mesh.collocation_count)
+    Pall = symbolic.sym("P", l)
+    x0 = symbolic.sym("x0", n)
     y = cs.vertcat(x0, 0.0)
     for k in range(mesh.segments):
         points = mesh.points(k)
@@ -113,7 +153,7 @@ def _build(problem: Problem, mesh: Mesh, substeps: int) -> cs.Function:
 class _SteppedReplay:
     """The fixed-step replay with a stopping condition (see the module's docstring)."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
         n, m, l = problem.n, problem.m, problem.l
         self.rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
@@ -128,8 +168,8 @@ class _SteppedReplay:
         fractions = np.arange(substeps) / substeps
         self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
                                                     for _, start, w, _ in self.pieces])
-        U = cs.SX.sym("U", m, mesh.collocation_count)
-        P, x0 = cs.SX.sym("P", l), cs.SX.sym("x0", n)
+        U = symbolic.sym("U", m, mesh.collocation_count)
+        P, x0 = symbolic.sym("P", l), symbolic.sym("x0", n)
         y, boundaries = cs.vertcat(x0, 0.0), [cs.vertcat(x0, 0.0)]
         steps: dict[tuple, cs.Function] = {}
         for degree, start, w, first in self.pieces:
@@ -311,7 +351,7 @@ def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.nd
     change = np.inf
 
     def outcome(replayer):
-        result = replayer.run(control, probes, x_start)
+        result = replayer.run(control, probes, x_start, probe=True)
         return result.J if problem.stop is None else np.concatenate([result.J,
                                                                      result.t_final])
 

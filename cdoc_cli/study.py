@@ -313,7 +313,7 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
         from .compiled import AUTO_MAX_SOURCE, wants_compile
 
         setting = _spec(spec_json).solver.compile
-        if wants_compile(setting, draws.shape[1]):
+        if wants_compile(setting, draws.shape[1] * fast.work):
             why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
     adaptive = Replayer(problem)
 

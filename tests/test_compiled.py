@@ -75,3 +75,36 @@ def test_auto_leaves_a_source_too_large_to_pay(tmp_path):
     assert not list(tmp_path.glob("*.so"))
     square, why = compiled(function, tmp_path)
     assert why == "" and float(square(3.0)) == 9.0
+
+
+@needs_compiler
+def test_auto_compiles_a_replay_whose_work_pays_for_the_compile(tmp_path, monkeypatch):
+    """auto weighs draws x collocation points x substeps against AUTO_WORK."""
+    import cdoc_cli.compiled as compiled_module
+
+    spec, solution, draws = setup("zermelo", "auto")
+    label = replay(spec, solution, draws, None)[3]  # gbs12x<substeps>, interpreted
+    work = draws.shape[1] * solution.mesh.collocation_count * int(label.split("x")[1])
+    monkeypatch.setattr(compiled_module, "AUTO_WORK", work)
+    assert replay(spec, solution, draws, tmp_path)[3] == label + " compiled"
+    monkeypatch.setattr(compiled_module, "AUTO_WORK", work + 1)
+    assert replay(spec, solution, draws, tmp_path / "b")[3] == label
+
+
+def test_the_compiled_source_holds_each_segment_once(tmp_path):
+    """The compiled replay calls one C function per distinct segment instead of inlining
+    every segment: each further segment adds a call, not a segment's arithmetic."""
+    import casadi as cs
+
+    from cdoc_cli.fastreplay import _build
+
+    spec, solution, _ = setup("zermelo", "always")
+    study = Study(spec)
+    mesh = solution.mesh.__class__.uniform(study.mesh.t0, study.mesh.tf, 40, 4)
+    sizes = {}
+    for symbolic in (cs.SX, cs.MX):
+        generator = cs.CodeGenerator("replay.c")
+        generator.add(_build(study.problem, mesh, 1, symbolic))
+        generator.generate(str(tmp_path) + "/")
+        sizes[symbolic.__name__] = (tmp_path / "replay.c").stat().st_size
+    assert sizes["MX"] < sizes["SX"] / 10, sizes
