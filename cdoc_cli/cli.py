@@ -66,17 +66,27 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 class _RichReporter:
-    """Progress bars on stderr (rich), notes as plain lines."""
+    """Progress bars on stderr (rich) at a terminal, one line per finished step in a log;
+    notes as plain lines. rich is imported only when it draws."""
 
     def __init__(self):
-        from rich.console import Console
+        self._tables = None
 
-        self.console = Console(stderr=True)
-        # Tables are results: stdout, wide enough for full numbers even in a log file.
-        self.tables = Console(width=None if sys.stdout.isatty() else 160)
+    @property
+    def tables(self):
+        """Tables are results: stdout, wide enough for full numbers even in a log file."""
+        if self._tables is None:
+            from rich.console import Console
+
+            self._tables = Console(width=None if sys.stdout.isatty() else 160)
+        return self._tables
 
     @contextmanager
     def progress(self, description: str, total: int):
+        if not sys.stderr.isatty():
+            yield from self._logged(description, total)
+            return
+        from rich.console import Console
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -87,12 +97,27 @@ class _RichReporter:
 
         columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn())
-        with Progress(*columns, console=self.console, transient=False) as bar:
+        with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
             task = bar.add_task(description, total=total)
             yield lambda advance=1: bar.advance(task, advance)
 
+    @staticmethod
+    def _logged(description: str, total: int):
+        """What the bar would end as, in one line: done/total and the elapsed time."""
+        import time
+
+        done, start = [0], time.perf_counter()
+
+        def advance(units=1):
+            done[0] += units
+        try:
+            yield advance
+        finally:
+            typer.echo(f"{description}: {done[0]}/{total} in "
+                       f"{time.perf_counter() - start:.1f} s", err=True)
+
     def note(self, message: str) -> None:
-        self.console.print(message, markup=False, highlight=False, soft_wrap=True)
+        typer.echo(message, err=True)
 
 
 def _alphas(text: str | None) -> list[float] | None:

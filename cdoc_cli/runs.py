@@ -14,6 +14,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -290,17 +291,9 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    finished: bool, solutions: list[Solution] | None = None,
                    replay: dict | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
-    from importlib.metadata import PackageNotFoundError, version
-
     from .compiled import compiler
 
     replays = {float(alpha): how or "adaptive" for alpha, how in (replay or {}).items()}
-
-    def installed(package: str) -> str:
-        try:  # read from the package metadata: importing pandas here would cost 0.2 s
-            return version(package)
-        except PackageNotFoundError:
-            return "not installed"
 
     record = {
         "key": folder.key,
@@ -323,7 +316,25 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                         ("casadi", "numpy", "scipy", "pandas", "pydantic", "joblib")}},
         "problem": spec.model_dump(mode="json"),
     }
-    write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
+    write_text(folder.path(RUN_FILE), _dump(record))
+
+
+def _dump(record: dict) -> str:
+    """run.yaml's text: libyaml's emitter where PyYAML has it (the same text, 4x faster)."""
+    return yaml.dump(record, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
+                     sort_keys=False)
+
+
+@cache
+def installed(package: str) -> str:
+    """A package's version, read from its metadata (importing pandas to ask would cost
+    0.2 s), once a process."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
 
 
 def compare_rows(outcome: Outcome) -> list[dict]:
@@ -386,7 +397,7 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
         record = {"key": key, "command": "batch", "complete": True,
                   "started": started.isoformat(timespec="seconds"),
                   "problems": [spec.name for spec in specs]}
-        write_text(folder.path(RUN_FILE), yaml.safe_dump(record, sort_keys=False))
+        write_text(folder.path(RUN_FILE), _dump(record))
     return outcomes
 
 

@@ -117,7 +117,9 @@ def write_text(path: Path, text: str) -> None:
 
 def read_key(folder: Path) -> str | None:
     try:
-        data = yaml.safe_load((folder / RUN_FILE).read_text(encoding="utf-8"))
+        # cdoc's own file, read with libyaml where PyYAML has it (4x faster)
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        data = yaml.load((folder / RUN_FILE).read_text(encoding="utf-8"), Loader=loader)  # noqa: S506
     except (OSError, yaml.YAMLError, ValueError):
         return None
     return data.get("key") if isinstance(data, dict) else None

@@ -364,15 +364,28 @@ class Transcription:
         once is given up, not pursued (built when first needed)."""
         if getattr(self, "_polish_solver", None) is None:
             options = {**self._warm_options, "ipopt.max_iter": POLISH_ITERATIONS}
-            self._polish_solver = cs.nlpsol("cdoc_polish", "ipopt", self._nlp, options)
+            self._polish_solver = self._another_solver("cdoc_polish", options)
         return self._polish_solver
 
     @property
     def warm_solver(self):
         """The same NLP with IPOPT's warm-start options (built once, when first needed)."""
         if self._warm_solver is None:
-            self._warm_solver = cs.nlpsol("cdoc_warm", "ipopt", self._nlp, self._warm_options)
+            self._warm_solver = self._another_solver("cdoc_warm", self._warm_options)
         return self._warm_solver
+
+    def _another_solver(self, name: str, options: dict):
+        """An IPOPT solver of this NLP with other options, given the first solver's
+        derivative functions instead of generating them again (a third of the build on
+        Zermelo; the same iterates to the bit). Where the first has none to give (a
+        quasi-Newton Hessian, say), they are generated."""
+        try:
+            shared = {option: self.solver.get_function(function) for option, function in
+                      (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"),
+                       ("grad_f", "nlp_grad_f"))}
+        except RuntimeError:
+            shared = {}
+        return cs.nlpsol(name, "ipopt", self._nlp, {**options, **shared})
 
     def _bounds(self) -> None:
         problem, mesh = self.problem, self.mesh
