@@ -10,13 +10,16 @@
 
 Every result holds pandas DataFrames with the columns of the CSV files (README, Outputs;
 docs/problem-format.md) and the solved alphas (`solutions`). Nothing is written unless
-asked (`save_figures`); the command line writes results folders with the same numbers.
-Bad input raises `cdoc_cli.InputError` naming the source and the YAML path.
+asked (`save_figures`). The commands are here too, writing results folders as the
+command line does (it calls nothing else): `Problem.run` (sweep, montecarlo),
+`run_check`, `run_compare`, `run_frontier`, and `load_batch` with `run_batch`, `diff`,
+`schema`. Bad input raises `cdoc_cli.InputError` naming the source and the YAML path.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -49,12 +52,23 @@ def load(source: str | Path | dict, **overrides) -> Problem:
 
 @dataclass
 class SweepResult:
-    """Solved alphas: `table` (sweep.csv) and `trajectories` (trajectory.csv)."""
+    """Solved alphas: `table` (sweep.csv) and `trajectories` (trajectory.csv), each a
+    DataFrame made when first asked for."""
 
     problem: Problem
     solutions: list
-    table: object  # pandas DataFrame
-    trajectories: object
+
+    @cached_property
+    def table(self):
+        from .tables import sweep_frame
+
+        return sweep_frame(self.problem.study, self.solutions).to_frame()
+
+    @cached_property
+    def trajectories(self):
+        from .tables import trajectory_frame
+
+        return trajectory_frame(self.problem.study, self.solutions).to_frame()
 
     @property
     def solved(self) -> bool:
@@ -268,8 +282,6 @@ class Problem:
     def sweep(self, alphas=None, warm: bool = True) -> SweepResult:
         """Every alpha (default: the file's) in increasing order, each started from the
         previous solution (`warm=False`: each from the file's guess)."""
-        from .tables import sweep_frame, trajectory_frame
-
         alphas = self.spec.alphas if alphas is None else [float(a) for a in alphas]
         if any(not np.isfinite(a) or a < 0 for a in alphas):
             raise InputError(self.source, "desensitize.alpha", "alphas must be finite and "
@@ -277,8 +289,7 @@ class Problem:
         study = self.study
         solutions = study.sweep(alphas) if warm else \
             [study.solve(alpha) for alpha in sorted(set(alphas))]
-        return SweepResult(self, solutions, sweep_frame(study, solutions).to_frame(),
-                           trajectory_frame(study, solutions).to_frame())
+        return SweepResult(self, solutions)
 
     def montecarlo(self, sweep: SweepResult | None = None, samples: int | None = None,
                    seed: int | None = None, jobs: int = 1,
