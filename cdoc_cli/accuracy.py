@@ -69,7 +69,7 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
     errors = np.zeros(mesh.segments)
     worst = np.zeros(mesh.segments, dtype=int)
     dynamics = augmented.dynamics_function()
-    for degree in np.unique(mesh.degrees):
+    for degree in sorted(set(mesh.degrees.tolist())):  # np.unique imports numpy.ma: 6 ms
         segments = np.flatnonzero(mesh.degrees == degree)
         basis = segment_basis(int(degree))
         r, I = integration_matrix(int(degree) + 1)

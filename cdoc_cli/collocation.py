@@ -265,7 +265,7 @@ class Mesh:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((rows, t.size))
         index = self.segment_of(t)
-        for k in np.unique(index):
+        for k in sorted(set(index.tolist())):  # not np.unique, which imports numpy.ma
             mask = index == k
             s = (t[mask] - self.boundaries[k]) / self.h[k]
             out[:, mask] = coefficients(k) @ basis(k, s).T
