@@ -82,6 +82,19 @@ def solve_ratio(name: str, repeats: int) -> tuple[float, float, float]:
     return t_ours / t_base, t_ours, t_base
 
 
+def nlp_functions_share(name: str) -> float:
+    """The fraction of one solve that IPOPT spends in the NLP's functions (objective,
+    constraints and their derivatives, CasADi's timing statistics), the median of 3:
+    all that compiling those functions could speed up."""
+    ours = problem(name)
+    ours.solve_nlp(0.0)
+    shares = []
+    for _ in range(3):
+        solution = ours.solve_nlp(0.0)
+        shares.append(solution.functions_s / solution.solve_s)
+    return statistics.median(shares)
+
+
 def warm_speedup(name: str, repeats: int) -> tuple[float, float, float]:
     """The continuation against the same alphas solved cold, each with the same error
     estimate, refinement and replay check (sweep(warm=False))."""
@@ -263,6 +276,11 @@ def main() -> None:
         ratio, ours, base = solve_ratio(name, repeats if name != "quadrotor" else 1)
         add(f"solve_ratio_{name}", ratio, "cdoc/baseline", "<= 1.1", ratio <= 1.1,
             f"{ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms")
+    for name in ["zermelo", "quadrotor"]:
+        share = nlp_functions_share(name)
+        add(f"nlp_functions_share_{name}", share, "of a solve", "(shown)", True,
+            f"IPOPT's own linear algebra is the rest: a compiled NLP could make a solve at "
+            f"most {1 / (1 - share):.2f}x faster")
     for name in ["zermelo", "lqr_a_stable"]:
         ratio, warm, cold = warm_speedup(name, 2 * repeats + 1)
         add(f"warm_sweep_speedup_{name}", ratio, "cold/warm", ">= 2", ratio >= 2,

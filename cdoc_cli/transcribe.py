@@ -120,6 +120,7 @@ class Solution:
     iterations: int
     solve_s: float
     n: int = 0  # the original states are the first n rows of Z
+    functions_s: float = float("nan")  # of solve_s, the time IPOPT spent in the NLP's functions
     nlp_mesh: Mesh | None = None  # the NLP's reference mesh, where it is not `mesh`
     mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # dJ/dp at p0, set once
     error_estimate: float = float("nan")  # largest relative state error (accuracy.py)
@@ -486,6 +487,8 @@ class Transcription:
         return Solution(alpha=float(alpha), status=status, mesh=mesh, Z=Z, U=U, J=cost,
                         J_s=objective, sensitivity=sensitivity,
                         iterations=int(stats.get("iter_count", 0)), solve_s=elapsed,
+                        functions_s=sum(value for key, value in stats.items()
+                                        if key.startswith("t_wall_nlp_")),
                         n=self.problem.n, return_status=return_status, message=message,
                         nlp_mesh=self.mesh if self.free_time else None,
                         # CasADi DMs, handed back to IPOPT as they are by the next solve

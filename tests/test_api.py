@@ -142,6 +142,7 @@ def test_a_problem_with_other_alphas_and_on_another_mesh():
     # one IPOPT solve on the file's mesh: no refinement, IPOPT's status
     nlp = one.solve_nlp(100.0)
     assert nlp.mesh == one.mesh and nlp.J == pytest.approx(solved.J, rel=1e-6)
+    assert 0 < nlp.functions_s < nlp.solve_s  # IPOPT's time in the NLP's functions
     assert problem.parameters == ["p"] and problem.has_costates and not problem.free_time
 
 
