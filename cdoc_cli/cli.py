@@ -101,20 +101,29 @@ class _RichReporter:
             task = bar.add_task(description, total=total)
             yield lambda advance=1: bar.advance(task, advance)
 
-    @staticmethod
-    def _logged(description: str, total: int):
-        """What the bar would end as, in one line: done/total and the elapsed time."""
+    LOG_EVERY = 30.0  # seconds between the lines of a long step in a log
+
+    @classmethod
+    def _logged(cls, description: str, total: int):
+        """The bar as lines: done/total and the elapsed time when the step ends, and
+        every LOG_EVERY seconds while it runs."""
         import time
 
-        done, start = [0], time.perf_counter()
+        done, start, shown = [0], time.perf_counter(), [time.perf_counter()]
+
+        def line() -> None:
+            typer.echo(f"{description}: {done[0]}/{total} in "
+                       f"{time.perf_counter() - start:.1f} s", err=True)
 
         def advance(units=1):
             done[0] += units
+            if time.perf_counter() - shown[0] >= cls.LOG_EVERY:
+                shown[0] = time.perf_counter()
+                line()
         try:
             yield advance
         finally:
-            typer.echo(f"{description}: {done[0]}/{total} in "
-                       f"{time.perf_counter() - start:.1f} s", err=True)
+            line()
 
     def note(self, message: str) -> None:
         typer.echo(message, err=True)

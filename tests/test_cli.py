@@ -112,3 +112,21 @@ def test_shell_completion_is_on():
     result = subprocess.run([sys.executable, "-c", "from cdoc_cli.cli import main; main()"],
                             env=env, capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.split() == ["sweep"], result
+
+
+def test_progress_in_a_log_is_lines(capsys, monkeypatch):
+    """Off a terminal (here: pytest's captured stderr) progress is plain lines: one when
+    the step ends, and one every LOG_EVERY seconds while it runs."""
+    from cdoc_cli.cli import _RichReporter
+
+    reporter = _RichReporter()
+    with reporter.progress("zermelo: solving 3 alpha", 3) as advance:
+        advance(1)
+        advance(2)
+    assert capsys.readouterr().err.splitlines() == ["zermelo: solving 3 alpha: 3/3 in 0.0 s"]
+    monkeypatch.setattr(_RichReporter, "LOG_EVERY", 0.0)
+    with reporter.progress("step", 2) as advance:
+        advance(1)
+        advance(1)
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split(" in ")[0] for line in lines] == ["step: 1/2", "step: 2/2", "step: 2/2"]
