@@ -130,3 +130,25 @@ def test_progress_in_a_log_is_lines(capsys, monkeypatch):
         advance(1)
     lines = capsys.readouterr().err.splitlines()
     assert [line.split(" in ")[0] for line in lines] == ["step: 1/2", "step: 2/2", "step: 2/2"]
+
+
+SOLVE_IMPORTS = """
+import sys
+from cdoc_cli.cli import main
+sys.argv = ["cdoc", "solve", {problem!r}, "--out", {out!r}]
+try:
+    main()
+except SystemExit as done:
+    assert done.code == 0, done.code
+print(sorted({{name.split(".")[0] for name in sys.modules}} & {{"rich", "pandas", "scipy",
+       "matplotlib", "joblib"}}))
+"""
+
+
+def test_a_solve_in_a_log_imports_none_of_the_heavy_modules(tmp_path):
+    """`cdoc solve` off a terminal needs neither the tables' pandas, the replays' scipy,
+    the figures' matplotlib, the workers' joblib nor rich's bars (start-up, issue 13)."""
+    script = SOLVE_IMPORTS.format(problem=str(ZERMELO), out=str(tmp_path / "o"))
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
