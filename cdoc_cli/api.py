@@ -317,6 +317,7 @@ class Problem:
         replayed cost-to-go at `times` times in [t0, tf)."""
         from .verify import check_table
 
+        self._check_costates()
         sweep = sweep if sweep is not None else self.sweep()
         return CheckResult(check_table(self.study, sweep.solutions, times, tolerance),
                            tolerance)
@@ -342,6 +343,7 @@ class Problem:
         """`cdoc check`: the sweep's folder, and check.csv in it."""
         from .runs import run_check
 
+        self._check_costates()
         frame, outcome = run_check(self.spec, times, tolerance,
                                    _run_options(out, {"plots": False, **options}),
                                    progress or Reporter(), self.source, self.study)
@@ -368,6 +370,11 @@ class Problem:
         frame, _, root = run_frontier(self.spec, bound, points, _run_options(out, options),
                                       progress or Reporter(), self.source, self.study)
         return Frontier(frame, root)
+
+    def _check_costates(self) -> None:
+        if not self.has_costates:
+            raise InputError(self.source, "desensitize.method", "cdoc check verifies "
+                             f"co-states; method {self.method} carries none")
 
     @classmethod
     def _built(cls, study, source: str) -> Problem:

@@ -385,9 +385,6 @@ def check(problem: Path = ProblemArg,
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
                    tolerance=_tolerance(tolerance), refine=refine)
-    if not loaded.has_costates:
-        raise InputError(str(problem), "desensitize.method", "cdoc check verifies co-states; "
-                         f"method {loaded.method} carries none")
     reporter = _RichReporter()
     result, run = loaded.run_check(out, times=times, tolerance=tol, progress=reporter,
                                    **_options(force=force, plots=False,

@@ -79,7 +79,7 @@ class FastReplayer:
 
         What is compiled is the same replay as an MX graph of calls of the segment
         functions, not the inlined SX graph: the C then holds each distinct segment once
-        (65 kB for the 100-segment quadrotor, against 20 MB inlined), compiles in a
+        (100 kB for the 100-segment quadrotor, against 20 MB inlined), compiles in a
         fraction of a second and stays in the instruction cache (4x the interpreted
         replay there, against 1.8x inlined). The operations, and so the bits, are the
         same."""

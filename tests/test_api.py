@@ -180,3 +180,19 @@ def test_a_run_writes_the_command_lines_folder_and_diff_sees_a_change(tmp_path):
     with pytest.raises(TypeError, match="unknown run options: plot "):
         problem.run(tmp_path / "b", plot=False)
     assert cdoc.methods() == ["costate", "sensitivity-matrix", "sensitivity-function"]
+
+
+def test_check_refuses_a_method_without_costates(cli, tmp_path):
+    import cdoc_cli as cdoc
+    from cdoc_cli.yamlfile import read_yaml
+
+    data = read_yaml(ROOT / "problems" / "lqr_b.yaml")
+    data["desensitize"]["method"] = "sensitivity-matrix"
+    problem = cdoc.load(data, segments=10, alpha=[0])
+    with pytest.raises(cdoc.InputError, match="desensitize.method: cdoc check verifies "
+                       "co-states; method sensitivity-matrix carries none"):
+        problem.check()
+    file = tmp_path / "matrix.yaml"
+    file.write_text(__import__("yaml").safe_dump(data))
+    code, _, err = cli("check", file, "--out", tmp_path / "o")
+    assert code == 2 and "carries none" in err and not (tmp_path / "o").exists()

@@ -28,7 +28,7 @@ def replay(spec, solution, draws, folder):
 
 
 @needs_compiler
-@pytest.mark.parametrize("name", ["zermelo", "lqr_b"])
+@pytest.mark.parametrize("name", ["zermelo", "lqr_b", "rocket_min_time"])
 def test_compiled_replay_gives_the_interpreted_numbers(name, tmp_path):
     spec, solution, draws = setup(name, "always")
     interpreted = replay(spec, solution, draws, None)
