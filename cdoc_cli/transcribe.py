@@ -566,15 +566,25 @@ class Transcription:
         if violation.size and violation.max() > 10 * self.solver_options.tol:
             index = int(np.argmax(violation))
             label, t = self.constraint_labels[index]
-            hints.append(f"largest violation {violation[index]:.3g}: {label} at t = {t:.4g}")
+            hints.append(f"largest violation {violation[index]:.3g}: {label} at t = "
+                         f"{self._time_at(t, w):.4g}")
         magnitude = np.abs(w)
         magnitude[~np.isfinite(w)] = np.inf
         if magnitude.size and magnitude.max() > 1e6:
             index = int(np.argmax(magnitude))
             name, t = self.variable_labels[index]
-            hints.append(f"{name} reaches {w[index]:.3g} at t = {t:.4g}: check the scaling, "
-                         "bounds and guess")
+            hints.append(f"{name} reaches {w[index]:.3g} at t = {self._time_at(t, w):.4g}: "
+                         "check the scaling, bounds and guess")
         return "; ".join(hints)
+
+    def _time_at(self, t: float, w: np.ndarray) -> float:
+        """The time of the iterate w at reference-mesh time t: t itself on a fixed final
+        time; stretched onto [t0, T] with a free one (T the last entry of w)."""
+        T = w[-1] if self.free_time else None
+        if T is None or not np.isfinite(T):
+            return t
+        t0 = self.mesh.t0
+        return t0 + (t - t0) * (T - t0) / (self.mesh.tf - t0)
 
     def check_guess(self) -> tuple[str, str] | None:
         """(YAML path, message) of the first expression that is not finite at the guess."""

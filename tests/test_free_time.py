@@ -249,3 +249,23 @@ def test_a_solved_path_that_reaches_its_stop_early_is_not_solved():
 
     fake = SimpleNamespace(mesh=mesh, states_at=overshooting)
     assert "reaches the stop before tf" in early_stop(study.problem, fake)
+
+
+def test_a_failed_solve_names_times_on_its_own_horizon():
+    """diagnose reports where a free-time iterate is wrong in its own time, the reference
+    mesh stretched onto [t0, T], not on the reference mesh [t0, guess]."""
+    import re
+
+    transcription = example("rocket_min_time").transcription
+    w = transcription.initial_guess().copy()
+    t0, guess = transcription.mesh.t0, transcription.mesh.tf
+    w[-1] = t0 + 2 * (guess - t0)  # the guess on a horizon twice as long
+    par = np.concatenate([[0.0], transcription.problem.p0])
+    g = np.asarray(transcription._constraint_function(w, par)).ravel()
+    worst = int(np.argmax(np.maximum(np.maximum(transcription.lbg - g, g - transcription.ubg),
+                                     0.0)))
+    t_reference = transcription.constraint_labels[worst][1]
+    message = transcription.diagnose(w, par)
+    shown = float(re.search(r"at t = ([-0-9.e+]+)", message).group(1))
+    assert shown == pytest.approx(t0 + 2 * (t_reference - t0), rel=1e-3)
+    assert t_reference != pytest.approx(t0, abs=1e-9)  # a time that the stretch moves
