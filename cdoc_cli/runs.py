@@ -293,7 +293,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
     """run.yaml: everything needed to reproduce the results beside it."""
     from .compiled import compiler
 
-    replays = {float(alpha): how or "adaptive" for alpha, how in (replay or {}).items()}
+    replays = {float(alpha): how for alpha, how in (replay or {}).items()}
 
     record = {
         "key": folder.key,

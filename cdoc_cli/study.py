@@ -274,6 +274,7 @@ def _problem(spec_json: str) -> Problem:
 
 # "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
 DRAW_OK, DRAW_NAN, DRAW_DIVERGED, DRAW_NO_STOP = "ok", "nan_cost", "diverged", "no_stop"
+ADAPTIVE = "adaptive"  # how a replay went where the fast one does not converge
 
 
 def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
@@ -299,7 +300,7 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     and the draws, never on the worker that computes it; a draw that fails is marked, not
     raised. `parent`, for a local worker process, is the pid whose death ends it. With
     `compiled_in` (a folder) the fast replay is compiled there when solver.compile asks.
-    Returns (J, x_final, J at p0, how it replayed (FastReplayer.label, or None for the
+    Returns (J, x_final, J at p0, how it replayed (FastReplayer.label, or ADAPTIVE for the
     adaptive replay), draw status, the final time of each draw: its stop time, or the
     solved tf without a stop, and why a wanted compile did not happen, or "").
     """
@@ -334,7 +335,7 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     status = draw_status(J, x_final, failed, no_stop)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
-    return (J, x_final, float(nominal[0]), None if fast is None else fast.label,
+    return (J, x_final, float(nominal[0]), ADAPTIVE if fast is None else fast.label,
             status, t_final, why)
 
 
@@ -376,7 +377,7 @@ class MonteCarlo:
     J: dict[float, np.ndarray]  # alpha -> (S,)
     x_final: dict[float, np.ndarray]  # alpha -> (n, S)
     J_replay_nominal: dict[float, float]
-    replay: dict[float, str | None]  # alpha -> FastReplayer.label (None: the adaptive replay)
+    replay: dict[float, str]  # alpha -> FastReplayer.label, or ADAPTIVE
     status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged, no_stop
     t_final: dict[float, np.ndarray]  # alpha -> (S,) where each replay ended
     notes: list[str] = field(default_factory=list)  # why a wanted compile did not happen

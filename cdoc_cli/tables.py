@@ -180,8 +180,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             mu0 = solution.mu0
             row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
-            how = result.replay.get(solution.alpha)
-            row["replay"] = "adaptive" if how is None else how
+            row["replay"] = result.replay.get(solution.alpha)
         row["status"] = solution.status
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",

@@ -57,6 +57,6 @@ def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     assert solutions[0].converged  # inaccurate (a stiff co-state): replayed all the same
     draws = draw_parameters(spec, 8, 0)
     result = montecarlo(s, solutions, draws)
-    assert result.replay[0.0] is None  # explicit steps cannot reach 1e-10 here
+    assert result.replay[0.0] == "adaptive"  # explicit steps cannot reach 1e-10 here
     reference = Replayer(s.problem).run(solutions[0].control, draws).J
     assert result.J[0.0] == pytest.approx(reference, rel=1e-12)
