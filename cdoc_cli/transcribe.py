@@ -21,7 +21,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as cs
 import numpy as np
@@ -533,7 +533,7 @@ class Transcription:
             warm = {"x": solution.warm["x"],
                     "lam_x": np.where(keep_x, np.asarray(solution.warm["lam_x"]).ravel(), 0.0),
                     "lam_g": np.where(keep_g, np.asarray(solution.warm["lam_g"]).ravel(), 0.0)}
-            start = Solution(**{**solution.__dict__, "warm": warm})
+            start = replace(solution, warm=warm)
             polished = self.solve(solution.alpha, warm=start, bounds=bounds, polish=True)
             if polished.status != "solved":
                 return solution
