@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -33,8 +34,8 @@ __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "Diff", "Frontie
            "diff", "load", "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
 
 # What Problem.run and the other runs take besides the folder, with their defaults.
-RUN_OPTIONS = {"jobs": 1, "force": False, "plots": True, "scheduler": None,
-               "mesh_check": False, "allow_other_files": False}
+RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "scheduler": None,
+                                "mesh_check": False, "allow_other_files": False})
 
 
 def load(source: str | Path | dict, **overrides) -> Problem:
