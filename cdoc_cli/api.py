@@ -250,12 +250,8 @@ class Problem:
 
     def only(self, alphas) -> Problem:
         """The same problem with other alphas (a new Problem, built again on first use)."""
-        values = [float(a) for a in alphas]
-        if any(not np.isfinite(a) or a < 0 for a in values):
-            raise InputError(self.source, "desensitize.alpha", "alphas must be finite and "
-                             ">= 0")
-        return Problem(resolve(self.spec, Overrides(alpha=values), self.source), self.source,
-                       self._mesh)
+        return Problem(resolve(self.spec, Overrides(alpha=self._checked(alphas)),
+                               self.source), self.source, self._mesh)
 
     def on_mesh(self, mesh) -> Problem:
         """The same problem started on `mesh` (a solution's `mesh`, say) instead of the
@@ -283,10 +279,7 @@ class Problem:
     def sweep(self, alphas=None, warm: bool = True) -> SweepResult:
         """Every alpha (default: the file's) in increasing order, each started from the
         previous solution (`warm=False`: each from the file's guess)."""
-        alphas = self.spec.alphas if alphas is None else [float(a) for a in alphas]
-        if any(not np.isfinite(a) or a < 0 for a in alphas):
-            raise InputError(self.source, "desensitize.alpha", "alphas must be finite and "
-                             ">= 0")
+        alphas = self.spec.alphas if alphas is None else self._checked(alphas)
         study = self.study
         solutions = study.sweep(alphas) if warm else \
             [study.solve(alpha) for alpha in sorted(set(alphas))]
@@ -371,6 +364,13 @@ class Problem:
         frame, _, root = run_frontier(self.spec, bound, points, _run_options(out, options),
                                       progress or Reporter(), self.source, self.study)
         return Frontier(frame, root)
+
+    def _checked(self, alphas) -> list[float]:
+        values = [float(a) for a in alphas]
+        if not values or any(not np.isfinite(a) or a < 0 for a in values):
+            raise InputError(self.source, "desensitize.alpha", "give at least one alpha, each "
+                             "finite and >= 0")
+        return values
 
     def _check_costates(self) -> None:
         if not self.has_costates:

@@ -133,8 +133,11 @@ def test_a_problem_with_other_alphas_and_on_another_mesh():
     problem = cdoc.load(ROOT / "problems" / "zermelo.yaml", segments=10)
     one = problem.only([100.0])
     assert one.alphas == [100.0] and problem.alphas != [100.0]
+    for wrong in ([-1.0], [], [float("nan")]):
+        with pytest.raises(cdoc.InputError, match="desensitize.alpha: give at least one"):
+            problem.only(wrong)
     with pytest.raises(cdoc.InputError, match="desensitize.alpha"):
-        problem.only([-1.0])
+        problem.sweep([float("inf")])
     solved = one.solve().solutions[0]
     again = one.on_mesh(solved.mesh).solve().solutions[0]
     assert again.mesh == solved.mesh
