@@ -222,7 +222,7 @@ class Problem:
         """The method carries co-states (C-DOC), so mu(t0) is dJ/dp and `check` applies."""
         from .desensitize import METHODS
 
-        return METHODS[self.method].dJ_dp == "costates"
+        return METHODS[self.method].has_costates
 
     @property
     def tolerance(self) -> float:

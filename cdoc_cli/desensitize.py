@@ -80,7 +80,7 @@ class Desensitized:
 
     @property
     def has_costates(self) -> bool:
-        return METHODS[self.method].dJ_dp == "costates"
+        return METHODS[self.method].has_costates
 
     def dynamics_function(self) -> cs.Function:
         """(z, u, p, t) -> (z', L, penalty) at one time point."""
@@ -192,6 +192,11 @@ class Method:
     title: str  # what its added equations are, for `show`
     dJ_dp: str  # "costates": mu(t0); "replay": central difference of the replayed cost
     free_time: bool = False  # takes a free final time (time.final as a mapping)
+
+    @property
+    def has_costates(self) -> bool:
+        """mu(t0) is dJ/dp (C-DOC), and `cdoc check` applies."""
+        return self.dJ_dp == "costates"
 
 
 @dataclass(frozen=True)

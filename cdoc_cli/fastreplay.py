@@ -90,8 +90,7 @@ class FastReplayer:
             if function is not None:
                 self._inlined = function
         else:
-            calls = _SteppedReplay(self.problem, self.mesh, self.substeps, cs.MX).function
-            function, why = compiled(calls, folder, max_source)
+            function, why = compiled(self.stepped.graph(cs.MX), folder, max_source)
             if function is not None:
                 self.stepped.function = function
         self.compiled = function is not None
@@ -153,9 +152,8 @@ def _build(problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX) -> cs.Fu
 class _SteppedReplay:
     """The fixed-step replay with a stopping condition (see the module's docstring)."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX):
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
-        n, m, l = problem.n, problem.m, problem.l
         self.rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
                                [cs.vertcat(problem.f, problem.running)])
         width = float(mesh.h[-1])
@@ -168,7 +166,17 @@ class _SteppedReplay:
         fractions = np.arange(substeps) / substeps
         self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
                                                     for _, start, w, _ in self.pieces])
-        U = symbolic.sym("U", m, mesh.collocation_count)
+        self.function = self.graph(cs.SX)
+        self.stop = problem.stop_function()
+        self.phi = problem.terminal_function_of_time()
+        self._partials: dict[int, cs.Function] = {}
+
+    def graph(self, symbolic) -> cs.Function:
+        """(U, P, x0) -> the state at every substep boundary. On SX symbols the pieces'
+        step functions are inlined (fastest interpreted); on MX they stay calls (compact
+        C, what FastReplayer.compile compiles)."""
+        n, m, l = self.problem.n, self.problem.m, self.problem.l
+        U = symbolic.sym("U", m, self.mesh.collocation_count)
         P, x0 = symbolic.sym("P", l), symbolic.sym("x0", n)
         y, boundaries = cs.vertcat(x0, 0.0), [cs.vertcat(x0, 0.0)]
         steps: dict[tuple, cs.Function] = {}
@@ -178,13 +186,9 @@ class _SteppedReplay:
                 steps[key] = self._steps_function(degree, w)
             values = U[:, first:first + degree]
             states = steps[key](y, values, P, start)
-            boundaries += [states[:, j] for j in range(substeps)]
+            boundaries += [states[:, j] for j in range(self.substeps)]
             y = states[:, -1]
-        self.function = cs.Function("stepped_replay", [cs.vec(U), P, x0],
-                                    [cs.horzcat(*boundaries)])
-        self.stop = problem.stop_function()
-        self.phi = problem.terminal_function_of_time()
-        self._partials: dict[int, cs.Function] = {}
+        return cs.Function("stepped_replay", [cs.vec(U), P, x0], [cs.horzcat(*boundaries)])
 
     def _f(self, degree: int, Uk, P, start, width):
         radau = segment_basis(degree).radau  # degree 1 (the hold of u(tf)): [1], a constant

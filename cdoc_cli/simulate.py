@@ -170,18 +170,18 @@ class Replayer:
         if k is None:
             held = control(np.array([control.tf]))[:, :1]
 
-            def rate(t, flat):
-                state = flat.reshape(shape)
-                xdot, running = ode(state[:-1], held, P, t)
-                return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
-            return rate
-        values, _, start, width = control.segment(k)
-        basis = control.mesh.basis(k)
+            def u_at(t):
+                return held
+        else:
+            values, _, start, width = control.segment(k)
+            basis = control.mesh.basis(k)
+
+            def u_at(t):
+                return values @ basis.control_at(np.array([(t - start) / width]))[0]
 
         def rate(t, flat):
             state = flat.reshape(shape)
-            u = values @ basis.control_at(np.array([(t - start) / width]))[0]
-            xdot, running = ode(state[:-1], u, P, t)
+            xdot, running = ode(state[:-1], u_at(t), P, t)
             return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
         return rate
 

@@ -114,7 +114,7 @@ class Study:
         """dJ/dp at p0, as the method obtains it: mu(t0) for C-DOC; for the methods without
         co-states the central difference of the adaptive replay (step 1e-5 max(1, |p|))."""
         problem = self.problem
-        if self.method.dJ_dp == "costates":
+        if self.method.has_costates:
             return solution.Z[2 * problem.n:, 0].copy()
         p0 = problem.p0
         if not solution.converged:
