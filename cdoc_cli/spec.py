@@ -299,8 +299,9 @@ class SolverSpec(_Strict):
     ipopt: dict[str, IpoptValue] = Field(default_factory=dict)
     """Numerical IPOPT options from an allow-list (docs/problem-format.md; extension)."""
     compile: Literal["auto", "always", "never"] = "auto"
-    """Compile the Monte-Carlo replay to C with the system's compiler: auto does it for
-    20,000 draws or more per alpha, always whenever a compiler exists, never not at all;
+    """Compile the Monte-Carlo replay to C with the system's compiler: auto does it when a
+    worker's replay is large enough to pay for the compile (draws x collocation points x
+    substeps of at least 1,000,000), always whenever a compiler exists, never not at all;
     without a compiler the interpreted replay runs, with a note (extension)."""
 
     @field_validator("tol")
