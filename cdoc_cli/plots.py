@@ -173,8 +173,9 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.bar(positions, summary["J_nominal"], width=0.5, color="0.75",
            label="nominal cost (p = p0)")
-    below = summary["J_mean"] - summary["J_min"]
-    above = summary["J_max"] - summary["J_mean"]
+    # Clipped at 0: when every draw gives the same J, the mean can round past min or max.
+    below = (summary["J_mean"] - summary["J_min"]).clip(lower=0.0)
+    above = (summary["J_max"] - summary["J_mean"]).clip(lower=0.0)
     for position, alpha, mean, low, high in zip(positions, alphas, summary["J_mean"], below,
                                                 above):
         ax.errorbar(position, mean, yerr=[[low], [high]], fmt="o", capsize=6,

@@ -251,7 +251,7 @@ class Replayer:
             intervals += [(None, mesh.tf + i * width, mesh.tf + (i + 1) * width)
                           for i in range(count)]
         for k, a, b in intervals:
-            grid = a + (b - a) * np.arange(1, per_segment + 1) / per_segment
+            grid = _fine(a, b, per_segment)
             path = self._segment(y, control, k, a, b, P, grid)
             pieces.append(path[:-1])
             times.append(grid)
@@ -265,8 +265,7 @@ class Replayer:
     def grid(control: ControlSignal, per_segment: int = 10) -> np.ndarray:
         """The times `trajectories` returns: t0, then `per_segment` a segment up to its end."""
         mesh = control.mesh
-        steps = np.arange(1, per_segment + 1) / per_segment
-        return np.concatenate([[mesh.t0]] + [a + (b - a) * steps for a, b in
+        return np.concatenate([[mesh.t0]] + [_fine(a, b, per_segment) for a, b in
                                              zip(mesh.boundaries[:-1], mesh.boundaries[1:])])
 
     def _columns(self, P) -> np.ndarray:
@@ -290,6 +289,14 @@ class Replayer:
             where = "past tf" if k is None else f"on segment {k}"
             raise FloatingPointError(f"replay failed {where}: {result.message}")
         return result.y.reshape(*shape, -1)
+
+
+def _fine(a: float, b: float, count: int) -> np.ndarray:
+    """`count` equal steps from a to b, after a, ending on b exactly (a + (b - a) * k / k may
+    round past b, which solve_ivp refuses as outside its span)."""
+    grid = a + (b - a) * np.arange(1, count + 1) / count
+    grid[-1] = b
+    return grid
 
 
 class CompiledReplay:

@@ -118,3 +118,18 @@ def test_every_registered_method_builds_what_its_entry_says(name):
     n, l = s.problem.n, s.problem.l
     assert s.transcription.nz == n + METHODS[name].extra_states(n, l)
     assert s.augmented.has_costates == (METHODS[name].dJ_dp == "costates")
+
+
+def test_the_fine_grid_ends_on_each_breakpoint_exactly(zermelo_on_mixed):
+    # a + (b - a) * 10 / 10 rounds past b for these two (found by search); solve_ivp refuses a
+    # t_eval outside its span, which broke montecarlo_trajectories.png on a free-time run.
+    a, b = 0.033585575305464355, 0.8574042765875693
+    assert a + (b - a) * 10 / 10 > b
+    s, solutions = zermelo_on_mixed
+    control = solutions[0].control
+    mesh = Mesh([a, b], [control.mesh.degrees[0]])
+    moved = ControlSignal(mesh, control.values[:, :mesh.collocation_count])
+    replayer = Replayer(s.problem)
+    t, x = replayer.trajectories(moved, s.problem.p0[:, None], per_segment=10)
+    assert t[-1] == b and np.array_equal(t, Replayer.grid(moved))
+    assert np.all(np.isfinite(x))

@@ -116,3 +116,20 @@ def test_any_integer_seed_is_a_seed(cli, tmp_path):
         assert code == 0, err
     assert (tmp_path / "a" / "montecarlo.csv").read_bytes() == \
         (tmp_path / "b" / "montecarlo.csv").read_bytes()
+
+
+def test_the_cost_figure_takes_a_mean_that_rounds_past_every_draw(tmp_path):
+    # When J does not depend on p (the moon lander's fuel at a fixed tf), every draw gives
+    # the same J, and their mean can come out 1e-17 beyond them: a min-max bar below zero,
+    # which matplotlib refused, losing the figures of a finished run.
+    from cdoc_cli.plots import _plot_cost
+
+    J = -0.0561261761870834
+    summary = pd.DataFrame({"alpha": [0.0, 1.0], "J_nominal": [J, J],
+                            "J_mean": [J + 7e-18, J - 7e-18], "J_std": [7e-18, 7e-18],
+                            "J_min": [J, J], "J_max": [J, J]})
+    written = _plot_cost(lambda name: tmp_path / name, "moon lander", summary, {})
+    assert [path.name for path in written] == ["cost.png", "tradeoff.png"]
+    for path in written:
+        with Image.open(path) as image:
+            image.verify()
