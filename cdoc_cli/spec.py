@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import casadi as cs
+import numpy as np
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -243,7 +244,8 @@ DesensitizeSpec = create_model(
                   "(extension).")),
     weights=(dict[str, Expression],
              Field(default_factory=dict, description="w_q(t) per parameter, an expression "
-                   "in t and constants (0 for a parameter not named).")),
+                   "in t and constants, finite and >= 0 over the horizon (0 for a parameter "
+                   "not named).")),
     **{key.name: _method_key_field(key) for key in KEYS},
     alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000,
                                description="The weights alpha >= 0 of the sweep.")),
@@ -685,8 +687,9 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
         parse("time.stop", spec.time.stop, terminal,
               "the stopping condition may use states, parameters, constants and t")
     for name, text in spec.desensitize.weights.items():
-        parse(f"desensitize.weights.{name}", text, weights,
-                        "a weight may use t and constants only")
+        weight, _ = parse(f"desensitize.weights.{name}", text, weights,
+                          "a weight may use t and constants only")
+        _check_weight(spec, f"desensitize.weights.{name}", cs.SX(weight), weights, fail)
     for index, text in enumerate(spec.constraints.terminal):
         path = f"constraints.terminal[{index}]"
         try:
@@ -705,6 +708,24 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
             fail(path, str(error))
         parse(path, left, everything)
         parse(path, right, everything)
+
+
+def _check_weight(spec: ProblemSpec, path: str, weight: cs.SX, symbols, fail) -> None:
+    """w_q(t) finite and >= 0 at 1001 times over the horizon (to the replay limit when tf
+    is free): a negative weight rewards sensitivity, and J_s is then unbounded below."""
+    t = symbols["t"]
+    constants = [symbols[name] for name in spec.constants]
+    weight = cs.substitute([weight], constants, list(spec.constants.values()))[0]
+    time = spec.time
+    times = np.linspace(time.initial, time.replay_limit if time.free else time.final, 1001)
+    w = np.asarray(cs.Function("w", [t], [weight]).map(times.size)(times)).ravel()
+    good = np.isfinite(w) & (w >= 0)
+    if good.all():
+        return
+    worst = int(np.argmin(good))
+    at = f" at t = {times[worst]:.6g}" if cs.depends_on(weight, t) else ""
+    fail(path, f"a weight must be a finite number >= 0 (alpha * w * mu^2 is a penalty), "
+         f"got {w[worst]:.6g}{at}")
 
 
 # Fixed columns of the tables that also hold the declared names (sweep, trajectory,
