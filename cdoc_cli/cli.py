@@ -105,24 +105,32 @@ class _RichReporter:
 
     @classmethod
     def _logged(cls, description: str, total: int):
-        """The bar as lines: done/total and the elapsed time when the step ends, and
-        every LOG_EVERY seconds while it runs."""
+        """The bar as lines: done/total and the elapsed time every LOG_EVERY seconds while
+        the step runs (from a timer, so a single long solve shows too), and once at its
+        end."""
+        import threading
         import time
 
-        done, start, shown = [0], time.perf_counter(), [time.perf_counter()]
+        done, start, finished = [0], time.perf_counter(), threading.Event()
 
         def line() -> None:
             typer.echo(f"{description}: {done[0]}/{total} in "
                        f"{time.perf_counter() - start:.1f} s", err=True)
 
+        def tick() -> None:
+            while not finished.wait(cls.LOG_EVERY):
+                line()
+
         def advance(units=1):
             done[0] += units
-            if time.perf_counter() - shown[0] >= cls.LOG_EVERY:
-                shown[0] = time.perf_counter()
-                line()
+
+        ticker = threading.Thread(target=tick, name="cdoc-progress", daemon=True)
+        ticker.start()
         try:
             yield advance
         finally:
+            finished.set()
+            ticker.join()
             line()
 
     def note(self, message: str) -> None:

@@ -116,7 +116,10 @@ def test_shell_completion_is_on():
 
 def test_progress_in_a_log_is_lines(capsys, monkeypatch):
     """Off a terminal (here: pytest's captured stderr) progress is plain lines: one when
-    the step ends, and one every LOG_EVERY seconds while it runs."""
+    the step ends, and one every LOG_EVERY seconds while it runs, even while one long
+    solve advances nothing."""
+    import time
+
     from cdoc_cli.cli import _RichReporter
 
     reporter = _RichReporter()
@@ -124,12 +127,13 @@ def test_progress_in_a_log_is_lines(capsys, monkeypatch):
         advance(1)
         advance(2)
     assert capsys.readouterr().err.splitlines() == ["zermelo: solving 3 alpha: 3/3 in 0.0 s"]
-    monkeypatch.setattr(_RichReporter, "LOG_EVERY", 0.0)
+    monkeypatch.setattr(_RichReporter, "LOG_EVERY", 0.05)
     with reporter.progress("step", 2) as advance:
-        advance(1)
-        advance(1)
-    lines = capsys.readouterr().err.splitlines()
-    assert [line.split(" in ")[0] for line in lines] == ["step: 1/2", "step: 2/2", "step: 2/2"]
+        time.sleep(0.3)  # one long solve: about six lines while it runs
+        advance(2)
+    lines = [line.split(" in ")[0] for line in capsys.readouterr().err.splitlines()]
+    assert lines[-1] == "step: 2/2" and lines.count("step: 2/2") <= 2
+    assert 2 <= lines.count("step: 0/2") <= 7, lines
 
 
 SOLVE_IMPORTS = """
