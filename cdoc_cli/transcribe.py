@@ -621,7 +621,11 @@ class Transcription:
 
 POLISH_GAP = 1e-9  # relative distance beyond which a bound counts as not touched
 COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration) is none
-POLISH_ITERATIONS = 60  # a polish starts at the solution: more means it is not one
+# A polish starts at the solution: every one that converged on the problems of problems/,
+# problems/published/, tests/problems/ and benchmarks/ took at most 8 iterations, and one
+# that does not converge can cost seconds an iteration (the Goddard rocket: 60 iterations
+# in 12 s, for a solve of 0.6 s), so 20 iterations is where a polish is given up.
+POLISH_ITERATIONS = 20
 
 
 def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
