@@ -1,5 +1,5 @@
 """The README's table of published problems: each solved from its file (no mesh) with
-refinement to 1e-8, beside the uniform degree-4 mesh a user would need for the same J.
+refinement to 1e-8 (or the looser tolerance tests/test_published.py gives it), beside the uniform degree-4 mesh a user would need for the same J.
 
     python benchmarks/published.py
 
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from test_published import PUBLISHED, REFERENCES  # noqa: E402
+from test_published import PUBLISHED, REFERENCES, tolerances  # noqa: E402
 
 import cdoc_cli as cdoc  # noqa: E402
 
@@ -38,18 +38,20 @@ def main() -> None:
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name in sorted(REFERENCES):
         reference = REFERENCES[name]()
-        ours, seconds = solve(name, tolerance=1e-8)
+        tolerance, _ = tolerances(name, reference)
+        ours, seconds = solve(name, tolerance=tolerance)
         error = abs(ours.J - reference)
-        target = max(error, 1e-8 * max(1.0, abs(reference)))
+        target = max(error, tolerance * max(1.0, abs(reference)))
         uniform = "> 10240"
         segments = 20
         while segments * 4 <= 10240:
-            theirs, _ = solve(name, tolerance=1e-8, refine=False, segments=segments)
+            theirs, _ = solve(name, tolerance=tolerance, refine=False, segments=segments)
             if theirs.converged and abs(theirs.J - reference) <= target:
                 uniform = str(segments * 4)
                 break
             segments *= 2
-        print(f"| {name} | {reference:.10g} | {ours.J:.10g} | {error:.1e} | "
+        label = name if tolerance == 1e-8 else f"{name} (to {tolerance:g})"
+        print(f"| {label} | {reference:.10g} | {ours.J:.10g} | {error:.1e} | "
               f"{ours.mesh.collocation_count} | {seconds:.2f} s | {uniform} |", flush=True)
 
 

@@ -76,7 +76,19 @@ REFERENCES = {
     # free final time (issue 12): yapss' brachistochrone quotes 0.312480130708665
     "brachistochrone": lambda: math.sqrt(math.pi / 32.174),  # the cycloid to its bottom
     "min_time_double_integrator": lambda: 2.0,  # bang-bang, switch at tf / 2
+    # control-toolbox/CTDirect.jl, test/problems/goddard.jl: obj = 1.01257 (r(tf), maximised)
+    "goddard": lambda: -1.01257,
 }
+
+# Problems whose optimal control has corners no polynomial fits (the Goddard rocket's
+# boundary and singular arcs): the tolerance refinement is asked for, and how close J must
+# come to the reference (here the reference's own last digit, 1e-5).
+LOOSER = {"goddard": (3e-5, 1e-5)}
+
+
+def tolerances(name: str, reference: float) -> tuple[float, float]:
+    """(the refinement tolerance, the allowed |J - reference|) of a published problem."""
+    return LOOSER.get(name, (TOLERANCE, 10 * TOLERANCE * max(1.0, abs(reference))))
 
 
 def test_every_published_problem_has_a_reference():
@@ -105,11 +117,12 @@ def solved(name: str, tolerance: float, refine: bool = True):
 
 @pytest.mark.parametrize("name", sorted(REFERENCES))
 def test_refinement_reaches_the_published_optimum(name):
-    solution = solved(name, TOLERANCE)
     reference = REFERENCES[name]()
+    tolerance, allowed = tolerances(name, reference)
+    solution = solved(name, tolerance)
     assert solution.status == "solved", solution.message
-    assert solution.error_estimate <= TOLERANCE
-    assert solution.J == pytest.approx(reference, abs=10 * TOLERANCE * max(1.0, abs(reference)))
+    assert solution.error_estimate <= tolerance
+    assert solution.J == pytest.approx(reference, abs=allowed)
 
 
 @pytest.mark.parametrize("tolerance", [1e-6, TOLERANCE])
