@@ -1,5 +1,6 @@
 """The README's table of published problems: each solved from its file (no mesh) with
-refinement to 1e-8 (or the looser tolerance tests/test_published.py gives it), beside the uniform degree-4 mesh a user would need for the same J.
+refinement to 1e-8 (or the looser tolerance tests/test_published.py gives it), beside the
+uniform degree-4 mesh a user would need for the same J.
 
     python benchmarks/published.py
 

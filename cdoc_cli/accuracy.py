@@ -13,7 +13,13 @@ value problem, so unstable co-state directions do not blow the estimate up.
 The NLP holds state bounds and path constraints at the nodes only; between them a
 solution can cut a corner of an active constraint and look better than the optimum. So
 the estimate of a segment also counts how far its polynomials leave the bounds and path
-constraints at the same points, relative to 1 + the size of the bound.
+constraints at the same points, relative to 1 + the size of the bound (for a control
+bound, times the segment's share of the horizon: what its overshoot moves the states by).
+
+None of that sees a switch of the control smeared inside a segment when the polynomials
+stay within bounds: the states then follow the smeared control exactly. Where a solution
+touches an inequality, Study._degree_check solves it again with every degree raised by 2
+and compares J (`DegreeCheck`, `control_gaps`).
 """
 
 from __future__ import annotations
@@ -63,6 +69,38 @@ class Accuracy:
                 f"({what})")
 
 
+@dataclass
+class DegreeCheck:
+    """The degree + 2 check of a solution (Study._degree_check): whether J held, and if
+    not, why and where to refine (per segment, `control_gaps`)."""
+
+    holds: bool
+    reason: str = ""
+    errors: np.ndarray | None = None
+
+
+def control_gaps(solution: Solution, other: Solution, share: float = 0.1,
+                 floor: float = 1e-3) -> np.ndarray:
+    """Per segment of `solution`, the largest difference between its control and `other`'s
+    (the same alpha on another mesh, times mapped onto it for a free final time), relative
+    to 1 + the largest |u|, at 2 d_k + 1 interior points. Segments below `share` of the
+    largest gap, or below `floor`, count as 0: refinement goes only where the two
+    disagree most and visibly (a smeared switch differs by a good part of its jump)."""
+    mesh, there = solution.mesh, other.mesh
+    steps = [np.arange(1, 2 * d + 2) / (2 * d + 2) for d in mesh.degrees]
+    t = np.concatenate([a + (b - a) * s for a, b, s in
+                        zip(mesh.boundaries[:-1], mesh.boundaries[1:], steps)])
+    mapped = there.t0 + (t - mesh.t0) * (there.tf - there.t0) / (mesh.tf - mesh.t0)
+    scale = 1.0 + np.max(np.abs(solution.U), axis=1, initial=0.0)[:, None]
+    gap = np.max(np.abs(solution.control(t) - other.control(mapped)) / scale, axis=0,
+                 initial=0.0)
+    ends = np.cumsum([s.size for s in steps])
+    gaps = np.array([np.max(gap[end - s.size:end]) for end, s in zip(ends, steps)])
+    gaps[~np.isfinite(gaps)] = np.inf
+    keep = (gaps >= share * np.max(gaps, initial=0.0)) & (gaps >= floor)
+    return np.where(keep, gaps, 0.0)
+
+
 def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Accuracy:
     """The relative error estimate of every segment of `solution` (at the parameters p0)."""
     mesh, Z, U = solution.mesh, solution.Z, solution.U
@@ -92,7 +130,8 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
         relative[~np.isfinite(relative)] = np.inf
         errors[segments] = np.max(relative, axis=0)
         worst[segments] = np.argmax(relative, axis=0)
-        violation = _violations(augmented.problem, z_at, u_at, t_at, p0)  # (K,)
+        violation = _violations(augmented.problem, z_at, u_at, t_at, p0,
+                                h / (mesh.tf - mesh.t0))  # (K,)
         outside = violation > errors[segments]
         errors[segments] = np.maximum(errors[segments], violation)
         worst[segments[outside]] = -1  # a bound or path constraint, not a state
@@ -100,18 +139,24 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
 
 
 def _violations(problem, z_at: np.ndarray, u_at: np.ndarray, t_at: np.ndarray,
-                p0: np.ndarray) -> np.ndarray:
+                p0: np.ndarray, share: np.ndarray) -> np.ndarray:
     """Per segment, the largest relative violation of a state bound or path constraint at
-    the estimate's points (z_at (nz, K, M), u_at (m, K, M), t_at (K, M))."""
+    the estimate's points (z_at (nz, K, M), u_at (m, K, M), t_at (K, M)), and of a control
+    bound times the segment's share of the horizon (`share`, (K,)): a control polynomial
+    that overshoots its bound inside a segment (a switch smeared by the collocation
+    points) moves the states by its excess times its duration, and h-refinement shrinks
+    the duration, not the excess."""
     n = problem.n
     x = z_at[:n]
     worst = np.zeros(z_at.shape[1])
-    for lower, upper, values in [(problem.state_lower, problem.state_upper, x)]:
-        for i in range(n):
+    for lower, upper, values, weight in [
+            (problem.state_lower, problem.state_upper, x, 1.0),
+            (problem.control_lower, problem.control_upper, u_at, share)]:
+        for i in range(values.shape[0]):
             for bound, sign in ((upper[i], 1.0), (lower[i], -1.0)):
                 if np.isfinite(bound):
                     excess = sign * (values[i] - bound) / (1.0 + abs(bound))
-                    worst = np.maximum(worst, np.max(excess, axis=1))
+                    worst = np.maximum(worst, weight * np.max(excess, axis=1))
     if problem.path_constraints:
         import casadi as cs
 

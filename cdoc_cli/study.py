@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .accuracy import estimate
+from .accuracy import DegreeCheck, control_gaps, estimate
 from .collocation import Mesh
 from .control_signal import ControlSignal
 from .desensitize import KEY_DEFAULTS, METHODS, desensitize
@@ -34,6 +34,7 @@ CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one c
 SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
 MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
+CHECK_SOLVER_TOLERANCES = 10  # the degree + 2 check resolves J to 10x IPOPT's tol
 
 Progress = Callable[[int], None]
 
@@ -179,11 +180,19 @@ class Study:
 
     def _refined(self, solution: Solution) -> Solution:
         """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
-        the tolerance, a limit is reached, or a re-solve fails; then judge the result."""
+        the tolerance and J stays put on degree + 2 (`_degree_check`), a limit is
+        reached, or a re-solve fails; then judge the result."""
         accuracy = estimate(self.augmented, solution, self.problem.p0)
         stopped = "" if self.refine else "refinement is off"
+        check = None  # the degree + 2 check of `solution`, once made
         for _ in range(self.max_refinements if self.refine else 0):
-            mesh = next_mesh(solution.mesh, accuracy.errors, self.tolerance)
+            errors = accuracy.errors
+            if accuracy.estimate <= self.tolerance:
+                check = self._degree_check(solution)
+                if check.holds:
+                    break
+                errors = check.errors  # refine where the two controls differ most
+            mesh = next_mesh(solution.mesh, errors, self.tolerance)
             if mesh is None:
                 break
             if self._too_large(mesh):
@@ -200,31 +209,68 @@ class Study:
             finer.solve_s += solution.solve_s  # the row reports the whole refinement
             finer.iterations += solution.iterations
             solution, accuracy = finer, estimate(self.augmented, finer, self.problem.p0)
-        else:
-            if self.refine and accuracy.estimate > self.tolerance:
+            check = None
+        else:  # shown only if the result is then not accurate
+            if self.refine:
                 stopped = f"refinement stopped after {self.max_refinements} refinements " \
                     "(transcription.max_refinements)"
+        if check is None and accuracy.estimate <= self.tolerance:
+            check = self._degree_check(solution)
         polished = self._polished(solution)
-        if polished is not solution:
-            solution, accuracy = polished, estimate(self.augmented, polished, self.problem.p0)
+        if polished is not solution:  # kept unless it loses the tolerance refinement met
+            after = estimate(self.augmented, polished, self.problem.p0)
+            if after.estimate <= self.tolerance or accuracy.estimate > self.tolerance:
+                solution, accuracy = polished, after
         solution.error_estimate = accuracy.estimate
-        self._judge(solution, accuracy, stopped)
+        self._judge(solution, accuracy, stopped, check)
         return solution
+
+    def _degree_check(self, solution: Solution) -> DegreeCheck:
+        """Where the solution touches an inequality, the same alpha solved again with every
+        degree raised by 2 (started from it): J and J_s must stay within the tolerance
+        (relative to max(1, |J|); at least 10x IPOPT's tol and the two solutions'
+        barrier gaps, what IPOPT resolves). A switch or a junction of the control inside a segment
+        is smeared by the polynomials without a state error the estimate sees; it shows
+        here, because the other degree smears it differently."""
+        transcription = self.transcription_on(self._nlp_mesh(solution))
+        if not transcription.touches_an_inequality(solution):
+            return DegreeCheck(holds=True)
+        mesh = self.reference(solution.mesh.finer())
+        other = self.transcription_on(mesh, graph="MX").solve(solution.alpha, warm=solution)
+        if not other.converged:
+            return DegreeCheck(holds=False, reason=f"the check on degree + 2 "
+                               f"({other.mesh.describe()}) ended {other.status}",
+                               errors=np.zeros(solution.mesh.segments))
+        moved = max(abs(other.J - solution.J) / max(1.0, abs(solution.J)),
+                    abs(other.J_s - solution.J_s) / max(1.0, abs(solution.J_s)))
+        # J holds no closer than IPOPT resolves it: its tolerance, and the duality gaps its
+        # barrier leaves at the two interior points
+        gaps = (transcription.barrier_gap(solution) + self.transcription_on(mesh).barrier_gap(
+            other)) / max(1.0, abs(solution.J))
+        if moved <= max(self.tolerance, CHECK_SOLVER_TOLERANCES * self.solver.tol, gaps):
+            return DegreeCheck(holds=True)
+        return DegreeCheck(holds=False, errors=control_gaps(solution, other),
+                           reason=f"J moves by {moved:.2g} (relative) on degree + 2, more "
+                           "than the tolerance: the control switches or bends inside a "
+                           "segment")
 
     def _too_large(self, mesh: Mesh) -> bool:
         nz = self.transcription.nz
         return nz * (2 * mesh.collocation_count + 1) > MAX_REFINED_SIZE
 
-    def _judge(self, solution: Solution, accuracy, stopped: str = "") -> None:
-        """`solved` only when the estimate meets the tolerance and the replay of the
-        control on the nominal model reproduces J to it; otherwise `inaccurate`, with
-        the estimate and where it is worst."""
+    def _judge(self, solution: Solution, accuracy, stopped: str = "",
+               check: DegreeCheck | None = None) -> None:
+        """`solved` only when the estimate meets the tolerance, J holds on degree + 2 and
+        the replay of the control on the nominal model reproduces J to it; otherwise
+        `inaccurate`, with the estimate and where it is worst."""
         tolerance, problem = self.tolerance, self.problem
         problems = []
         if accuracy.estimate > tolerance:
             problems.append(f"error estimate {accuracy.estimate:.2g} > tolerance "
                             f"{tolerance:g}, {accuracy.worst(solution, self.names)} on "
                             f"{solution.mesh.describe()}")
+        elif check is not None and not check.holds:
+            problems.append(f"{check.reason} on {solution.mesh.describe()}")
         replayed = self._nominal_replay().cost(solution.control, problem.p0, solution.x0)
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "

@@ -549,6 +549,43 @@ class Transcription:
             keep_g |= crossed_g
         return solution
 
+    def touches_an_inequality(self, solution: Solution) -> bool:
+        """Whether the solution sits on a bound of a state or a control, or on a path
+        constraint, anywhere (equalities and the final time's bounds aside): where an
+        inequality becomes active the control may switch or bend inside a segment, and
+        the collocation polynomials then smear the corner without any state error that
+        the estimate would see."""
+        if solution.reference_mesh != self.mesh or not solution.warm:
+            return False
+        w = np.asarray(solution.warm["x"]).ravel()
+        par = np.concatenate([[solution.alpha], self.problem.p0])
+        g = np.asarray(self._constraint_function(w, par)).ravel()
+        count = self.nz * self.mesh.node_count + self.problem.m * self.mesh.collocation_count
+        return _touches(w[:count], self.lbw[:count], self.ubw[:count]) or \
+            _touches(g, self.lbg, self.ubg)
+
+    def barrier_gap(self, solution: Solution) -> float:
+        """The sum of the complementarity products |multiplier| x distance to its bound over
+        every finite bound and inequality: how far IPOPT's interior point leaves the
+        objective above the optimum of the NLP (its duality gap), which grows with the
+        number of active bounds (a bang-bang control on a fine mesh)."""
+        if solution.reference_mesh != self.mesh or not solution.warm:
+            return 0.0
+        w = np.asarray(solution.warm["x"]).ravel()
+        par = np.concatenate([[solution.alpha], self.problem.p0])
+        g = np.asarray(self._constraint_function(w, par)).ravel()
+        total = 0.0
+        for values, lam, lower, upper in (
+                (w, solution.warm["lam_x"], self.lbw, self.ubw),
+                (g, solution.warm["lam_g"], self.lbg, self.ubg)):
+            lam = np.asarray(lam).ravel()
+            inequality = lower < upper
+            above = inequality & (lam > 0) & np.isfinite(upper)
+            below = inequality & (lam < 0) & np.isfinite(lower)
+            total += float(np.sum(lam[above] * (upper[above] - values[above])))
+            total += float(np.sum(-lam[below] * (values[below] - lower[below])))
+        return abs(total)
+
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
         count = self.nz * self.mesh.node_count
@@ -620,6 +657,10 @@ class Transcription:
 
 
 POLISH_GAP = 1e-9  # relative distance beyond which a bound counts as not touched
+# Relative distance within which an inequality counts as active for suspecting a corner of
+# the control (Transcription.touches_an_inequality): IPOPT ends 1e-9 to 1e-6 off an active
+# bound, and a false suspicion costs only the check.
+ACTIVE_GAP = 1e-4
 COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration) is none
 # A polish starts at the solution: every one that converged on the problems of problems/,
 # problems/published/, tests/problems/ and benchmarks/ took at most 8 iterations, and one
@@ -634,6 +675,14 @@ def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nd
     near_upper = np.isfinite(upper) & (upper - values <= POLISH_GAP * (1 + np.abs(upper)))
     unbounded = ~np.isfinite(lower) & ~np.isfinite(upper)
     return near_lower | near_upper | unbounded | (lower == upper)
+
+
+def _touches(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Any inequality (lower < upper) with `values` within ACTIVE_GAP of a finite bound."""
+    inequality = lower < upper
+    near_lower = np.isfinite(lower) & (values - lower <= ACTIVE_GAP * (1 + np.abs(lower)))
+    near_upper = np.isfinite(upper) & (upper - values <= ACTIVE_GAP * (1 + np.abs(upper)))
+    return bool(np.any((near_lower | near_upper) & inequality))
 
 
 def _crossed(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

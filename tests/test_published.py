@@ -76,6 +76,7 @@ REFERENCES = {
     # free final time (issue 12): yapss' brachistochrone quotes 0.312480130708665
     "brachistochrone": lambda: math.sqrt(math.pi / 32.174),  # the cycloid to its bottom
     "min_time_double_integrator": lambda: 2.0,  # bang-bang, switch at tf / 2
+    "min_fuel": lambda: 3.0 - math.sqrt(5.0),  # bang-off-bang, 2 tau, tau (3 - tau) = 1
     # control-toolbox/CTDirect.jl, test/problems/goddard.jl: obj = 1.01257 (r(tf), maximised)
     "goddard": lambda: -1.01257,
 }
@@ -156,3 +157,32 @@ def test_mu0_near_an_inactive_constraint_is_the_unconstrained_one(segments):
         assert solution.converged
         mu0[constrained] = solution.mu0[0]
     assert mu0[True] == pytest.approx(mu0[False], rel=1e-3)
+
+
+def test_the_degree_check_sees_a_switch_smeared_inside_a_segment():
+    # Minimum fuel on the uniform 20 x 4 mesh: both switches, at tau = (3 - sqrt 5) / 2
+    # and 3 - tau, fall inside segments. Solved again with degree + 2, J moves by far more
+    # than the tolerance, and the segments where the two controls differ most are the two
+    # that hold the switches.
+    path = PUBLISHED / "min_fuel.yaml"
+    spec = resolve(load_spec(path), Overrides(refine=False), str(path))
+    study = Study(spec, str(path))
+    solution = study.transcription.solve(0.0)
+    assert study.transcription.touches_an_inequality(solution)
+    check = study._degree_check(solution)
+    assert not check.holds and "J moves by" in check.reason
+    tau = (3.0 - math.sqrt(5.0)) / 2.0
+    flagged = np.flatnonzero(check.errors)
+    boundaries = solution.mesh.boundaries
+    switches = {int(np.searchsorted(boundaries, t)) - 1 for t in (tau, 3.0 - tau)}
+    assert switches <= set(flagged.tolist()) and len(flagged) <= 6, flagged
+    assert abs(solution.J - REFERENCES["min_fuel"]()) > 1e-5  # what it saw: J is off
+
+
+def test_the_degree_check_is_skipped_where_no_inequality_is_active():
+    # The scalar LQR has no bounds at all: nothing can switch, so no second solve.
+    spec = load_spec(ROOT / "problems" / "lqr_b.yaml")
+    study = Study(spec)
+    solution = study.transcription.solve(0.0)
+    assert not study.transcription.touches_an_inequality(solution)
+    assert study._degree_check(solution).holds
