@@ -27,6 +27,7 @@ from .freetime import check_free_time, early_stop, tangential_stop
 from .problem import Problem, build_problem
 from .refine import next_mesh
 from .simulate import CompiledReplay, Replayer
+from .smoothness import nonsmooth_notes
 from .spec import ProblemSpec
 from .transcribe import Solution, SolverOptions, Transcription, check_ipopt_options
 
@@ -73,7 +74,8 @@ class Study:
         self.problem: Problem = build_problem(spec)
         self.method = METHODS[spec.desensitize.method]
         self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
-        self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name)
+        self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name) + \
+            nonsmooth_notes(spec)
         self.solver = solver_options(spec)
         self.tolerance = spec.transcription.tolerance
         self.refine = spec.transcription.refine

@@ -4,6 +4,7 @@ import math
 
 import casadi as cs
 import pytest
+from conftest import PROBLEMS
 
 from cdoc_cli.expr import ExpressionError, split_relation, to_casadi
 
@@ -83,3 +84,21 @@ def test_relations():
         split_relation("x <= 2", ("==",))
     with pytest.raises(ExpressionError):
         split_relation("0 <= x <= 2", ("<=",))
+
+
+def test_a_corner_in_a_state_or_control_gets_a_note_and_a_switch_in_t_does_not():
+    import yaml
+
+    from cdoc_cli.smoothness import nonsmooth_notes
+    from cdoc_cli.spec import parse_spec
+
+    data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
+    data["cost"]["running"] = "0.1*abs(u) + step(t - 0.5)"  # a corner in u, a jump in t
+    data["constraints"] = {"path": ["max(x1, x2) <= 10"]}
+    notes = nonsmooth_notes(parse_spec(data, "z.yaml"))
+    assert len(notes) == 2, notes
+    assert notes[0].startswith("cost.running: abs() of u has a corner where its argument is 0")
+    assert "up - un" in notes[0]
+    assert notes[1].startswith("constraints.path[0]: max() of x1, x2 has a corner")
+    assert nonsmooth_notes(parse_spec(yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text()),
+                                      "z.yaml")) == []

@@ -1,0 +1,56 @@
+"""Notes on expressions IPOPT cannot differentiate: abs, min, max and step of a state or
+a control. IPOPT follows derivatives, and at a corner or a jump it may stop with
+`step_failed` or crawl; a file with one still loads (a switch in t alone, such as a
+weight's step(t - 1), is fine), and the note says where and what to write instead."""
+
+from __future__ import annotations
+
+import ast
+
+from .spec import ProblemSpec
+
+NONSMOOTH = {
+    "abs": "has a corner where its argument is 0",
+    "min": "has a corner where its arguments are equal",
+    "max": "has a corner where its arguments are equal",
+    "step": "jumps where its argument is 0",
+}
+ADVICE = ("IPOPT needs derivatives and may stop with step_failed; for |u| in a cost, use "
+          "two controls up, un in [0, b] with u = up - un and the cost up + un")
+
+
+def nonsmooth_notes(spec: ProblemSpec) -> list[str]:
+    """One note per expression that applies abs, min, max or step to a state or control."""
+    decided = set(spec.states) | set(spec.controls)
+    expressions = [(f"dynamics.{name}", text) for name, text in spec.dynamics.items()]
+    expressions += [("cost.running", spec.cost.running), ("cost.terminal", spec.cost.terminal)]
+    expressions += [(f"constraints.path[{i}]", text)
+                    for i, text in enumerate(spec.constraints.path)]
+    expressions += [(f"constraints.terminal[{i}]", text)
+                    for i, text in enumerate(spec.constraints.terminal)]
+    notes = []
+    for path, text in expressions:
+        if not isinstance(text, str):
+            continue
+        found = _nonsmooth_calls(text, decided)
+        if found:
+            function, names = found
+            notes.append(f"{path}: {function}() of {', '.join(sorted(names))} "
+                         f"{NONSMOOTH[function]}; {ADVICE}")
+    return notes
+
+
+def _nonsmooth_calls(text: str, decided: set[str]) -> tuple[str, set[str]] | None:
+    """The first call of a NONSMOOTH function whose arguments use a state or control."""
+    try:
+        tree = ast.parse(text.replace("^", "**"), mode="eval")
+    except SyntaxError:  # refused with its path by spec.validate before this runs
+        return None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
+                node.func.id in NONSMOOTH:
+            names = {n.id for arg in node.args for n in ast.walk(arg)
+                     if isinstance(n, ast.Name)} & decided
+            if names:
+                return node.func.id, names
+    return None
