@@ -13,6 +13,7 @@ import pytest
 import yaml
 from conftest import PAPER, PROBLEMS, sweep
 
+import cdoc_cli.spec
 import cdoc_cli.study
 from cdoc_cli.desensitize import augment
 
@@ -62,9 +63,12 @@ def _variant(tmp_path, name, change):
     return path
 
 
-def test_one_failing_alpha_is_recorded_and_the_rest_go_on(cli, tmp_path):
+def test_one_failing_alpha_is_recorded_and_the_rest_go_on(cli, tmp_path, monkeypatch):
     # A negative weight rewards sensitivity: at alpha = 1000 the objective is unbounded
-    # below and IPOPT runs out of iterations; alpha = 0 and 1 are fine.
+    # below and IPOPT runs out of iterations; alpha = 0 and 1 are fine. A problem file
+    # may not say so (the weight check refuses it), so the check is switched off here.
+    monkeypatch.setattr(cdoc_cli.spec, "_check_weight", lambda *args: None)
+
     def change(problem):
         problem["desensitize"]["weights"] = {"b": -0.5}
         problem["solver"] = {"max_iter": 200}
