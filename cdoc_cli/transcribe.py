@@ -359,12 +359,16 @@ class Transcription:
         options.update(user)
         return options, user
 
-    @property
-    def polish_solver(self):
+    def polish_solver(self, start) -> cs.Function:
         """The warm-start solver with few iterations: a polish that does not converge at
-        once is given up, not pursued (built when first needed)."""
+        once is given up, not pursued. An iterate that grows past POLISH_RUNAWAY times
+        the first polished start ends it too (IPOPT's diverging_iterates_tol): without
+        the removed bounds a direction may have no curvature, and IPOPT's steps then run
+        off, each dearer than the last. Built when first needed."""
         if getattr(self, "_polish_solver", None) is None:
-            options = {**self._warm_options, "ipopt.max_iter": POLISH_ITERATIONS}
+            scale = 1.0 + float(np.max(np.abs(np.asarray(start)), initial=0.0))
+            options = {**self._warm_options, "ipopt.max_iter": POLISH_ITERATIONS,
+                       "ipopt.diverging_iterates_tol": POLISH_RUNAWAY * scale}
             self._polish_solver = self._another_solver("cdoc_polish", options)
         return self._polish_solver
 
@@ -452,7 +456,7 @@ class Transcription:
         if warm is not None and warm.warm and warm.reference_mesh == self.mesh:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
-            solver = self.polish_solver if polish else self.warm_solver
+            solver = self.polish_solver(warm.warm["x"]) if polish else self.warm_solver
         elif warm is not None:
             arguments["x0"] = self.start_from(warm)
         else:
@@ -521,7 +525,7 @@ class Transcription:
         w = np.asarray(solution.warm["x"]).ravel()
         par = np.concatenate([[solution.alpha], self.problem.p0])
         g = np.asarray(self._constraint_function(w, par)).ravel()
-        keep_x = _touching(w, self.lbw, self.ubw)
+        keep_x = _touching(w, self.lbw, self.ubw) | self._flat(w, par, solution.warm["lam_g"])
         keep_g = _touching(g, self.lbg, self.ubg)
         if keep_x.all() and keep_g.all():
             return solution
@@ -585,6 +589,18 @@ class Transcription:
             total += float(np.sum(lam[above] * (upper[above] - values[above])))
             total += float(np.sum(-lam[below] * (values[below] - lower[below])))
         return abs(total)
+
+    def _flat(self, w: np.ndarray, par: np.ndarray, lam_g) -> np.ndarray:
+        """Variables along which the Lagrangian has no curvature at w (a zero diagonal of
+        its Hessian): the polish keeps their bounds, because without one IPOPT's step
+        along a linear direction runs off (minimum fuel's cost up + un went to -4e9, at
+        seconds an iteration). All of them where the Hessian is not exact."""
+        try:
+            hessian = self.solver.get_function("nlp_hess_l")
+        except RuntimeError:
+            return np.ones(w.size, dtype=bool)
+        diagonal = np.abs(np.asarray(cs.diag(hessian(w, par, 1.0, lam_g))).ravel())
+        return diagonal <= 1e-14 * max(1.0, float(np.max(diagonal, initial=0.0)))
 
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
@@ -667,6 +683,7 @@ COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration
 # that does not converge can cost seconds an iteration (the Goddard rocket: 60 iterations
 # in 12 s, for a solve of 0.6 s), so 20 iterations is where a polish is given up.
 POLISH_ITERATIONS = 20
+POLISH_RUNAWAY = 1e4  # a polish whose iterate grows this much past its start has run off
 
 
 def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

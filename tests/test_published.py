@@ -186,3 +186,33 @@ def test_the_degree_check_is_skipped_where_no_inequality_is_active():
     solution = study.transcription.solve(0.0)
     assert not study.transcription.touches_an_inequality(solution)
     assert study._degree_check(solution).holds
+
+
+def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
+    # Minimum fuel is linear in its controls: with the untouched bounds of up and un
+    # removed, IPOPT's polish steps ran off to J = -4e9 at seconds an iteration. Their
+    # bounds stay, so there is nothing to polish; x^2 in a cost gives x curvature.
+    import yaml
+
+    from cdoc_cli.spec import parse_spec
+
+    path = PUBLISHED / "min_fuel.yaml"
+    spec = resolve(load_spec(path), Overrides(refine=False, segments=80), str(path))
+    transcription = Study(spec, str(path)).transcription
+    solution = transcription.solve(0.0)
+    w = np.asarray(solution.warm["x"]).ravel()
+    par = np.concatenate([[0.0], transcription.problem.p0])
+    flat = transcription._flat(w, par, solution.warm["lam_g"])
+    controls = slice(transcription.nz * transcription.mesh.node_count, w.size)
+    assert flat[controls].all()
+    assert transcription.polish(solution) is solution
+    near = ROOT / "tests" / "problems" / "near_constraint.yaml"
+    study = Study(parse_spec(yaml.safe_load(near.read_text()), str(near)))
+    solution = study.transcription.solve(0.0)
+    w = np.asarray(solution.warm["x"]).ravel()
+    par = np.concatenate([[0.0], study.problem.p0])
+    flat = study.transcription._flat(w, par, solution.warm["lam_g"])
+    nz, nodes = study.transcription.nz, study.transcription.mesh.node_count
+    # x (row 0 of Z, stored node by node) has curvature at every collocation point; x(t0)
+    # is fixed, and x(tf) carries no quadrature weight in Radau collocation
+    assert not flat[nz:nz * (nodes - 1):nz].any()
