@@ -94,6 +94,12 @@ def _parse(text: str) -> ast.expr:
     return tree.body
 
 
+def parse_tree(text: str) -> ast.expr:
+    """The syntax tree of an expression in the grammar's spelling (`^` for `**`), checked
+    as `to_casadi` checks it (ExpressionError), for tools that inspect an expression."""
+    return _parse(text)
+
+
 def _source(text: str) -> str:
     return text.strip().replace("^", "**")
 

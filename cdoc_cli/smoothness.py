@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ast
 
+from .expr import ExpressionError, parse_tree
 from .spec import ProblemSpec
 
 NONSMOOTH = {
@@ -43,8 +44,8 @@ def nonsmooth_notes(spec: ProblemSpec) -> list[str]:
 def _nonsmooth_calls(text: str, decided: set[str]) -> tuple[str, set[str]] | None:
     """The first call of a NONSMOOTH function whose arguments use a state or control."""
     try:
-        tree = ast.parse(text.replace("^", "**"), mode="eval")
-    except SyntaxError:  # refused with its path by spec.validate before this runs
+        tree = parse_tree(text)
+    except ExpressionError:  # refused with its path by spec.validate before this runs
         return None
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \

@@ -712,18 +712,21 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
 
 def _check_weight(spec: ProblemSpec, path: str, weight: cs.SX, symbols, fail) -> None:
     """w_q(t) finite and >= 0 at 1001 times over the horizon (to the replay limit when tf
-    is free): a negative weight rewards sensitivity, and J_s is then unbounded below."""
+    is free; once for a constant): a negative weight rewards sensitivity, and J_s is then
+    unbounded below."""
     t = symbols["t"]
     constants = [symbols[name] for name in spec.constants]
     weight = cs.substitute([weight], constants, list(spec.constants.values()))[0]
+    varies = cs.depends_on(weight, t)
     time = spec.time
-    times = np.linspace(time.initial, time.replay_limit if time.free else time.final, 1001)
+    times = np.linspace(time.initial, time.replay_limit if time.free else time.final,
+                        1001 if varies else 1)
     w = np.asarray(cs.Function("w", [t], [weight]).map(times.size)(times)).ravel()
     good = np.isfinite(w) & (w >= 0)
     if good.all():
         return
     worst = int(np.argmin(good))
-    at = f" at t = {times[worst]:.6g}" if cs.depends_on(weight, t) else ""
+    at = f" at t = {times[worst]:.6g}" if varies else ""
     fail(path, f"a weight must be a finite number >= 0 (alpha * w * mu^2 is a penalty), "
          f"got {w[worst]:.6g}{at}")
 

@@ -230,10 +230,10 @@ class Study:
     def _degree_check(self, solution: Solution) -> DegreeCheck:
         """Where the solution touches an inequality, the same alpha solved again with every
         degree raised by 2 (started from it): J and J_s must stay within the tolerance
-        (relative to max(1, |J|); at least 10x IPOPT's tol and the two solutions'
-        barrier gaps, what IPOPT resolves). A switch or a junction of the control inside a segment
-        is smeared by the polynomials without a state error the estimate sees; it shows
-        here, because the other degree smears it differently."""
+        (relative to max(1, |J|); at least 10x IPOPT's tol and the two solutions' barrier
+        gaps, what IPOPT resolves). A switch or a junction of the control inside a
+        segment is smeared by the polynomials without a state error the estimate sees; it
+        shows here, because the other degree smears it differently."""
         transcription = self.transcription_on(self._nlp_mesh(solution))
         if not transcription.touches_an_inequality(solution):
             return DegreeCheck(holds=True)

@@ -522,9 +522,7 @@ class Transcription:
         or the polish does not converge."""
         if solution.reference_mesh != self.mesh or not solution.warm:
             return solution
-        w = np.asarray(solution.warm["x"]).ravel()
-        par = np.concatenate([[solution.alpha], self.problem.p0])
-        g = np.asarray(self._constraint_function(w, par)).ravel()
+        w, par, g = self._point(solution)
         keep_x = _touching(w, self.lbw, self.ubw) | self._flat(w, par, solution.warm["lam_g"])
         keep_g = _touching(g, self.lbg, self.ubg)
         if keep_x.all() and keep_g.all():
@@ -553,6 +551,12 @@ class Transcription:
             keep_g |= crossed_g
         return solution
 
+    def _point(self, solution: Solution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(w, par, g) of a solution of this NLP: its variables, parameters and constraints."""
+        w = np.asarray(solution.warm["x"]).ravel()
+        par = np.concatenate([[solution.alpha], self.problem.p0])
+        return w, par, np.asarray(self._constraint_function(w, par)).ravel()
+
     def touches_an_inequality(self, solution: Solution) -> bool:
         """Whether the solution sits on a bound of a state or a control, or on a path
         constraint, anywhere (equalities and the final time's bounds aside): where an
@@ -561,9 +565,7 @@ class Transcription:
         the estimate would see."""
         if solution.reference_mesh != self.mesh or not solution.warm:
             return False
-        w = np.asarray(solution.warm["x"]).ravel()
-        par = np.concatenate([[solution.alpha], self.problem.p0])
-        g = np.asarray(self._constraint_function(w, par)).ravel()
+        w, _, g = self._point(solution)
         count = self.nz * self.mesh.node_count + self.problem.m * self.mesh.collocation_count
         return _touches(w[:count], self.lbw[:count], self.ubw[:count]) or \
             _touches(g, self.lbg, self.ubg)
@@ -575,9 +577,7 @@ class Transcription:
         number of active bounds (a bang-bang control on a fine mesh)."""
         if solution.reference_mesh != self.mesh or not solution.warm:
             return 0.0
-        w = np.asarray(solution.warm["x"]).ravel()
-        par = np.concatenate([[solution.alpha], self.problem.p0])
-        g = np.asarray(self._constraint_function(w, par)).ravel()
+        w, _, g = self._point(solution)
         total = 0.0
         for values, lam, lower, upper in (
                 (w, solution.warm["lam_x"], self.lbw, self.ubw),
@@ -686,20 +686,22 @@ POLISH_ITERATIONS = 20
 POLISH_RUNAWAY = 1e4  # a polish whose iterate grows this much past its start has run off
 
 
+def _near(values: np.ndarray, lower: np.ndarray, upper: np.ndarray, gap: float) -> np.ndarray:
+    """Entries within `gap` (relative to 1 + |bound|) of a finite bound."""
+    near_lower = np.isfinite(lower) & (values - lower <= gap * (1 + np.abs(lower)))
+    near_upper = np.isfinite(upper) & (upper - values <= gap * (1 + np.abs(upper)))
+    return near_lower | near_upper
+
+
 def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Entries whose value is within POLISH_GAP of a finite bound (or that are fixed)."""
-    near_lower = np.isfinite(lower) & (values - lower <= POLISH_GAP * (1 + np.abs(lower)))
-    near_upper = np.isfinite(upper) & (upper - values <= POLISH_GAP * (1 + np.abs(upper)))
     unbounded = ~np.isfinite(lower) & ~np.isfinite(upper)
-    return near_lower | near_upper | unbounded | (lower == upper)
+    return _near(values, lower, upper, POLISH_GAP) | unbounded | (lower == upper)
 
 
 def _touches(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
     """Any inequality (lower < upper) with `values` within ACTIVE_GAP of a finite bound."""
-    inequality = lower < upper
-    near_lower = np.isfinite(lower) & (values - lower <= ACTIVE_GAP * (1 + np.abs(lower)))
-    near_upper = np.isfinite(upper) & (upper - values <= ACTIVE_GAP * (1 + np.abs(upper)))
-    return bool(np.any((near_lower | near_upper) & inequality))
+    return bool(np.any(_near(values, lower, upper, ACTIVE_GAP) & (lower < upper)))
 
 
 def _crossed(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
