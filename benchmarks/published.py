@@ -2,7 +2,7 @@
 refinement to 1e-8 (or the looser tolerance tests/test_published.py gives it), beside the
 uniform degree-4 mesh a user would need for the same J.
 
-    python benchmarks/published.py
+    python benchmarks/published.py [name ...]     # all of them, or only those named
 
 For each problem: cdoc's J, its error against the reference of tests/test_published.py,
 the collocation points and the time, then the smallest uniform 20 * 2^k x 4 mesh (up to
@@ -33,11 +33,15 @@ def solve(name: str, **overrides):
     return solution, time.perf_counter() - start
 
 
-def main() -> None:
+def main(names: list[str]) -> None:
+    unknown = sorted(set(names) - set(REFERENCES))
+    if unknown:
+        sys.exit(f"published.py: no published problem {', '.join(unknown)} "
+                 f"(there are {', '.join(sorted(REFERENCES))})")
     print("| problem | reference J | cdoc J | error | points | time | uniform points for the "
           "same error |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
-    for name in sorted(REFERENCES):
+    for name in sorted(names or REFERENCES):
         reference = REFERENCES[name]()
         tolerance, _ = tolerances(name, reference)
         ours, seconds = solve(name, tolerance=tolerance)
@@ -57,4 +61,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -85,7 +85,10 @@ def control_gaps(solution: Solution, other: Solution, share: float = 0.1,
     (the same alpha on another mesh, times mapped onto it for a free final time), relative
     to 1 + the largest |u|, at 2 d_k + 1 interior points. Segments below `share` of the
     largest gap, or below `floor`, count as 0: refinement goes only where the two
-    disagree most and visibly (a smeared switch differs by a good part of its jump)."""
+    disagree most and visibly (a smeared switch differs by a good part of its jump).
+    When every gap is below `floor`, the floor is dropped: J moved although the controls
+    nearly agree (a large control, or an accumulation of state-constraint contacts), and
+    the largest gaps are still where the two differ."""
     mesh, there = solution.mesh, other.mesh
     steps = [np.arange(1, 2 * d + 2) / (2 * d + 2) for d in mesh.degrees]
     t = np.concatenate([a + (b - a) * s for a, b, s in
@@ -97,7 +100,9 @@ def control_gaps(solution: Solution, other: Solution, share: float = 0.1,
     ends = np.cumsum([s.size for s in steps])
     gaps = np.array([np.max(gap[end - s.size:end]) for end, s in zip(ends, steps)])
     gaps[~np.isfinite(gaps)] = np.inf
-    keep = (gaps >= share * np.max(gaps, initial=0.0)) & (gaps >= floor)
+    keep = gaps >= share * np.max(gaps, initial=0.0)
+    if np.any(keep & (gaps >= floor)):
+        keep &= gaps >= floor
     return np.where(keep, gaps, 0.0)
 
 

@@ -196,6 +196,9 @@ class Study:
                 errors = check.errors  # refine where the two controls differ most
             mesh = next_mesh(solution.mesh, errors, self.tolerance)
             if mesh is None:
+                if check is not None:  # J moved, yet the two controls agree everywhere
+                    stopped = "refinement stopped: the controls on degree + 2 agree " \
+                        "everywhere, so no segment is marked"
                 break
             if self._too_large(mesh):
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "

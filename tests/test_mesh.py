@@ -133,3 +133,40 @@ def test_the_fine_grid_ends_on_each_breakpoint_exactly(zermelo_on_mixed):
     t, x = replayer.trajectories(moved, s.problem.p0[:, None], per_segment=10)
     assert t[-1] == b and np.array_equal(t, Replayer.grid(moved))
     assert np.all(np.isfinite(x))
+
+
+class _Control:
+    """A stand-in for a Solution: a mesh and a control given as a function of t."""
+
+    def __init__(self, mesh, law):
+        self.mesh, self.law = mesh, law
+        self.U = law(mesh.collocation_times)[None, :]
+
+    def control(self, t):
+        return self.law(np.asarray(t))[None, :]
+
+
+def test_control_gaps_mark_where_two_controls_differ_visibly():
+    from cdoc_cli.accuracy import control_gaps
+
+    mesh = Mesh(np.linspace(0.0, 1.0, 11), [4] * 10)
+    smooth = _Control(mesh, lambda t: np.sin(t))
+    # a jump of 0.5 on segment 3, a barely visible 2e-3 bump on segment 7: only the jump
+    bumped = _Control(mesh, lambda t: np.sin(t) + 0.5 * ((t > 0.3) & (t < 0.4))
+                      + 2e-3 * ((t > 0.7) & (t < 0.8)))
+    assert np.flatnonzero(control_gaps(smooth, bumped)).tolist() == [3]
+
+
+def test_control_gaps_keep_the_largest_when_every_gap_is_below_the_floor():
+    # Robbins' problem: J moves on degree + 2 although the controls agree to 1e-4 of
+    # their size everywhere. Dropping every segment stopped refinement silently; the
+    # segments that differ most are still where to refine.
+    from cdoc_cli.accuracy import control_gaps
+
+    mesh = Mesh(np.linspace(0.0, 1.0, 11), [4] * 10)
+    smooth = _Control(mesh, lambda t: np.sin(t))
+    nudged = _Control(mesh, lambda t: np.sin(t) + 1e-4 * ((t > 0.5) & (t < 0.6))
+                      + 1e-6 * ((t > 0.1) & (t < 0.2)))
+    gaps = control_gaps(smooth, nudged)
+    assert np.flatnonzero(gaps).tolist() == [5]
+    assert gaps[5] == pytest.approx(1e-4 / (1 + np.sin(mesh.collocation_times).max()))
