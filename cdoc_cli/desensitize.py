@@ -83,10 +83,13 @@ class Desensitized:
         return METHODS[self.method].has_costates
 
     def dynamics_function(self) -> cs.Function:
-        """(z, u, p, t) -> (z', L, penalty) at one time point."""
+        """(z, u, p, t) -> (z', L, penalty) at one time point, its repeated subexpressions
+        shared (the co-states differentiate f, and a file repeats what it cannot name: the
+        hang glider's relative airspeed appears eight times), which halves the function
+        the collocation NLP inlines at every point."""
         m = self.problem
         return cs.Function("desensitized_dynamics", [self.z, m.u, m.p, m.t],
-                           [self.z_dot, m.running, self.penalty],
+                           cs.cse([self.z_dot, m.running, self.penalty]),
                            ["z", "u", "p", "t"], ["zdot", "L", "penalty"])
 
     def terminal_function(self) -> cs.Function:
