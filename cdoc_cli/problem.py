@@ -165,6 +165,9 @@ def build_problem(spec: ProblemSpec) -> Problem:
     def sx(text):
         return cs.SX(to_casadi(text, symbols))
 
+    for name, text in spec.definitions.items():  # in order: each may use those above
+        symbols[name] = sx(text)
+
     terminal_constraints = []
     for text in spec.constraints.terminal:
         left, _, right = split_relation(text, ("==",))

@@ -23,7 +23,12 @@ ADVICE = ("IPOPT needs derivatives and may stop with step_failed; for |u| in a c
 def nonsmooth_notes(spec: ProblemSpec) -> list[str]:
     """One note per expression that applies abs, min, max or step to a state or control."""
     decided = set(spec.states) | set(spec.controls)
-    expressions = [(f"dynamics.{name}", text) for name, text in spec.dynamics.items()]
+    expressions = []
+    for name, text in spec.definitions.items():  # a definition of them counts as them
+        expressions.append((f"definitions.{name}", text))
+        if isinstance(text, str) and _names(parse_tree(text)) & decided:
+            decided.add(name)
+    expressions += [(f"dynamics.{name}", text) for name, text in spec.dynamics.items()]
     expressions += [("cost.running", spec.cost.running), ("cost.terminal", spec.cost.terminal)]
     expressions += [(f"constraints.path[{i}]", text)
                     for i, text in enumerate(spec.constraints.path)]
@@ -50,8 +55,11 @@ def _nonsmooth_calls(text: str, decided: set[str]) -> tuple[str, set[str]] | Non
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
                 node.func.id in NONSMOOTH:
-            names = {n.id for arg in node.args for n in ast.walk(arg)
-                     if isinstance(n, ast.Name)} & decided
+            names = set().union(*map(_names, node.args)) & decided
             if names:
                 return node.func.id, names
     return None
+
+
+def _names(tree: ast.AST) -> set[str]:
+    return {node.id for node in ast.walk(tree) if isinstance(node, ast.Name)}

@@ -333,6 +333,10 @@ class ProblemSpec(_Strict):
     """The uncertain parameters p."""
     constants: dict[str, Number] = Field(default_factory=dict)
     """Named numbers the expressions may use."""
+    definitions: dict[str, Expression] = Field(default_factory=dict)
+    """Named expressions, in order (extension): each may use the states, controls,
+    parameters, constants, t and the definitions above it, and every expression may use
+    it wherever the names it stands for are allowed."""
     dynamics: dict[str, Expression]
     """x_s' = f_s(x, u, p, t) for every state."""
     cost: CostSpec = Field(default_factory=CostSpec)
@@ -507,7 +511,7 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
     _check_time(spec.time, fail)
 
     seen: dict[str, str] = {}
-    for group in ("states", "controls", "parameters", "constants"):
+    for group in ("states", "controls", "parameters", "constants", "definitions"):
         for name in getattr(spec, group):
             path = f"{group}.{name}"
             if not IDENTIFIER.fullmatch(name) or len(name) > MAX_IDENTIFIER:
@@ -663,18 +667,42 @@ def _symbols(names) -> dict[str, cs.SX]:
 
 
 def _check_expressions(spec: ProblemSpec, fail) -> None:
-    """Parse every expression against the names its position allows."""
+    """Parse every expression against the names its position allows (a definition
+    counts as the names it stands for)."""
     constants = list(spec.constants)
     everything = _symbols([*spec.states, *spec.controls, *spec.parameters, *constants, "t"])
-    terminal = _symbols([*spec.states, *spec.parameters, *constants, "t"])
-    weights = _symbols([*constants, "t"])
+    stands_for: dict[str, set[str]] = {}  # definition -> the declared names it uses
+    for name, text in spec.definitions.items():
+        try:
+            value, used = parse_with_names(text, everything)
+        except ExpressionError as error:
+            message = str(error)
+            if "undeclared name" in message:
+                message += " (a definition may use the declared names and the " \
+                    "definitions above it)"
+            fail(f"definitions.{name}", message)
+        everything[name] = cs.SX(value)
+        stands_for[name] = set().union(*(stands_for.get(n, {n}) for n in used))
+
+    def scope(names) -> dict:
+        """The symbols of `names` and of the definitions that use only them."""
+        names = set(names)
+        return {name: value for name, value in everything.items()
+                if (stands_for[name] <= names if name in stands_for else name in names)}
+
+    terminal = scope([*spec.states, *spec.parameters, *constants, "t"])
+    weights = scope([*constants, "t"])
 
     def parse(path, text, symbols, where=""):
         try:
             return parse_with_names(text, symbols)
         except ExpressionError as error:
             message = str(error)
-            if "undeclared name" in message and where:
+            name = message.partition("undeclared name '")[2].partition("'")[0]
+            if name in stands_for:  # defined, with names this position may not use
+                message = (f"{name} is defined with "
+                           f"{', '.join(sorted(stands_for[name] - set(symbols)))}")
+            if name and where:
                 message += f" ({where})"
             fail(path, message)
 

@@ -102,3 +102,40 @@ def test_a_corner_in_a_state_or_control_gets_a_note_and_a_switch_in_t_does_not()
     assert notes[1].startswith("constraints.path[0]: max() of x1, x2 has a corner")
     assert nonsmooth_notes(parse_spec(yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text()),
                                       "z.yaml")) == []
+
+
+def test_a_definition_of_a_state_or_control_counts_as_them_for_the_note():
+    import yaml
+
+    from cdoc_cli.smoothness import nonsmooth_notes
+    from cdoc_cli.spec import parse_spec
+
+    data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
+    data["definitions"] = {"heading": "2*u", "window": "step(t - 0.5)"}
+    data["cost"]["running"] = "0.1*abs(heading) + window"
+    notes = nonsmooth_notes(parse_spec(data, "z.yaml"))
+    assert notes == [f"cost.running: abs() of heading has a corner where its argument is "
+                     f"0; {notes[0].split('; ', 1)[1]}"]
+
+
+def test_definitions_give_the_numbers_of_the_expressions_written_out():
+    # Zermelo with its current, its terminal reward and its weight named: the same NLP,
+    # so the same solutions, wherever each definition is used.
+    import yaml
+
+    from cdoc_cli.spec import parse_spec
+    from cdoc_cli.study import Study
+
+    data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
+    plain = Study(parse_spec(data, "z.yaml")).sweep([0.0, 10.0])
+    data["definitions"] = {"current": "p*x2", "downstream": "-x1", "weight": "2 - 1 + 0*t",
+                           "heading": "u", "drift": "cos(heading) + current"}
+    data["dynamics"]["x1"] = "drift"
+    data["cost"]["terminal"] = "downstream"
+    data["desensitize"]["weights"] = {"p": "weight"}
+    named = Study(parse_spec(data, "z.yaml")).sweep([0.0, 10.0])
+    for a, b in zip(plain, named):
+        assert b.status == a.status == "solved"
+        assert b.J == pytest.approx(a.J, rel=1e-12)
+        assert b.J_s == pytest.approx(a.J_s, rel=1e-12)
+        assert b.mu0 == pytest.approx(a.mu0, rel=1e-10)
