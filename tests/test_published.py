@@ -79,6 +79,9 @@ REFERENCES = {
     "min_fuel": lambda: 3.0 - math.sqrt(5.0),  # bang-off-bang, 2 tau, tau (3 - tau) = 1
     # control-toolbox/CTDirect.jl, test/problems/goddard.jl: obj = 1.01257 (r(tf), maximised)
     "goddard": lambda: -1.01257,
+    # Betts, Practical Methods for Optimal Control, 3rd ed., example 10.54, as quoted by
+    # opty's example: x(tf) = 1248.03103 (maximised)
+    "hang_glider": lambda: -1248.03103,
     # control-toolbox/CTDirect.jl, test/problems/robbins.jl: obj = 19.4 (three digits)
     "robbins": lambda: 19.4,
 }
@@ -86,8 +89,10 @@ REFERENCES = {
 # Problems whose optimal control has corners no polynomial fits (the Goddard rocket's
 # boundary and singular arcs): the tolerance refinement is asked for, and how close J must
 # come to the reference (here the reference's own last digit, 1e-5). Robbins' optimum is
-# quoted to three digits and its contacts accumulate, so it is refined to 1e-6 only.
-LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05)}
+# quoted to three digits and its contacts accumulate, so it is refined to 1e-6 only. The
+# hang glider needs 1357 points and 50 s for 1e-8: it is refined to 1e-6 and must still
+# come within two units of the reference's last digit.
+LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6, 2e-5)}
 
 
 def tolerances(name: str, reference: float) -> tuple[float, float]:
