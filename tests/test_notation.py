@@ -28,7 +28,12 @@ def expressions(path):
 
 
 @pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
-def test_written_expressions_parse_back_to_the_same_function(path):
+def test_written_expressions_parse_back_to_the_same_function(path, monkeypatch):
+    # what show prints is checked as notation: a derived co-state equation may be longer
+    # than the 2000 characters a file's expression may have (the hang glider's are 3600)
+    from cdoc_cli import expr
+
+    monkeypatch.setattr(expr, "MAX_LENGTH", 10**6)
     rng = np.random.default_rng(0)
     for expression in expressions(path):
         text = write(expression)
