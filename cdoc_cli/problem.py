@@ -122,6 +122,15 @@ class Problem:
                                                                                self.t)
 
     @property
+    def cost_sees_parameters(self) -> bool:
+        """Whether J of a fixed control can depend on p: through L or phi directly, through
+        the states they read (which p drives), or through a stop that moves tf. When it
+        cannot, mu = 0 for every control and desensitizing J changes nothing (a transfer
+        to fixed final states costed by the control alone: the miss is not part of J)."""
+        terms = cs.vertcat(self.running, self.terminal)
+        return self.stop is not None or cs.depends_on(terms, cs.vertcat(self.x, self.p))
+
+    @property
     def cost_rate_at_stop(self) -> cs.SX:
         """d/dt of phi + the running cost accrued, phi_x f + phi_t + L, in (x, u, p, t):
         how fast J grows when a replay runs on past its final time."""

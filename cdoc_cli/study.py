@@ -75,7 +75,7 @@ class Study:
         self.method = METHODS[spec.desensitize.method]
         self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
         self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name) + \
-            nonsmooth_notes(spec)
+            nonsmooth_notes(spec) + blind_cost_notes(self.problem, self.method.name)
         self.solver = solver_options(spec)
         self.tolerance = spec.transcription.tolerance
         self.refine = spec.transcription.refine
@@ -297,6 +297,19 @@ class Study:
     @property
     def names(self) -> list[str]:
         return self.transcription.augmented_names
+
+
+def blind_cost_notes(problem: Problem, method: str) -> list[str]:
+    """The note for a cost no parameter can reach (Problem.cost_sees_parameters), where
+    the penalty is the cost's own sensitivity."""
+    if method != "costate" or problem.cost_sees_parameters:
+        return []
+    return ["J reads neither the states nor the parameters (cost.running and "
+            "cost.terminal use only controls and t), so for any control it does not depend "
+            "on p: mu = 0, every alpha gives the same solution and the Monte-Carlo spread "
+            "of J is 0 (a miss of fixed final states is not part of J: "
+            "desensitize.method sensitivity-matrix or sensitivity-function penalises the "
+            "final states' sensitivity instead)"]
 
 
 def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:

@@ -237,3 +237,31 @@ def test_check_passes_on_a_problem_with_every_feature(cli, tmp_path):
     assert code == 0, err
     summary = pd.read_csv(tmp_path / "o" / "montecarlo_summary.csv")
     assert (summary.samples == 50).all() and summary.J_std.notna().all()
+
+
+TRANSFER = {  # rest to rest in 2 s with the cost of the control alone: J cannot see k
+    "name": "transfer", "time": {"final": 2.0},
+    "states": {"x": {"initial": 0.0, "final": 1.0}, "v": {"initial": 0.0, "final": 0.0}},
+    "controls": {"u": {}}, "parameters": {"k": {"nominal": 1.0, "range": [0.9, 1.1]}},
+    "dynamics": {"x": "v", "v": "k*u"}, "cost": {"running": "u^2"},
+    "desensitize": {"weights": {"k": 1.0}, "alpha": [0, 10]},
+}
+
+
+def test_a_cost_no_parameter_reaches_gets_a_note_and_gives_mu_zero():
+    # J = integral of u^2 for any control, whatever k: mu = 0 and alpha changes nothing,
+    # which the note says before anything is solved; u = 3 - 3t, J = 1.5 (by hand).
+    import copy
+
+    study = cdoc_cli.study.Study(cdoc_cli.spec.parse_spec(copy.deepcopy(TRANSFER), "t.yaml"))
+    assert any(note.startswith("J reads neither the states nor the parameters")
+               for note in study.notes)
+    low, high = study.sweep([0.0, 10.0])
+    assert low.J == pytest.approx(1.5, rel=1e-9) and high.J == pytest.approx(1.5, rel=1e-9)
+    assert abs(low.mu0[0]) < 1e-9 and abs(high.mu0[0]) < 1e-9
+    for change in ({"cost": {"running": "u^2 + 0.1*x^2"}},  # reads a state: k reaches it
+                   {"cost": {"running": "u^2", "terminal": "k"}},
+                   {"desensitize": {"method": "sensitivity-matrix", "alpha": [0]}}):
+        data = {**copy.deepcopy(TRANSFER), **change}
+        other = cdoc_cli.study.Study(cdoc_cli.spec.parse_spec(data, "t.yaml"))
+        assert not any(note.startswith("J reads neither") for note in other.notes), change
