@@ -184,6 +184,7 @@ class Study:
         """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
         the tolerance and J stays put on degree + 2 (`_degree_check`), a limit is
         reached, or a re-solve fails; then judge the result."""
+        solution = self._tightened(solution)
         accuracy = estimate(self.augmented, solution, self.problem.p0)
         stopped = "" if self.refine else "refinement is off"
         check = None  # the degree + 2 check of `solution`, once made
@@ -211,6 +212,7 @@ class Study:
                 stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
                     f"{finer.status}"
                 break
+            finer = self._tightened(finer)
             finer.solve_s += solution.solve_s  # the row reports the whole refinement
             finer.iterations += solution.iterations
             solution, accuracy = finer, estimate(self.augmented, finer, self.problem.p0)
@@ -226,9 +228,27 @@ class Study:
             after = estimate(self.augmented, polished, self.problem.p0)
             if after.estimate <= self.tolerance or accuracy.estimate > self.tolerance:
                 solution, accuracy = polished, after
+        tightened = self._tightened(solution)
+        if tightened is not solution:
+            solution, accuracy = tightened, estimate(self.augmented, tightened,
+                                                     self.problem.p0)
         solution.error_estimate = accuracy.estimate
         self._judge(solution, accuracy, stopped, check)
         return solution
+
+    def _tightened(self, solution: Solution) -> Solution:
+        """The solution with the gap IPOPT leaves in J at its active inequalities (its
+        barrier, and its relaxation of the bounds by 1e-8) brought to a tenth of the
+        tolerance where it passed half of it (Transcription.tighten): with hundreds of
+        active bounds the gaps add up past what J is meant to resolve (minimum fuel 1.9e-6
+        at 1e-6, Bryson-Denham 3.6e-7 at 1e-8). Below half, the solution stays as it is:
+        tightened, a control pressed onto its bound overshoots it more between nodes, and
+        refinement then chases that (Goddard's boundary arc)."""
+        transcription = self.transcription_on(self._nlp_mesh(solution))
+        scale = self.tolerance * max(1.0, abs(solution.J))
+        if transcription.barrier_gap(solution) <= 0.5 * scale:
+            return solution
+        return transcription.tighten(solution, 0.1 * scale)
 
     def _degree_check(self, solution: Solution) -> DegreeCheck:
         """Where the solution touches an inequality, the same alpha solved again with every
@@ -242,6 +262,8 @@ class Study:
             return DegreeCheck(holds=True)
         mesh = self.reference(solution.mesh.finer())
         other = self.transcription_on(mesh, graph="MX").solve(solution.alpha, warm=solution)
+        if other.converged:
+            other = self._tightened(other)
         if not other.converged:
             return DegreeCheck(holds=False, reason=f"the check on degree + 2 "
                                f"({other.mesh.describe()}) ended {other.status}",
@@ -276,6 +298,10 @@ class Study:
                             f"{solution.mesh.describe()}")
         elif check is not None and not check.holds:
             problems.append(f"{check.reason} on {solution.mesh.describe()}")
+        gap = self.transcription_on(self._nlp_mesh(solution)).barrier_gap(solution)
+        if gap > tolerance * max(1.0, abs(solution.J)):
+            problems.append(f"IPOPT's barrier leaves J up to {gap:.2g} above the optimum of "
+                            "the NLP (its duality gap), more than the tolerance")
         replayed = self._nominal_replay().cost(solution.control, problem.p0, solution.x0)
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "

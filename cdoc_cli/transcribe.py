@@ -128,6 +128,7 @@ class Solution:
     message: str = ""  # for a failed solve: where it went wrong
     from_cache: bool = False  # read back from the results folder, not solved in this run
     warm: dict = field(default_factory=dict, repr=False)  # x, lam_x, lam_g to restart from
+    bounds: dict | None = field(default=None, repr=False)  # the polish's, where it removed some
 
     @property
     def solved(self) -> bool:
@@ -443,11 +444,13 @@ class Transcription:
 
     def solve(self, alpha: float, warm: Solution | None = None,
               parameters: np.ndarray | None = None, start: np.ndarray | None = None,
-              bounds: dict | None = None, polish: bool = False) -> Solution:
+              bounds: dict | None = None, polish: bool = False,
+              using: cs.Function | None = None) -> Solution:
         """Solve at one alpha (or bound), from the user's guess, from the primal point
         `start`, or warm-started (primal and dual) from the solution `warm` on this mesh.
         `bounds` (lbx, ubx, lbg, ubg) replaces the NLP's bounds, and `polish` uses the
-        short warm-start solver (both for `polish`)."""
+        short warm-start solver (both for `polish`); `using` is another warm-start solver
+        of this NLP (for `tighten`)."""
         p0 = self.problem.p0 if parameters is None else np.asarray(parameters, dtype=float)
         par = np.concatenate([[alpha], p0])
         arguments = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg, p=par)
@@ -456,7 +459,8 @@ class Transcription:
         if warm is not None and warm.warm and warm.reference_mesh == self.mesh:
             arguments.update(x0=warm.warm["x"], lam_x0=warm.warm["lam_x"],
                              lam_g0=warm.warm["lam_g"])
-            solver = self.polish_solver(warm.warm["x"]) if polish else self.warm_solver
+            solver = using or (self.polish_solver(warm.warm["x"]) if polish
+                               else self.warm_solver)
         elif warm is not None:
             arguments["x0"] = self.start_from(warm)
         else:
@@ -544,12 +548,40 @@ class Transcription:
             crossed_x = _crossed(pw, self.lbw, self.ubw) & ~keep_x
             crossed_g = _crossed(pg, self.lbg, self.ubg) & ~keep_g
             if not (crossed_x.any() or crossed_g.any()):
+                polished.bounds = bounds
                 polished.solve_s += solution.solve_s
                 polished.iterations += solution.iterations
                 return polished
             keep_x |= crossed_x
             keep_g |= crossed_g
         return solution
+
+    def tighten(self, solution: Solution, gap: float) -> Solution:
+        """The solution again, warm-started, with IPOPT's barrier driven on down until the
+        duality gap it leaves (barrier_gap) is about `gap`: each inequality's
+        complementarity at most `gap` over their number. IPOPT's tol bounds each
+        complementarity, not their sum, and a bang-bang control on a fine mesh has
+        hundreds of active bounds (minimum fuel on 401 points: J 1.9e-6 above the NLP's
+        optimum at tol 1e-8; tightened in 3 iterations, 5e-8). Returns `solution` itself
+        when the tightened solve does not converge."""
+        if solution.reference_mesh != self.mesh or not solution.warm:
+            return solution
+        bounds = solution.bounds or {"lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg,
+                                     "ubg": self.ubg}
+        count = max(1, _inequality_count(bounds))
+        each = gap / count
+        options = {**self._warm_options, "ipopt.compl_inf_tol": each,
+                   "ipopt.bound_relax_factor": 0.0,
+                   "ipopt.mu_min": min(1e-11, each / 10),
+                   "ipopt.mu_init": max(self.barrier_gap(solution) / count, each)}
+        tightened = self.solve(solution.alpha, warm=solution, bounds=solution.bounds,
+                               using=self._another_solver("cdoc_tight", options))
+        if tightened.status != "solved":
+            return solution
+        tightened.bounds = solution.bounds
+        tightened.solve_s += solution.solve_s
+        tightened.iterations += solution.iterations
+        return tightened
 
     def _point(self, solution: Solution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(w, par, g) of a solution of this NLP: its variables, parameters and constraints."""
@@ -691,6 +723,16 @@ def _near(values: np.ndarray, lower: np.ndarray, upper: np.ndarray, gap: float) 
     near_lower = np.isfinite(lower) & (values - lower <= gap * (1 + np.abs(lower)))
     near_upper = np.isfinite(upper) & (upper - values <= gap * (1 + np.abs(upper)))
     return near_lower | near_upper
+
+
+def _inequality_count(bounds: dict) -> int:
+    """The finite bounds and inequality sides among NLP bounds (equalities aside)."""
+    count = 0
+    for lower, upper in ((bounds["lbx"], bounds["ubx"]), (bounds["lbg"], bounds["ubg"])):
+        inequality = lower < upper
+        count += int(np.sum(inequality & np.isfinite(lower)))
+        count += int(np.sum(inequality & np.isfinite(upper)))
+    return count
 
 
 def _touching(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

@@ -97,7 +97,7 @@ LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6
 
 def tolerances(name: str, reference: float) -> tuple[float, float]:
     """(the refinement tolerance, the allowed |J - reference|) of a published problem."""
-    return LOOSER.get(name, (TOLERANCE, 10 * TOLERANCE * max(1.0, abs(reference))))
+    return LOOSER.get(name, (TOLERANCE, TOLERANCE * max(1.0, abs(reference))))
 
 
 def test_every_published_problem_has_a_reference():
@@ -140,8 +140,8 @@ def test_a_fixed_coarse_mesh_never_claims_digits_it_lacks(name, tolerance):
     solution = solved(name, tolerance, refine=False)
     reference = REFERENCES[name]()
     assert solution.mesh.describe() == "20 segments x degree 4 = 80 collocation points"
-    if solution.status == "solved":
-        assert abs(solution.J - reference) <= 10 * tolerance * max(1.0, abs(reference))
+    if solution.status == "solved":  # then J is as close as the tolerance says
+        assert abs(solution.J - reference) <= tolerance * max(1.0, abs(reference))
     else:
         assert solution.status == "inaccurate" and "error estimate" in solution.message
 
@@ -224,3 +224,16 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     # x (row 0 of Z, stored node by node) has curvature at every collocation point; x(t0)
     # is fixed, and x(tf) carries no quadrature weight in Radau collocation
     assert not flat[nz:nz * (nodes - 1):nz].any()
+
+
+@pytest.mark.parametrize("segments", [40, 80])
+def test_many_active_bounds_do_not_leave_ipopts_gap_in_a_solved_j(segments):
+    # Minimum fuel from a uniform start: hundreds of collocation points sit on the bounds
+    # of up and un. IPOPT's barrier and its 1e-8 bound relaxation left J 1.1e-6 and 1.9e-6
+    # above J* = 3 - sqrt 5 at tolerance 1e-6, and the rows said `solved`; the gap is now
+    # tightened away (Study._tightened), so `solved` means within the tolerance again.
+    path = PUBLISHED / "min_fuel.yaml"
+    spec = resolve(load_spec(path), Overrides(segments=segments, tolerance=1e-6), str(path))
+    solution = Study(spec, str(path)).sweep([0.0])[0]
+    assert solution.status == "solved", solution.message
+    assert abs(solution.J - REFERENCES["min_fuel"]()) <= 1e-7
