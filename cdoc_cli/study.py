@@ -223,18 +223,21 @@ class Study:
                     "(transcription.max_refinements)"
         if check is None and accuracy.estimate <= self.tolerance:
             check = self._degree_check(solution)
-        polished = self._polished(solution)
-        if polished is not solution:  # kept unless it loses the tolerance refinement met
-            after = estimate(self.augmented, polished, self.problem.p0)
-            if after.estimate <= self.tolerance or accuracy.estimate > self.tolerance:
-                solution, accuracy = polished, after
-        tightened = self._tightened(solution)
-        if tightened is not solution:
-            solution, accuracy = tightened, estimate(self.augmented, tightened,
-                                                     self.problem.p0)
+        solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
+        solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
         solution.error_estimate = accuracy.estimate
         self._judge(solution, accuracy, stopped, check)
         return solution
+
+    def _kept(self, solution: Solution, accuracy, candidate: Solution):
+        """(solution, its estimate): `candidate`, the same solution polished or tightened,
+        unless it loses the tolerance the estimate met."""
+        if candidate is solution:
+            return solution, accuracy
+        after = estimate(self.augmented, candidate, self.problem.p0)
+        if after.estimate <= self.tolerance or accuracy.estimate > self.tolerance:
+            return candidate, after
+        return solution, accuracy
 
     def _tightened(self, solution: Solution) -> Solution:
         """The solution with the gap IPOPT leaves in J at its active inequalities (its
@@ -300,8 +303,9 @@ class Study:
             problems.append(f"{check.reason} on {solution.mesh.describe()}")
         gap = self.transcription_on(self._nlp_mesh(solution)).barrier_gap(solution)
         if gap > tolerance * max(1.0, abs(solution.J)):
-            problems.append(f"IPOPT's barrier leaves J up to {gap:.2g} above the optimum of "
-                            "the NLP (its duality gap), more than the tolerance")
+            problems.append(f"IPOPT leaves J up to {gap:.2g} off the optimum of the NLP at "
+                            "its active inequalities (its barrier and bound relaxation), "
+                            "more than the tolerance")
         replayed = self._nominal_replay().cost(solution.control, problem.p0, solution.x0)
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "

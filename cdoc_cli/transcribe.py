@@ -563,7 +563,9 @@ class Transcription:
         complementarity, not their sum, and a bang-bang control on a fine mesh has
         hundreds of active bounds (minimum fuel on 401 points: J 1.9e-6 above the NLP's
         optimum at tol 1e-8; tightened in 3 iterations, 5e-8). Returns `solution` itself
-        when the tightened solve does not converge."""
+        when the tightened solve does not converge within POLISH_ITERATIONS: where the
+        barrier held a control off a bound it then meets (Goddard's boundary arc), the
+        tightened path is another one, dearer to find than the gap is worth."""
         if solution.reference_mesh != self.mesh or not solution.warm:
             return solution
         bounds = solution.bounds or {"lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg,
@@ -571,7 +573,7 @@ class Transcription:
         count = max(1, _inequality_count(bounds))
         each = gap / count
         options = {**self._warm_options, "ipopt.compl_inf_tol": each,
-                   "ipopt.bound_relax_factor": 0.0,
+                   "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": POLISH_ITERATIONS,
                    "ipopt.mu_min": min(1e-11, each / 10),
                    "ipopt.mu_init": max(self.barrier_gap(solution) / count, each)}
         tightened = self.solve(solution.alpha, warm=solution, bounds=solution.bounds,
@@ -603,10 +605,11 @@ class Transcription:
             _touches(g, self.lbg, self.ubg)
 
     def barrier_gap(self, solution: Solution) -> float:
-        """The sum of the complementarity products |multiplier| x distance to its bound over
-        every finite bound and inequality: how far IPOPT's interior point leaves the
-        objective above the optimum of the NLP (its duality gap), which grows with the
-        number of active bounds (a bang-bang control on a fine mesh)."""
+        """|The sum of the products multiplier x distance to its bound| over every finite
+        bound and inequality: how far IPOPT's interior point leaves the objective from the
+        optimum of the NLP, above it by its barrier (the duality gap), below it where its
+        bound relaxation lets a value cross a bound by 1e-8. It grows with the number of
+        active bounds (a bang-bang control on a fine mesh)."""
         if solution.reference_mesh != self.mesh or not solution.warm:
             return 0.0
         w, _, g = self._point(solution)
