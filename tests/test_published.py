@@ -62,6 +62,29 @@ def dido_area(length=1.2, chord=1.0) -> float:
     return radius**2 * (theta - math.sin(theta) * math.cos(theta))
 
 
+def vanderpol_cost(eps=1.0, tf=2.0) -> float:
+    """J of the Van der Pol problem from its Pontryagin boundary-value problem: u = -l2,
+    l1' = -x1 + l2 (2 eps x1 x2 + 1), l2' = -x2 - l1 - eps l2 (1 - x1^2), x(0) = (1, 0),
+    l(tf) = 0, solved with scipy's solve_bvp and J integrated with quad."""
+    from scipy.integrate import quad, solve_bvp
+
+    def rates(t, y):
+        x1, x2, l1, l2 = y
+        return np.vstack([x2, eps * (1 - x1**2) * x2 - x1 - l2,
+                          -x1 + l2 * (2 * eps * x1 * x2 + 1), -x2 - l1 - eps * l2 * (1 - x1**2)])
+
+    t = np.linspace(0.0, tf, 400)
+    path = solve_bvp(rates, lambda a, b: np.array([a[0] - 1, a[1], b[2], b[3]]), t,
+                     np.zeros((4, t.size)), tol=1e-10, max_nodes=100000)
+    assert path.status == 0, path.message
+
+    def running(s):
+        x1, x2, _, l2 = path.sol(s)
+        return 0.5 * (x1**2 + x2**2 + l2**2)
+
+    return quad(running, 0.0, tf, epsabs=1e-14, epsrel=1e-13, limit=500)[0]
+
+
 REFERENCES = {
     "bryson_denham": lambda: 4.0,  # 4 / (9 l), l = 1/9
     "singular_arc": lambda: 1.0 / 3.0,
@@ -82,6 +105,8 @@ REFERENCES = {
     # Betts, Practical Methods for Optimal Control, 3rd ed., example 10.54, as quoted by
     # opty's example: x(tf) = 1248.03103 (maximised)
     "hang_glider": lambda: -1248.03103,
+    # control-toolbox/CTDirect.jl, test/problems/vanderpol.jl quotes 1.047921 (its grid)
+    "vanderpol": vanderpol_cost,
     # control-toolbox/CTDirect.jl, test/problems/robbins.jl: obj = 19.4 (three digits)
     "robbins": lambda: 19.4,
 }
@@ -110,6 +135,7 @@ def test_the_references_are_what_the_literature_says():
     # infinite-horizon limit of the hyper-sensitive cost is (sqrt 2 - 1) x0^2 / 2
     # + (sqrt 2 + 1) xf^2 / 2.
     assert catenary_energy() == pytest.approx(5.06852, abs=5e-5)
+    assert vanderpol_cost() == pytest.approx(1.047921, abs=2e-4)  # CTDirect.jl's grid
     assert REFERENCES["brachistochrone"]() == pytest.approx(0.312480130708665, rel=1e-14)
     r = math.sqrt(2.0)
     assert hypersensitive_cost() == pytest.approx((r - 1) * 1.5**2 / 2 + (r + 1) / 2,
