@@ -18,7 +18,10 @@ MAX_DEPTH = 40
 
 
 class ExpressionError(ValueError):
-    """An expression outside the grammar; the message names the offending part."""
+    """An expression outside the grammar; the message names the offending part, and
+    `undeclared` the name, when it is a name the expression may not use."""
+
+    undeclared: str = ""
 
 
 def _step(z):
@@ -146,7 +149,9 @@ class _Converter:
             if node.id == "pi":
                 return math.pi
             if node.id not in self.symbols:
-                raise self.fail(node, f"undeclared name '{node.id}'")
+                error = self.fail(node, f"undeclared name '{node.id}'")
+                error.undeclared = node.id
+                raise error
             self.names.add(node.id)
             return self.symbols[node.id]
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):

@@ -677,7 +677,7 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
             value, used = parse_with_names(text, everything)
         except ExpressionError as error:
             message = str(error)
-            if "undeclared name" in message:
+            if error.undeclared:
                 message += " (a definition may use the declared names and the " \
                     "definitions above it)"
             fail(f"definitions.{name}", message)
@@ -697,8 +697,7 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
         try:
             return parse_with_names(text, symbols)
         except ExpressionError as error:
-            message = str(error)
-            name = message.partition("undeclared name '")[2].partition("'")[0]
+            message, name = str(error), error.undeclared
             if name in stands_for:  # defined, with names this position may not use
                 message = (f"{name} is defined with "
                            f"{', '.join(sorted(stands_for[name] - set(symbols)))}")
