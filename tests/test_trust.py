@@ -250,7 +250,7 @@ TRANSFER = {  # rest to rest in 2 s with the cost of the control alone: J cannot
 
 def test_a_cost_no_parameter_reaches_gets_a_note_and_gives_mu_zero():
     # J = integral of u^2 for any control, whatever k: mu = 0 and alpha changes nothing,
-    # which the note says before anything is solved; u = 3 - 3t, J = 1.5 (by hand).
+    # which the note says before anything is solved; u = 1.5 (1 - t), J = 1.5 (by hand).
     import copy
 
     study = cdoc_cli.study.Study(cdoc_cli.spec.parse_spec(copy.deepcopy(TRANSFER), "t.yaml"))
