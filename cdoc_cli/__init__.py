@@ -6,7 +6,7 @@ benchmarks use nothing else. Every other module is internal. The names are impor
 first use, so `cdoc --version` does not pay for CasADi.
 """
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "Diff", "Frontier",
            "InputError", "MonteCarloResult", "Problem", "Reporter", "Run", "SweepResult",

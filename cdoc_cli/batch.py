@@ -29,6 +29,7 @@ from .spec import (
     resolve,
     yaml_path,
 )
+from .store import ARCHIVE
 from .yamlfile import read_yaml
 
 
@@ -98,6 +99,10 @@ def load_batch(path: str | Path, extra: Overrides | None = None
             return str(path), f"overrides.{key}"
 
         spec = resolve(load_spec(file), overrides, str(file), blame)
+        if spec.name == ARCHIVE:
+            raise InputError(str(path), f"problems[{index}].file", f"problem name "
+                             f"'{spec.name}' is the batch folder's own {ARCHIVE}/ (where an "
+                             "earlier batch's files go); give the problem another name")
         if spec.name in names:
             raise InputError(str(path), f"problems[{index}].file", f"problem name "
                              f"'{spec.name}' is already used by problems[{names[spec.name]}]; "

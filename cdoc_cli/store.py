@@ -1,18 +1,28 @@
-"""The results folder: cdoc's own files only, one run at a time, nothing half-written.
+"""The results folder: cdoc's own files only, one run at a time, nothing half-written,
+nothing through a link.
 
 - Ownership. A folder keeps a manifest (`.cdoc-manifest.json`) of every file cdoc wrote
-  in it, recorded before the file is written. cdoc moves or replaces only files on that
-  list; anything else in the folder (a user's notes, another command's subfolder) is
-  never touched. A folder holding files cdoc did not write is refused, unless the user
-  allows it (`--allow-other-files`), and then those files stay as they are.
+  in it with the sha256 of its content, recorded before the file appears under its name,
+  and a checksum of the manifest itself. cdoc moves or replaces only a file on that list
+  whose content is still what cdoc wrote; anything else (a user's notes, a file the user
+  changed, another command's subfolder) is never touched. A folder holding such files is
+  refused, unless the user allows it (`--allow-other-files`), and then they stay as they
+  are. A manifest that does not verify (edited, damaged, from cdoc < 0.5) makes the whole
+  folder foreign: it is refused, and nothing in it is moved or deleted.
+- Links. Nothing below the folder is read or written through a symbolic link (safefs): a
+  linked `archive/`, `.cache/`, lock or output is refused with one line naming --out.
 - Keys. A folder holds the results of one resolved run (problem after the command-line
   overrides, mesh, solver options); its key is kept in `run.yaml`. A run with another
   key first moves the earlier run's files (those on the manifest) to `archive/<key>/`.
-- Lock. A run holds an exclusive lock on the folder (`.cdoc.lock`) from its claim to
-  its end; a second run on a busy folder is refused, never interleaved.
+- Lock. A run holds an exclusive lock on the folder (`.cdoc.lock`) from its claim to its
+  end, and removes it then; a second run on a busy folder is refused, never interleaved;
+  the lock a killed run left is taken over, with a note.
 - Cache. Every solved alpha is cached under `.cache/<solution key>/` with a checksum;
-  an entry that does not verify (truncated, flipped, empty) is recomputed, with a note.
-- Writes go to a temporary file in the same folder, are fsynced, then renamed.
+  an entry that does not verify (truncated, flipped, empty, not a regular file) is
+  recomputed, with a note.
+- Writes go to a temporary file in the same folder, named with the run's random token
+  (recorded in the manifest before any is made, so a killed run's leftovers are known as
+  cdoc's and nothing else is), are fsynced, then renamed.
 """
 
 from __future__ import annotations
@@ -22,9 +32,10 @@ import io
 import json
 import os
 import re
-import shutil
-import tempfile
+import secrets
+import stat
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +44,15 @@ import yaml
 from . import __version__
 from .collocation import Mesh
 from .errors import InputError
+from .safefs import (
+    UnsafePath,
+    check_inside,
+    file_digest,
+    kind,
+    make_folders,
+    read_regular,
+    walk_files,
+)
 from .transcribe import Solution
 
 CACHE = ".cache"
@@ -41,17 +61,28 @@ RUN_FILE = "run.yaml"
 REPORT_FILE = "report.md"  # a batch's one-page summary (report.py)
 MANIFEST = ".cdoc-manifest.json"
 LOCK = ".cdoc.lock"
+RESERVED = (MANIFEST, LOCK, CACHE, ARCHIVE)  # names no problem folder may take
 CACHE_MAGIC = b"cdoc-cache 3 "  # 3: a solution carries its mesh, dJ/dp and error estimate
 HARMLESS = frozenset({".gitkeep"})  # a marker that keeps an empty folder in git
-
-# What the first release wrote before it kept a manifest: adopted in a folder whose
-# run.yaml carries a key, so an upgrade does not turn a user's results into strangers.
-_LEGACY_NAMES = frozenset({
-    RUN_FILE, "sweep.csv", "trajectory.csv", "montecarlo.csv", "montecarlo_summary.csv",
-    "check.csv", "compare.csv", "frontier.csv", "batch_summary.csv", "summary.png",
-    "trajectories.png", "mu2.png", "controls.png", "montecarlo.png", "cost.png",
-    "tradeoff.png", "montecarlo_trajectories.png", "compare.png", "frontier.png",
+MANIFEST_FORMAT = 2  # 2: files with their sha256, run tokens, a checksum of the whole
+MAX_MANIFEST_BYTES = 32_000_000
+MAX_RUN_FILE_BYTES = 1_000_000
+MAX_CACHE_BYTES = 512_000_000
+# What cdoc writes at the top of a results folder: a file of another's by one of these
+# names is refused even beside --allow-other-files, since the run would replace it.
+OUTPUT_NAMES = frozenset({
+    RUN_FILE, REPORT_FILE, "sweep.csv", "trajectory.csv", "montecarlo.csv",
+    "montecarlo_summary.csv", "check.csv", "compare.csv", "frontier.csv",
+    "batch_summary.csv", "summary.png", "trajectories.png", "mu2.png", "controls.png",
+    "montecarlo.png", "cost.png", "tradeoff.png", "montecarlo_trajectories.png",
+    "compare.png", "frontier.png",
 })
+_KEY = re.compile(r"[0-9a-f]{16}")
+_TOKEN = re.compile(r"[0-9a-f]{32}")
+# write_atomic's temporary name: "." + name + "." + the run's token + "." + a count + ".tmp"
+_TEMPORARY = re.compile(r"\.(?P<base>.+)\.(?P<token>[0-9a-f]{32})\.[0-9]+\.tmp")
+
+_CLAIMED: dict[str, ResultsFolder] = {}  # absolute folder path -> the run that holds it
 
 
 def run_key(resolved: dict) -> str:
@@ -93,21 +124,52 @@ def _fsync(path: Path, directory: bool = False) -> None:
         os.close(fd)
 
 
+def _owner(path: Path) -> ResultsFolder | None:
+    """The claimed folder (the innermost) that `path` lies in, if any."""
+    path = Path(os.path.abspath(path))
+    for parent in path.parents:
+        owner = _CLAIMED.get(str(parent))
+        if owner is not None:
+            return owner
+    return None
+
+
+def _new_temporary(path: Path, token: str) -> Path:
+    """Create (exclusively, never through a link) the temporary file of a write to `path`."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | \
+        getattr(os, "O_CLOEXEC", 0)
+    for count in range(1000):
+        temporary = path.parent / f".{path.name}.{token}.{count}.tmp"
+        try:
+            os.close(os.open(temporary, flags, 0o644))
+            return temporary
+        except FileExistsError:
+            continue
+    raise OSError(f"no free temporary name beside {path}")
+
+
 def write_atomic(path: Path, writer: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder, fsync it, rename over `path`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                         suffix=path.suffix)
-    os.close(handle)
-    temporary = Path(temporary)
+    """Write through a temporary file in the same folder, fsync it, rename over `path`.
+    Inside a claimed results folder the temporary carries the run's token and the file's
+    sha256 is recorded in the manifest before the rename."""
+    path = Path(path)
+    owner = _owner(path)
+    if owner is not None:
+        owner.check(path)
+        make_folders(owner.folder, path.parent)
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = _new_temporary(path, owner.token if owner else secrets.token_hex(16))
     try:
         writer(temporary)
-        os.chmod(temporary, 0o644)  # mkstemp makes 0600; results are meant to be shared
+        os.chmod(temporary, 0o644)  # results are meant to be shared
         _fsync(temporary)
+        if owner is not None:
+            owner.record(path, file_digest(temporary))
         os.replace(temporary, path)
         _fsync(path.parent, directory=True)
     finally:
-        if temporary.exists():
+        if kind(temporary) != "missing":
             temporary.unlink()
 
 
@@ -116,58 +178,91 @@ def write_text(path: Path, text: str) -> None:
 
 
 def read_key(folder: Path) -> str | None:
+    """The key in a folder's run.yaml, when it is one cdoc could have written."""
     try:
+        raw = read_regular(Path(folder) / RUN_FILE, MAX_RUN_FILE_BYTES, root=Path(folder))
         # cdoc's own file, read with libyaml where PyYAML has it (4x faster)
         loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-        data = yaml.load((folder / RUN_FILE).read_text(encoding="utf-8"), Loader=loader)  # noqa: S506
-    except (OSError, yaml.YAMLError, ValueError):
+        data = yaml.load(raw.decode("utf-8"), Loader=loader)  # noqa: S506
+    except (OSError, UnsafePath, yaml.YAMLError, ValueError, RecursionError):
         return None
-    return data.get("key") if isinstance(data, dict) else None
+    key = data.get("key") if isinstance(data, dict) else None
+    return key if isinstance(key, str) and _KEY.fullmatch(key) else None
 
 
-def read_manifest(folder: Path) -> set[str] | None:
-    """The files cdoc wrote in `folder` (relative paths), or None where it keeps no list."""
+def _shown(names: list[str]) -> str:
+    return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+
+
+def _lock_holder(path: Path) -> str | None:
+    """The pid a lock file names ("" for none), or None when it is not one cdoc wrote."""
     try:
-        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-        return {str(name) for name in data["files"]}
-    except (OSError, ValueError, KeyError, TypeError):
+        text = read_regular(path, 64).decode("ascii").strip()
+    except (UnsafePath, OSError, UnicodeDecodeError):
         return None
+    return text if text == "" or text.isdigit() else None
 
 
-def _all_files(directory: Path, root: Path) -> list[str]:
-    return [str(p.relative_to(root)) for p in directory.rglob("*") if not p.is_dir()]
+class ForeignManifest(Exception):
+    """A manifest that does not prove cdoc wrote it."""
 
 
-def _legacy_files(folder: Path) -> set[str]:
-    """Files of a first-release results folder (no manifest, a keyed run.yaml)."""
-    if read_key(folder) is None:
-        return set()
-    owned = {name for name in _LEGACY_NAMES if (folder / name).is_file()}
-    for directory in (CACHE, ARCHIVE):
-        if (folder / directory).is_dir():
-            owned |= set(_all_files(folder / directory, folder))
-    return owned
+@dataclass
+class Manifest:
+    """What cdoc wrote in a folder: each file (relative path) with the sha256 digests its
+    content may have (the newest first; the one before it while a replace is in flight),
+    and the tokens of runs whose temporary files may still be there."""
+
+    files: dict[str, list[str]] = field(default_factory=dict)
+    tokens: list[str] = field(default_factory=list)
+
+    def encode(self) -> str:
+        record = {"written_by": "cdoc", "format": MANIFEST_FORMAT,
+                  "files": dict(sorted(self.files.items())), "tokens": self.tokens}
+        record["checksum"] = _checksum(record)
+        return json.dumps(record, indent=1) + "\n"
+
+    @staticmethod
+    def decode(raw: bytes) -> Manifest:
+        try:
+            record = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            raise ForeignManifest("it is not JSON") from None
+        if not isinstance(record, dict) or record.get("written_by") != "cdoc":
+            raise ForeignManifest("it is not a cdoc manifest")
+        if record.get("format") != MANIFEST_FORMAT:
+            raise ForeignManifest("it is of another format (cdoc before 0.5 wrote it)")
+        checksum = record.pop("checksum", None)
+        if checksum != _checksum(record):
+            raise ForeignManifest("its checksum does not match: it was edited or damaged")
+        files, tokens = record.get("files"), record.get("tokens")
+        if not isinstance(files, dict) or not isinstance(tokens, list) or \
+                not all(isinstance(d, list) and all(isinstance(x, str) for x in d)
+                        for d in files.values()) or \
+                not all(isinstance(t, str) and _TOKEN.fullmatch(t) for t in tokens):
+            raise ForeignManifest("its entries are not what cdoc writes")
+        return Manifest({str(name): list(d) for name, d in files.items()}, list(tokens))
 
 
-# write_atomic's temporary name: "." + name + "." + 8 random characters + suffix.
-_LEFTOVER = re.compile(r"\.(?P<base>.+)\.[A-Za-z0-9_]{8}(?P<suffix>\.[^./]*)?")
+def _checksum(record: dict) -> str:
+    text = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _owned(name: str, owned: set[str]) -> bool:
-    """Whether the relative path `name` is cdoc's: on the list, or the temporary file of a
-    write to a file on the list."""
-    if name in owned:
-        return True
-    parent, _, base = name.rpartition("/")
-    match = _LEFTOVER.fullmatch(base)
-    if match is None:
-        return False
-    target = f"{parent}/{match['base']}" if parent else match["base"]
-    return target in owned and (match["suffix"] or "") == Path(match["base"]).suffix
+def read_manifest(folder: Path) -> Manifest | None:
+    """The manifest of `folder`, None where there is none; ForeignManifest where one is
+    there but does not verify (or is not a regular file)."""
+    path = Path(folder) / MANIFEST
+    if kind(path) == "missing":
+        return None
+    try:
+        return Manifest.decode(read_regular(path, MAX_MANIFEST_BYTES, root=Path(folder)))
+    except (UnsafePath, OSError) as error:
+        raise ForeignManifest(str(error)) from None
 
 
 def is_cdoc_folder(path: Path) -> bool:
-    return path.is_dir() and (path / MANIFEST).is_file()
+    return kind(path) == "folder" and kind(Path(path) / MANIFEST) == "file"
 
 
 class ResultsFolder:
@@ -188,98 +283,244 @@ class ResultsFolder:
         self.allow_other_files = allow_other_files
         self.note = note or (lambda message: None)
         self.archived_to: Path | None = None
-        self.files: set[str] = set()
-        self._lock = None
+        self.manifest = Manifest()
+        self.token = secrets.token_hex(16)
+        self._lock: int | None = None
+
+    @property
+    def files(self) -> set[str]:
+        """The files cdoc wrote here (relative paths)."""
+        return set(self.manifest.files)
+
+    def _refuse(self, message: str) -> InputError:
+        return InputError("command line", "--out", f"{self.folder}{message}")
 
     # -- claiming ---------------------------------------------------------------------
 
     def claim(self) -> ResultsFolder:
-        """Make the folder ours: refuse other files, lock, archive another run's outputs."""
+        """Make the folder ours: refuse links and other files, lock, archive another run's
+        outputs, remove a killed run's temporary files."""
         folder = self.folder
         if str(folder).strip() == "":
             raise InputError("command line", "--out", "an empty path is not a folder")
         if folder.exists() and not folder.is_dir():
-            raise InputError("command line", "--out", f"{folder} exists and is not a folder")
-        self._refuse_other_files()  # before anything is created in the folder
+            raise self._refuse(" exists and is not a folder")
+        self._refuse_links()
+        self._refuse_if_busy()  # before judging files another run may be writing
+        manifest = self._verified_manifest()
+        previous_tokens = list(manifest.tokens) if manifest else []
+        self.manifest = self._owned_part(manifest)  # refuses other files (unless allowed)
         try:
-            folder.mkdir(parents=True, exist_ok=True)
+            parent = _owner(folder)
+            if parent is not None:
+                make_folders(parent.folder, folder)
+            else:
+                folder.mkdir(parents=True, exist_ok=True)
             self._acquire_lock()
-            self.files = read_manifest(folder) or _legacy_files(folder)
+            _CLAIMED[os.path.abspath(folder)] = self
+            self.manifest.tokens = previous_tokens + [self.token]
             self._save_manifest()
             previous = read_key(folder)
-            outputs = sorted(name for name in self.files
-                             if "/" not in name and name not in (MANIFEST, LOCK)
-                             and (folder / name).is_file())
+            outputs = sorted(name for name in self.manifest.files
+                             if "/" not in name and kind(folder / name) == "file")
             if outputs and previous != self.key:
                 self.archived_to = self._archive(outputs, previous or "unknown")
-            self._remove_leftovers()
+            self._remove_leftovers(previous_tokens)
+            self.manifest.tokens = [self.token]
+            self._save_manifest()
             if self.solution_key is not None:
-                (folder / CACHE / self.solution_key).mkdir(parents=True, exist_ok=True)
+                make_folders(folder, folder / CACHE / self.solution_key)
+        except UnsafePath as error:
+            self.release()
+            raise self._refuse(f": {error}; cdoc reads and writes nothing through links") \
+                from None
         except OSError as error:
             self.release()
-            raise InputError("command line", "--out", f"{folder}: {error.strerror or error}") \
-                from None
+            raise self._refuse(f": {error.strerror or error}") from None
         return self
 
-    def _refuse_other_files(self) -> None:
-        folder = self.folder
-        if not folder.is_dir() or self.allow_other_files:
-            return
-        owned = read_manifest(folder)
-        if owned is None:
-            owned = _legacy_files(folder)
-        owned |= {MANIFEST, LOCK}
-        strangers = []
-        for entry in sorted(folder.iterdir()):
-            name = entry.name
-            if _owned(name, owned) or is_cdoc_folder(entry) or name in HARMLESS:
-                continue
-            if entry.is_dir() and name in (CACHE, ARCHIVE) and \
-                    all(_owned(f, owned) for f in _all_files(entry, folder)):
-                continue
-            strangers.append(name)
-        if strangers:
-            shown = ", ".join(strangers[:3]) + (", ..." if len(strangers) > 3 else "")
-            raise InputError("command line", "--out", f"{folder} holds {len(strangers)} "
-                             f"file(s) cdoc did not write ({shown}); choose an empty or new "
-                             "folder, or pass --allow-other-files to write beside them "
-                             "(cdoc never moves or deletes them)")
+    def _refuse_links(self) -> None:
+        """No link below the folder that holds this one, and none of cdoc's names a link."""
+        parent = _owner(self.folder)
+        try:
+            if parent is not None:
+                check_inside(parent.folder, self.folder)
+            for name in (*RESERVED, RUN_FILE):
+                if kind(self.folder / name) == "link":
+                    raise UnsafePath(f"{self.folder / name} is a symbolic link")
+        except UnsafePath as error:
+            raise self._refuse(f": {error}; cdoc reads and writes nothing through links") \
+                from None
 
-    def _remove_leftovers(self) -> None:
-        """Temporary files of writes that a killed run left (ours by their names)."""
-        candidates = [p for p in self.folder.iterdir() if p.is_file()]
-        if (self.folder / CACHE).is_dir():
-            candidates += [p for p in (self.folder / CACHE).rglob(".*") if p.is_file()]
+    def _verified_manifest(self) -> Manifest | None:
+        if not self.folder.is_dir():
+            return None
+        try:
+            return read_manifest(self.folder)
+        except ForeignManifest as why:
+            raise self._refuse(f" has a {MANIFEST} that does not verify ({why}); cdoc "
+                               "moves, replaces and deletes nothing in a folder it cannot "
+                               "prove it wrote: choose a new --out") from None
+
+    def _owned_part(self, manifest: Manifest | None) -> Manifest:
+        """The part of the manifest that is still cdoc's (top-level files whose content is
+        what cdoc wrote; archive and cache entries by name); refuses a folder holding
+        anything else unless other files are allowed, and then leaves them alone."""
+        folder = self.folder
+        owned = Manifest(dict(manifest.files), list(manifest.tokens)) if manifest else \
+            Manifest()
+        if not folder.is_dir():
+            return owned
+        strangers, changed = [], []
+        for entry in sorted(folder.iterdir()):
+            name, what = entry.name, kind(entry)
+            if name == MANIFEST or name in HARMLESS or self._is_leftover(name, owned):
+                continue
+            if name == LOCK:
+                if what == "file" and _lock_holder(entry) is not None:
+                    continue
+            elif name in owned.files:
+                if what == "file" and file_digest(entry) in owned.files[name]:
+                    continue
+                del owned.files[name]  # changed since cdoc wrote it: the user's now
+                changed.append(name)
+                continue
+            elif what == "folder" and (is_cdoc_folder(entry) or
+                                       (name in (CACHE, ARCHIVE) and
+                                        self._all_ours(entry, owned))):
+                continue
+            strangers.append(f"{name} (a symbolic link)" if what == "link" else name)
+        if (strangers or changed) and not self.allow_other_files:
+            parts = [f"{len(found)} file(s) {what} ({_shown(found)})" for found, what in
+                     ((strangers, "cdoc did not write"),
+                      (changed, "changed since cdoc wrote them")) if found]
+            raise self._refuse(f" holds {' and '.join(parts)}; choose an empty or new "
+                               "folder, or pass --allow-other-files to write beside them "
+                               "(cdoc never moves, replaces or deletes them)")
+        clashes = [name for name in [*strangers, *changed]
+                   if name.removesuffix(" (a symbolic link)") in OUTPUT_NAMES]
+        if clashes:
+            raise self._refuse(f" holds {_shown(clashes)}, named like cdoc's own outputs but "
+                               "not as cdoc wrote them (a first-release folder, or edited "
+                               "by hand); cdoc does not replace them: move them away or "
+                               "choose a new --out")
+        return owned
+
+    def _all_ours(self, directory: Path, owned: Manifest) -> bool:
+        try:
+            files, others = walk_files(directory)
+        except (UnsafePath, OSError):
+            return False
+        names = [str(p.relative_to(self.folder)) for p in files]
+        # a cache entry that is not a regular file any more is damage, solved again
+        odd = [str(p.relative_to(self.folder)) for p in others]
+        return all(n in owned.files or self._is_leftover(n, owned) for n in names) and \
+            all(n in owned.files and n.startswith(f"{CACHE}/") for n in odd)
+
+    def _is_leftover(self, name: str, manifest: Manifest) -> bool:
+        """Whether `name` is the temporary file of a write by a run recorded in `manifest`
+        (or the manifest that run was writing when it ended, which records its token)."""
+        match = _TEMPORARY.fullmatch(Path(name).name)
+        if match is None:
+            return False
+        if match["token"] in manifest.tokens:
+            return True
+        if match["base"] != MANIFEST or "/" in name:
+            return False
+        try:
+            written = Manifest.decode(read_regular(self.folder / name, MAX_MANIFEST_BYTES,
+                                                   root=self.folder))
+        except (ForeignManifest, UnsafePath, OSError):
+            return False
+        return match["token"] in written.tokens
+
+    def _remove_leftovers(self, tokens: list[str]) -> None:
+        """The temporary files that the killed runs of `tokens` left (ours by token)."""
+        recorded = Manifest(self.manifest.files, tokens)
+        candidates = [p for p in self.folder.iterdir() if kind(p) == "file"]
+        if kind(self.folder / CACHE) == "folder":
+            candidates += walk_files(self.folder / CACHE)[0]
         for path in candidates:
             name = str(path.relative_to(self.folder))
-            if name not in self.files and _owned(name, self.files):
+            if name not in self.manifest.files and self._is_leftover(name, recorded):
                 path.unlink()
+
+    def _refuse_if_busy(self) -> None:
+        """Refuse when another run holds the lock (asked without creating anything)."""
+        import fcntl
+
+        path = self.folder / LOCK
+        if kind(path) != "file":
+            return
+        flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+        try:
+            descriptor = os.open(path, flags)
+        except OSError:
+            return
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _lock_holder(path) or "unknown"
+            raise self._refuse(f" is in use by another cdoc run (pid {holder}); wait for it "
+                               "to finish or choose another folder") from None
+        finally:
+            os.close(descriptor)
 
     def _acquire_lock(self) -> None:
         import fcntl
 
-        handle = open(self.folder / LOCK, "a+", encoding="utf-8")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "unknown"
-            handle.close()
-            raise InputError("command line", "--out", f"{self.folder} is in use by another "
-                             f"cdoc run (pid {holder}); wait for it to finish or choose "
-                             "another folder") from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(str(os.getpid()))
-        handle.flush()
-        self._lock = handle
-        self.files.add(LOCK)
+        path = self.folder / LOCK
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | \
+            getattr(os, "O_CLOEXEC", 0)
+        for _ in range(20):
+            descriptor = os.open(path, flags, 0o644)
+            if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+                os.close(descriptor)
+                raise UnsafePath(f"{path} is not a regular file")
+            try:
+                fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _lock_holder(path) or "unknown"
+                os.close(descriptor)
+                raise self._refuse(f" is in use by another cdoc run (pid {holder}); wait "
+                                   "for it to finish or choose another folder") from None
+            try:  # the holder removes the file as it ends: is ours still the one there?
+                same = os.lstat(path).st_ino == os.fstat(descriptor).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(descriptor)
+                continue
+            stale = os.read(descriptor, 32).decode(errors="replace").strip()
+            if stale:
+                self.note(f"{self.folder}: took over the lock of an earlier cdoc run (pid "
+                          f"{stale}) that ended without releasing it")
+            os.lseek(descriptor, 0, os.SEEK_SET)
+            os.ftruncate(descriptor, 0)
+            os.write(descriptor, str(os.getpid()).encode())
+            self._lock = descriptor
+            return
+        raise OSError(f"{path} kept changing; try again")
 
     def release(self) -> None:
-        """Let the next run have the folder (also when the process ends)."""
-        if self._lock is not None:
-            self._lock.close()  # closing the descriptor drops the flock
-            self._lock = None
+        """Let the next run have the folder: no token left to clean up, the lock removed
+        (also when the process ends, which drops the lock)."""
+        if self._lock is None:
+            return
+        _CLAIMED.pop(os.path.abspath(self.folder), None)
+        try:
+            if self.token in self.manifest.tokens:
+                self.manifest.tokens.remove(self.token)
+                self._save_manifest()
+        except OSError:
+            pass  # the token stays recorded: the next run cleans up after this one
+        try:
+            if os.lstat(self.folder / LOCK).st_ino == os.fstat(self._lock).st_ino:
+                os.unlink(self.folder / LOCK)
+        except OSError:
+            pass
+        os.close(self._lock)  # closing the descriptor drops the flock
+        self._lock = None
 
     def __enter__(self) -> ResultsFolder:
         return self
@@ -288,35 +529,62 @@ class ResultsFolder:
         self.release()
 
     def _save_manifest(self) -> None:
-        self.files |= {MANIFEST, LOCK}
-        record = {"written_by": "cdoc", "files": sorted(self.files)}
-        write_text(self.folder / MANIFEST, json.dumps(record, indent=1) + "\n")
+        path = self.folder / MANIFEST
+        temporary = _new_temporary(path, self.token)
+        try:
+            temporary.write_text(self.manifest.encode(), encoding="utf-8")
+            _fsync(temporary)
+            os.replace(temporary, path)
+            _fsync(self.folder, directory=True)
+        finally:
+            if kind(temporary) != "missing":
+                temporary.unlink()
 
     def _archive(self, names: list[str], previous: str) -> Path:
         """Move the earlier run's files (and only those) to archive/<previous key>/."""
         target = self.folder / ARCHIVE / previous
         suffix = 1
-        while target.exists():
+        while kind(target) != "missing":
             suffix += 1
             target = self.folder / ARCHIVE / f"{previous}-{suffix}"
         relative = target.relative_to(self.folder)
-        self.files |= {f"{relative}/{name}" for name in names}
-        self._save_manifest()  # the new places are ours before anything moves
-        target.mkdir(parents=True)
+        for name in names:  # the new places are ours before anything moves
+            self.manifest.files[f"{relative}/{name}"] = list(self.manifest.files[name])
+        self._save_manifest()
+        make_folders(self.folder, target)
         for name in names:
-            shutil.move(str(self.folder / name), str(target / name))
-            self.files.discard(name)
+            os.rename(self.folder / name, target / name)
+            del self.manifest.files[name]
         self._save_manifest()
         return target
 
     # -- writing ----------------------------------------------------------------------
 
+    def check(self, path: Path) -> None:
+        """Refuse a write to `path` through a link, or over a file cdoc did not write."""
+        try:
+            check_inside(self.folder, path)
+        except UnsafePath as error:
+            raise self._refuse(f": {error}; cdoc writes nothing through links") from None
+        name = str(Path(path).relative_to(self.folder))
+        if name not in self.manifest.files and kind(path) != "missing":
+            raise self._refuse(f": {name} is not a file cdoc wrote (or it changed since); "
+                               "cdoc does not replace it: move it away or choose a new "
+                               "--out")
+
+    def record(self, path: Path, digest: str | None) -> None:
+        """Note that cdoc is about to put content of `digest` at `path` (before it does)."""
+        name = str(Path(path).relative_to(self.folder))
+        earlier = self.manifest.files.get(name, [])
+        self.manifest.files[name] = [d for d in [digest, *earlier[:1]] if d]
+        self._save_manifest()
+
     def path(self, name: str) -> Path:
-        """Where the file `name` goes; it is recorded as cdoc's before it is written."""
-        if name not in self.files:
-            self.files.add(name)
-            self._save_manifest()
-        return self.folder / name
+        """Where the file `name` goes (checked: no link, not a file of someone else's);
+        write_atomic records it as cdoc's before it appears."""
+        target = self.folder / name
+        self.check(target)
+        return target
 
     # -- cache of solutions -----------------------------------------------------------
 
@@ -327,10 +595,10 @@ class ResultsFolder:
         """The cached solution of `alpha`, or None: none cached, --force, or damaged (then
         with a note; the caller recomputes it)."""
         path = self.folder / self._solution_name(alpha)
-        if self.force or not path.exists():
+        if self.force or kind(path) == "missing":
             return None
         try:
-            raw = path.read_bytes()
+            raw = read_regular(path, MAX_CACHE_BYTES, root=self.folder)
             header, _, payload = raw.partition(b"\n")
             if not header.startswith(CACHE_MAGIC) or \
                     header[len(CACHE_MAGIC):].decode() != hashlib.sha256(payload).hexdigest():

@@ -191,15 +191,24 @@ def test_the_working_folder_is_never_claimed(cli, tmp_path):
     assert listing(tmp_path) == before
 
 
-def test_a_first_release_folder_is_adopted(cli, tmp_path):
+def test_a_folder_cdoc_cannot_prove_it_wrote_is_refused_whole(cli, tmp_path):
+    # A first-release folder (no manifest) and a manifest from before 0.5 (no checksums):
+    # nothing in them is moved, replaced or deleted, even beside --allow-other-files.
     out = tmp_path / "old"
     out.mkdir()
     (out / "run.yaml").write_text("key: 0123456789abcdef\n")
     (out / "sweep.csv").write_text("alpha,status\n0,solved\n")
-    code, _, err = cli("solve", ZERMELO, "--alpha", "0", "--out", out)
-    assert code == 0, err
-    assert (out / "archive" / "0123456789abcdef" / "sweep.csv").read_text() == \
-        "alpha,status\n0,solved\n"
+    before = listing(out)
+    for extra in ([], ["--allow-other-files"]):
+        code, _, err = cli("solve", ZERMELO, "--alpha", "0", "--out", out, *extra)
+        assert code == 2 and "--out" in err and "run.yaml, sweep.csv" in err, err
+        assert listing(out) == before
+    (out / ".cdoc-manifest.json").write_text('{"written_by": "cdoc", "files": ["run.yaml", '
+                                              '"sweep.csv"]}')
+    before = listing(out)
+    code, _, err = cli("solve", ZERMELO, "--alpha", "0", "--out", out, "--allow-other-files")
+    assert code == 2 and "does not verify" in err and len(err.splitlines()) == 1
+    assert listing(out) == before
 
 
 def test_an_unwritable_out_is_one_line_naming_it(cli, tmp_path):
