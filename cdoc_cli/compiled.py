@@ -2,31 +2,121 @@
 source (`solver.compile`, docs/problem-format.md).
 
 The C code is CasADi's own code generation of a function cdoc built from the problem
-file's expressions (which passed the grammar of `expr`); the library goes to the results
-folder's `.cache/compiled/<hash>.so`, so a second run of the same function loads it
-instead of compiling again. A missing compiler or a failed compile gives None, and the
-caller goes on with the interpreted function (with a note).
+file's expressions (which passed the grammar of `expr`). The library goes to a per-user
+cache outside every results folder (`cache_folder`: $CDOC_CACHE_DIR, else
+$XDG_CACHE_HOME/cdoc/compiled, else ~/.cache/cdoc/compiled), a folder that must be the
+user's own and writable by nobody else; beside each `<hash>.so` cdoc writes
+`<hash>.so.sha256`, the sha256 of the library it built. A library is loaded only when it is
+a regular file (no link) whose bytes match that record, and it is loaded from a private
+copy of the verified bytes, so nothing can swap it between the check and the load; a
+library that does not verify is built again. The compiler runs in its own process group
+under COMPILE_TIMEOUT. A missing compiler, a failed or hung compile or an unsafe cache
+gives None, and the caller goes on with the interpreted function (with a note).
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import shutil
+import signal
+import stat
 import subprocess
 import tempfile
 from pathlib import Path
 
 import casadi as cs
 
+from .safefs import UnsafePath, read_regular
+
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: most of -O3's speed at a third of its time
-COMPILE_TIMEOUT = 300.0  # seconds; beyond it the interpreted function is used
+COMPILE_TIMEOUT = 120.0  # seconds; beyond it the compiler is killed, the replay interpreted
+MAX_LIBRARY_BYTES = 256_000_000
 # `auto` compiles a replay of at least AUTO_WORK draw-points a worker: draws x collocation
 # points x substeps. The compile of the per-segment C takes 0.1-0.4 s and saves about
 # 0.4-1.2 us a draw-point (Zermelo, the quadrotor), so it pays from about 750,000.
 AUTO_WORK = 1_000_000
 AUTO_MAX_SOURCE = 2_000_000  # ...and whose C is at most this many bytes (gcc -O1 takes
 # about 3.4 s a megabyte; the replays of problems/ are 30-110 kB)
+
+
+def cache_folder() -> Path:
+    """Where compiled replays are cached for this user (module docstring)."""
+    if os.environ.get("CDOC_CACHE_DIR"):
+        return Path(os.environ["CDOC_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "cdoc" / "compiled"
+
+
+def _safe_cache(folder: Path) -> str:
+    """"" when `folder` (created 0700 if missing) is a real folder of this user's that
+    nobody else may write; else why not."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        info = os.lstat(folder)
+    except OSError as error:
+        return f"the cache folder {folder} cannot be made ({error.strerror or error})"
+    if stat.S_ISLNK(info.st_mode) or not stat.S_ISDIR(info.st_mode):
+        return f"the cache folder {folder} is a symbolic link or not a folder"
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        return f"the cache folder {folder} belongs to another user"
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"others may write the cache folder {folder}"
+    return ""
+
+
+_PRIVATE: list[str] = []  # private copies of loaded libraries, removed at exit
+
+
+def _private_copy(data: bytes) -> Path:
+    if not _PRIVATE:
+        _PRIVATE.append(tempfile.mkdtemp(prefix="cdoc-libraries-"))
+        atexit.register(shutil.rmtree, _PRIVATE[0], True)
+    handle, name = tempfile.mkstemp(dir=_PRIVATE[0], suffix=".so")
+    with os.fdopen(handle, "wb") as out:
+        out.write(data)
+    return Path(name)
+
+
+def _verified(library: Path) -> bytes | None:
+    """The library's bytes when they match the sha256 cdoc recorded as it built it."""
+    try:
+        data = read_regular(library, MAX_LIBRARY_BYTES)
+        record = read_regular(Path(f"{library}.sha256"), 200).decode("ascii").strip()
+    except (UnsafePath, OSError, UnicodeDecodeError):
+        return None
+    return data if hashlib.sha256(data).hexdigest() == record else None
+
+
+def _build(cc: str, source: Path, library: Path, work: Path) -> str:
+    """Compile `source` into `library` with its sha256 beside it; "" or why it failed."""
+    partial = library.parent / f".{library.name}.{os.getpid()}.{os.urandom(4).hex()}.part"
+    log = work / "compiler.log"
+    try:
+        with open(log, "wb") as output:
+            process = subprocess.Popen([cc, *FLAGS, str(source), "-o", str(partial), "-lm"],
+                                       stdin=subprocess.DEVNULL, stdout=output,
+                                       stderr=subprocess.STDOUT, start_new_session=True)
+            try:
+                code = process.wait(timeout=COMPILE_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)  # the compiler and all it started
+                process.wait()
+                return f"the C compiler did not finish within {COMPILE_TIMEOUT:g} s"
+        if code != 0:
+            text = log.read_text(errors="replace").strip().splitlines()[:1]
+            return f"the C compiler failed ({text[0] if text else f'exit code {code}'})"
+        data = read_regular(partial, MAX_LIBRARY_BYTES)
+        record = library.parent / f".{library.name}.{os.urandom(8).hex()}.sha256.part"
+        record.write_text(hashlib.sha256(data).hexdigest() + "\n", encoding="ascii")
+        os.replace(partial, library)  # atomic: a parallel compile writes the same
+        os.replace(record, Path(f"{library}.sha256"))
+        return ""
+    except (OSError, UnsafePath, subprocess.SubprocessError) as error:
+        return f"the C compiler could not run ({error})"
+    finally:
+        Path(partial).unlink(missing_ok=True)
 
 
 def compiler() -> str | None:
@@ -46,15 +136,19 @@ def wants_compile(setting: str, work: int) -> bool:
     return setting == "always" or work >= AUTO_WORK
 
 
-def compiled(function: cs.Function, folder: str | Path, max_source: int | None = None
-             ) -> tuple[cs.Function | None, str]:
+def compiled(function: cs.Function, folder: str | Path | None = None,
+             max_source: int | None = None) -> tuple[cs.Function | None, str]:
     """(the compiled function, "") or (None, why not). The library is cached in `folder`
-    under the sha256 of its C source, the compiler and the flags. A source larger than
-    `max_source` bytes is not compiled (unless its library is already cached)."""
+    (default `cache_folder()`) under the sha256 of its C source, the compiler and the
+    flags. A source larger than `max_source` bytes is not compiled (unless its library is
+    already cached)."""
     cc = compiler()
     if cc is None:
         return None, "no C compiler found (set CC or install gcc)"
-    folder = Path(folder)
+    folder = Path(folder) if folder is not None else cache_folder()
+    unsafe = _safe_cache(folder)
+    if unsafe:
+        return None, unsafe
     with tempfile.TemporaryDirectory() as work:
         name = "cdoc_function"
         generator = cs.CodeGenerator(f"{name}.c")
@@ -64,24 +158,21 @@ def compiled(function: cs.Function, folder: str | Path, max_source: int | None =
         digest = hashlib.sha256(source.read_bytes() + cc.encode() +
                                 " ".join(FLAGS).encode()).hexdigest()[:24]
         library = folder / f"{digest}.so"
+        data = _verified(library)
         size = source.stat().st_size
-        if not library.is_file() and max_source is not None and size > max_source:
+        if data is None and max_source is not None and size > max_source:
             return None, (f"its C source is {size / 1e6:.1f} MB, more than auto compiles "
                           f"({max_source / 1e6:.0f} MB: about {3.4 * size / 1e6:.0f} s of "
                           "compiling); solver.compile: always compiles it")
-        if not library.is_file():
-            folder.mkdir(parents=True, exist_ok=True)
-            partial = folder / f".{digest}.{os.getpid()}.so.part"
-            try:
-                subprocess.run([cc, *FLAGS, str(source), "-o", str(partial), "-lm"],
-                               check=True, capture_output=True, timeout=COMPILE_TIMEOUT)
-                os.replace(partial, library)  # atomic: a parallel compile writes the same
-            except (OSError, subprocess.SubprocessError) as error:
-                partial.unlink(missing_ok=True)
-                detail = getattr(error, "stderr", b"") or b""
-                text = detail.decode(errors="replace").strip().splitlines()[:1]
-                return None, f"the C compiler failed ({text[0] if text else error})"
+        if data is None:
+            why = _build(cc, source, library, Path(work))
+            if why:
+                return None, why
+            data = _verified(library)
+            if data is None:
+                return None, f"the library built in {folder} did not verify"
+    copy = _private_copy(data)
     try:
-        return cs.external(function.name(), str(library)), ""
+        return cs.external(function.name(), str(copy)), ""
     except RuntimeError as error:
         return None, f"the compiled library did not load ({str(error).splitlines()[0]})"

@@ -24,7 +24,6 @@ from . import __version__
 from .progress import Reporter
 from .spec import ProblemSpec, method_variant
 from .store import (
-    CACHE,
     REPORT_FILE,
     RUN_FILE,
     ResultsFolder,
@@ -184,6 +183,7 @@ def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
 def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     """Each solved control on the file's draws: montecarlo.csv and its summary. Returns
     (the samples table, the draws)."""
+    from .compiled import cache_folder
     from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
     study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
@@ -195,7 +195,7 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     with reporter.progress(f"{spec.name}: Monte-Carlo, {mc.samples} draws x "
                            f"{len(solved)} alpha", total) as advance:
         result: MonteCarlo = montecarlo(study, solutions, draws, options.jobs, advance,
-                                        options.scheduler, folder.folder / CACHE / "compiled")
+                                        options.scheduler, str(cache_folder()))
     for note in result.notes:
         reporter.note(f"{spec.name}: the Monte-Carlo replay is not compiled: {note}")
     samples = montecarlo_frame(study, result)
@@ -291,7 +291,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    finished: bool, solutions: list[Solution] | None = None,
                    replay: dict | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
-    from .compiled import compiler
+    from .compiled import cache_folder, compiler
 
     replays = {float(alpha): how for alpha, how in (replay or {}).items()}
 
@@ -310,7 +310,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "meshes": {float(s.alpha): s.mesh.record() for s in solutions or []},
         "compile": {"setting": spec.solver.compile, "compiler": compiler(),
-                    "replays": replays},
+                    "cache": str(cache_folder()), "replays": replays},
         "versions": {"cdoc": __version__, "python": platform.python_version(),
                      **{package: installed(package) for package in
                         ("casadi", "numpy", "scipy", "pandas", "pydantic", "joblib")}},

@@ -50,6 +50,21 @@ def lqr_coefficients(name: str) -> tuple[float, float]:
     return value("a"), value("b")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _private_compile_cache(tmp_path_factory):
+    """Compiled replays go to a cache of this test session's, not the user's."""
+    import os
+
+    folder = tmp_path_factory.mktemp("compile-cache")
+    previous = os.environ.get("CDOC_CACHE_DIR")
+    os.environ["CDOC_CACHE_DIR"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("CDOC_CACHE_DIR", None)
+    else:
+        os.environ["CDOC_CACHE_DIR"] = previous
+
+
 @pytest.fixture
 def cli(tmp_path, monkeypatch, capsys):
     """Run `cdoc ARGS` in-process from tmp_path; returns (exit code, stdout, stderr)."""
