@@ -18,6 +18,7 @@ command line does (it calls nothing else): `Problem.run` (sweep, montecarlo),
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -168,8 +169,9 @@ class Batch:
 class Diff:
     """`cdoc diff`: every number that moved beyond tolerance, and the tables compared."""
 
-    moved: list  # each prints as "file row k (key) column: old -> new"
+    moved: list  # each prints as "file row k (key) column: old -> new"; the first `limit`
     compared: int
+    total: int = 0  # every moved value, also those past the first `limit`
 
 
 class Problem:
@@ -292,9 +294,22 @@ class Problem:
         draws from `seed` (default: the file's), on `jobs` local workers. With a
         `compile_cache` folder the replay is compiled as `solver.compile` says (the
         library kept there); without one it is interpreted."""
+        from .spec import MAX_TABLE_CELLS
         from .study import draw_parameters, montecarlo
         from .tables import montecarlo_frame, montecarlo_summary
 
+        if samples is not None:
+            width = len(self.alphas) * (4 + len(self.parameters) + len(self.states))
+            _require_int("montecarlo: samples", samples, 1, MAX_TABLE_CELLS // width)
+        if seed is not None:
+            _require_int("montecarlo: seed", seed, -(2**63), 2**64 - 1)
+        _require_int("montecarlo: jobs", jobs, 1, 256)
+        if compile_cache is not None and not isinstance(compile_cache, (str, Path)):
+            raise TypeError("montecarlo: compile_cache must be a folder path, not "
+                            f"{type(compile_cache).__name__}")
+        if sweep is not None and not isinstance(sweep, SweepResult):
+            raise TypeError(f"montecarlo: sweep must be a SweepResult, not "
+                            f"{type(sweep).__name__}")
         sweep = sweep if sweep is not None else self.sweep()
         settings = self.spec.montecarlo
         draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
@@ -311,6 +326,8 @@ class Problem:
         replayed cost-to-go at `times` times in [t0, tf)."""
         from .verify import check_table
 
+        _require_int("check: times", times, 1, 10_000)
+        _require_number("check: tolerance", tolerance, above=0.0)
         self._check_costates()
         sweep = sweep if sweep is not None else self.sweep()
         return CheckResult(check_table(self.study, sweep.solutions, times, tolerance),
@@ -337,6 +354,8 @@ class Problem:
         """`cdoc check`: the sweep's folder, and check.csv in it."""
         from .runs import run_check
 
+        _require_int("run_check: times", times, 1, 10_000)
+        _require_number("run_check: tolerance", tolerance, above=0.0)
         self._check_costates()
         frame, outcome = run_check(self.spec, times, tolerance,
                                    _run_options(out, {"plots": False, **options}),
@@ -401,7 +420,23 @@ def _run_options(out, options: dict):
     if unknown:
         raise TypeError(f"unknown run options: {', '.join(sorted(unknown))} (expected "
                         f"{', '.join(RUN_OPTIONS)})")
-    return RunOptions(out=None if out is None else Path(out), **{**RUN_OPTIONS, **options})
+    options = {**RUN_OPTIONS, **options}
+    _require_int("jobs", options["jobs"], 1, 256)
+    for flag in ("force", "plots", "mesh_check", "allow_other_files"):
+        if not isinstance(options[flag], bool):
+            raise TypeError(f"{flag} must be True or False, not {options[flag]!r}")
+    scheduler = options["scheduler"]
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise TypeError(f"scheduler must be an address (a string), not {scheduler!r}")
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:
+            raise ValueError("scheduler: a Dask cluster needs dask.distributed, which is not "
+                             "installed (pip install 'cdoc-cli[dask]')")
+    if out is not None and not isinstance(out, (str, Path)):
+        raise TypeError(f"out must be a folder path, not {type(out).__name__}")
+    return RunOptions(out=None if out is None else Path(out), **options)
 
 
 def load_batch(config: str | Path, **overrides) -> Batch:
@@ -440,9 +475,48 @@ def diff(results: str | Path, baseline: str | Path, rtol: float = 1e-6,
     """Every table of two results (or batch) folders compared column by column, timing
     columns left out: what moved beyond atol + rtol |old|."""
     from .regression import compare_folders
+    from .safefs import UnsafePath
 
-    moved, compared = compare_folders(Path(results), Path(baseline), rtol, atol)
-    return Diff(moved, compared)
+    for name, folder in (("results", results), ("baseline", baseline)):
+        if not isinstance(folder, (str, Path)):
+            raise TypeError(f"diff: {name} must be a folder path, not "
+                            f"{type(folder).__name__}")
+        if not Path(folder).is_dir():
+            raise ValueError(f"diff: {name}: no such folder: {folder}")
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        _require_number(f"diff: {name}", value, minimum=0.0)
+    try:
+        found = compare_folders(Path(results), Path(baseline), float(rtol), float(atol))
+    except (UnsafePath, OSError) as error:
+        raise ValueError(f"diff: {error}") from None
+    return Diff(found.moved, found.compared, found.total)
+
+
+def _require_number(name: str, value, minimum: float | None = None,
+                    above: float | None = None) -> float:
+    """`value` as a float, or TypeError / ValueError naming the argument."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, not {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, not {value}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum:g}, not {value:g}")
+    if above is not None and value <= above:
+        raise ValueError(f"{name} must be > {above:g}, not {value:g}")
+    return value
+
+
+def _require_int(name: str, value, minimum: int, maximum: int | None = None) -> int:
+    """`value` as an int, or TypeError / ValueError naming the argument."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, not {type(value).__name__}")
+    value = int(value)
+    if value < minimum or (maximum is not None and value > maximum):
+        bound = f"between {minimum} and {maximum:,}" if maximum is not None else \
+            f">= {minimum}"
+        raise ValueError(f"{name} must be {bound}, not {value}")
+    return value
 
 
 def schema() -> dict:

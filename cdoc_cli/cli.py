@@ -134,7 +134,7 @@ class _RichReporter:
             line()
 
     def note(self, message: str) -> None:
-        typer.echo(message, err=True)
+        typer.echo(printable(message), err=True)
 
 
 def _alphas(text: str | None) -> list[float] | None:
@@ -293,9 +293,10 @@ def schema():
 def show(problem: Path = ProblemArg):
     """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
     loaded = _load(problem)
-    typer.echo(loaded.describe())  # builds the NLP and checks the guess
+    text = loaded.describe()  # builds the NLP and checks the guess
+    typer.echo("\n".join(printable(line) for line in text.splitlines()))
     for note in loaded.notes:
-        typer.echo(f"note: {note}")
+        typer.echo(printable(f"note: {note}"))
 
 
 @app.command()
@@ -458,6 +459,8 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
         raise InputError("command line", "--baseline", f"no such folder: {baseline}")
     _check_tolerances(rtol, atol)
     root = out if out is not None else loaded.out
+    if baseline is not None:
+        _refuse_overlap(Path(root), baseline)
     reporter = _RichReporter()
     options = _options(jobs if jobs is not None else loaded.jobs, force,
                        loaded.plots if plots is None else plots, backend, scheduler,
@@ -478,6 +481,15 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
         _fail(f"{len(failed)} point(s) not solved ({listing})", 1)
 
 
+def _refuse_overlap(root: Path, baseline: Path) -> None:
+    """A batch may not write into its own baseline, nor compare with its own output."""
+    out, base = root.resolve(), baseline.resolve()
+    if out == base or base.is_relative_to(out) or out.is_relative_to(base):
+        raise InputError("command line", "--baseline", f"{baseline} is or holds the batch's "
+                         f"--out ({root}): the run would write over what it compares with; "
+                         "keep the baseline in another folder")
+
+
 def _check_tolerances(rtol: float, atol: float) -> None:
     for name, value in (("--rtol", rtol), ("--atol", atol)):
         if not (math.isfinite(value) and value >= 0):
@@ -488,16 +500,19 @@ def _report_moved(results: Path, baseline: Path, rtol: float, atol: float) -> bo
     """Print what moved between two results folders; True when anything did."""
     from .api import diff as compare_folders
 
-    found = compare_folders(results, baseline, rtol, atol)
-    moved, compared = found.moved, found.compared
+    try:
+        found = compare_folders(results, baseline, rtol, atol)
+    except ValueError as error:
+        raise InputError("command line", "diff", str(error).removeprefix("diff: ")) from None
+    moved, compared, total = found.moved, found.compared, found.total
     shown = 50
     for item in moved[:shown]:
         typer.echo(str(item))
-    if len(moved) > shown:
-        typer.echo(f"... and {len(moved) - shown} more")
+    if total > shown:
+        typer.echo(f"... and {total - shown:,} more")
     typer.echo(f"{compared} tables compared (rtol {rtol:g}, atol {atol:g}, timing columns "
-               f"left out): {len(moved) or 'nothing'} moved", err=bool(moved))
-    return bool(moved)
+               f"left out): {f'{total:,}' if total else 'nothing'} moved", err=bool(total))
+    return bool(total)
 
 
 @app.command()

@@ -7,6 +7,7 @@ import numpy as np
 
 from .collocation import Mesh
 from .desensitize import METHODS, Desensitized
+from .errors import printable
 from .notation import write
 
 
@@ -47,7 +48,7 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     model = problem.problem
     method = METHODS[problem.method]
     n, l = model.n, model.l
-    lines = [f"{model.title}  [{model.name}]",
+    lines = [f"{printable(model.title)}  [{model.name}]",
              f"method: {problem.method}",
              _time_line(model), ""]
     lines.append(f"states x ({n}): {', '.join(model.states)}")

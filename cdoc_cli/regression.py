@@ -1,21 +1,32 @@
 """`cdoc diff`: what moved between two results folders (or two batch folders).
 
-Every CSV table under both folders is compared cell by cell; cdoc's own bookkeeping
-(`archive/`, `.cache/`) is left out, and so are timing columns (names ending in `_s`),
-which no two runs share. Numbers agree when |new - old| <= atol + rtol |old| (NaN and an
-empty cell agree with each other), anything else when the text is the same. A table or
-a column that only one folder has counts as moved.
+Every CSV table under both folders is compared cell by cell; cdoc's own bookkeeping (the
+`archive/` of a results folder, hidden folders such as `.cache/`) is left out, and so are
+timing columns (names ending in `_s`), which no two runs share. Numbers agree when they
+are equal (inf, -inf and NaN only with themselves; NaN and an empty cell agree) or both
+finite with |new - old| <= atol + rtol |old|; anything else when the text is the same. A
+table or a column that only one folder has counts as moved, and so does a table that
+cannot be compared: a link, a FIFO or a folder under a table's name, a file that is not
+UTF-8 CSV, or one larger than MAX_TABLE_BYTES (nothing is read through a link, nothing
+blocks). At most `limit` moved values are kept; `total` counts them all.
 """
 
 from __future__ import annotations
 
+import io
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .errors import printable
+from .safefs import UnsafePath, kind, read_regular, walk_files
+
 KEY_COLUMNS = ("problem", "method", "alpha", "sample", "t", "name", "bound")
-SKIPPED_FOLDERS = ("archive", ".cache")
+ARCHIVE, MANIFEST = "archive", ".cdoc-manifest.json"
+MAX_TABLE_BYTES = 256_000_000
+MAX_CELL_TEXT = 60  # characters of a value shown in a line
 
 
 @dataclass(frozen=True)
@@ -34,60 +45,123 @@ class Moved:
         if self.key:
             where += f" ({self.key})"
         column = f" {self.column}:" if self.column else ":"
-        return f"{where}{column} {self.old} -> {self.new}"
+        return printable(f"{where}{column} {self.old} -> {self.new}")
+
+
+@dataclass
+class Found:
+    """The first `limit` differences, how many there are in all, and tables compared."""
+
+    moved: list[Moved]
+    total: int
+    compared: int
+    limit: int
+
+    def add(self, items) -> None:
+        for item in items:
+            self.total += 1
+            if len(self.moved) < self.limit:
+                self.moved.append(item)
 
 
 def is_timing(column: str) -> bool:
     return column.endswith("_s")
 
 
-def tables(root: Path) -> dict[str, Path]:
-    """The CSV tables under `root` by their path relative to it, bookkeeping left out."""
-    found = {}
-    for path in sorted(Path(root).rglob("*.csv")):
-        relative = path.relative_to(root)
-        if any(part in SKIPPED_FOLDERS or part.startswith(".") for part in relative.parts):
-            continue
-        found[relative.as_posix()] = path
-    return found
+def tables(root: Path) -> tuple[dict[str, Path], dict[str, str]]:
+    """(the CSV tables under `root` by relative path, the entries named *.csv that are not
+    regular files, with what they are); bookkeeping left out."""
+    root = Path(root)
+    odd: dict[str, str] = {}
+
+    def skipped(relative: Path) -> bool:
+        if relative.name.startswith("."):
+            return True  # .cache, .git: nobody's tables
+        if relative.name.endswith(".csv"):
+            odd[relative.as_posix()] = "folder"
+        return relative.name == ARCHIVE and kind(root / relative.parent / MANIFEST) == "file"
+
+    files, others = walk_files(root, skipped)
+    found = {p.relative_to(root).as_posix(): p for p in files
+             if p.suffix == ".csv" and not p.name.startswith(".")}
+    odd.update({p.relative_to(root).as_posix(): kind(p) for p in others
+                if p.name.endswith(".csv") and not p.name.startswith(".")})
+    return found, odd
 
 
 def compare_folders(results: Path, baseline: Path, rtol: float = 1e-6,
-                    atol: float = 1e-12) -> tuple[list[Moved], int]:
-    """(every difference, the number of tables compared)."""
-    ours, theirs = tables(results), tables(baseline)
-    moved: list[Moved] = []
-    for name in sorted(set(ours) | set(theirs)):
-        if name not in theirs:
-            moved.append(Moved(name, None, "", "", "missing", f"new in {results}"))
+                    atol: float = 1e-12, limit: int = 1000) -> Found:
+    """Every difference between the tables of two folders (the first `limit` kept)."""
+    ours, our_odd = tables(results)
+    theirs, their_odd = tables(baseline)
+    found = Found([], 0, 0, limit)
+    names = set(ours) | set(theirs) | set(our_odd) | set(their_odd)
+    for name in sorted(names):
+        odd = [(where, what[name]) for where, what in ((results, our_odd),
+                                                       (baseline, their_odd)) if name in what]
+        if odd:
+            where, what = odd[0]
+            found.add([Moved(name, None, "", "", "not compared",
+                             f"a {'symbolic link' if what == 'link' else what} in {where}, "
+                             "not a table")])
+        elif name not in theirs:
+            found.add([Moved(name, None, "", "", "missing", f"new in {results}")])
         elif name not in ours:
-            moved.append(Moved(name, None, "", "", f"in {baseline}", "missing"))
+            found.add([Moved(name, None, "", "", f"in {baseline}", "missing")])
         else:
-            moved += compare_tables(name, ours[name], theirs[name], rtol, atol)
-    return moved, len(set(ours) & set(theirs))
+            found.compared += 1
+            compare_tables(name, ours[name], theirs[name], rtol, atol, found)
+    return found
 
 
-def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float,
-                   atol: float) -> list[Moved]:
+def _read(path: Path):
+    """The table at `path`, or the reason it cannot be read as one."""
     import pandas as pd
 
-    new, old = pd.read_csv(new_path), pd.read_csv(old_path)
+    try:
+        raw = read_regular(path, MAX_TABLE_BYTES)
+        text = raw.decode("utf-8")
+        if not text.strip():
+            return pd.DataFrame()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            return pd.read_csv(io.StringIO(text), index_col=False)
+    except pd.errors.ParserWarning:
+        return "not a CSV table (rows longer than its header)"
+    except UnicodeDecodeError as error:
+        return f"not UTF-8 text (byte {error.start})"
+    except (UnsafePath, OSError) as error:
+        return str(error)
+    except (ValueError, pd.errors.ParserError) as error:
+        return f"not a CSV table ({str(error).splitlines()[0] if str(error) else error})"
+
+
+def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float, atol: float,
+                   found: Found) -> None:
+    new, old = _read(new_path), _read(old_path)
+    for table, where in ((old, old_path), (new, new_path)):
+        if isinstance(table, str):
+            found.add([Moved(name, None, "", "", "not compared", f"{where}: {table}")])
+            return
     moved = []
     for column in old.columns.difference(new.columns, sort=False):
-        moved.append(Moved(name, None, "", column, "a column", "missing"))
+        moved.append(Moved(name, None, "", str(column), "a column", "missing"))
     for column in new.columns.difference(old.columns, sort=False):
-        moved.append(Moved(name, None, "", column, "missing", "a column"))
+        moved.append(Moved(name, None, "", str(column), "missing", "a column"))
     if len(new) != len(old):
         moved.append(Moved(name, None, "", "", f"{len(old)} rows", f"{len(new)} rows"))
+    found.add(moved)
     rows = min(len(new), len(old))
     new, old = new.iloc[:rows], old.iloc[:rows]
     keys = [c for c in KEY_COLUMNS if c in old.columns and c in new.columns]
-    for column in [c for c in old.columns if c in new.columns and not is_timing(c)]:
-        for row in _differing_rows(old[column], new[column], rtol, atol):
-            key = ", ".join(f"{k}={_text(old[k].iloc[row])}" for k in keys if k != column)
-            moved.append(Moved(name, row, key, column, _text(old[column].iloc[row]),
-                               _text(new[column].iloc[row])))
-    return moved
+    for column in [c for c in old.columns if c in new.columns and not is_timing(str(c))]:
+        differing = _differing_rows(old[column], new[column], rtol, atol)
+        room = max(0, found.limit - len(found.moved))
+        found.add(Moved(name, int(row), ", ".join(f"{k}={_text(old[k].iloc[row])}"
+                                                  for k in keys if k != column),
+                        str(column), _text(old[column].iloc[row]),
+                        _text(new[column].iloc[row])) for row in differing[:room])
+        found.total += max(0, differing.size - room)
 
 
 def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:
@@ -96,8 +170,9 @@ def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:
     if pd.api.types.is_numeric_dtype(old) and pd.api.types.is_numeric_dtype(new):
         a, b = old.to_numpy(dtype=float), new.to_numpy(dtype=float)
         both_missing = np.isnan(a) & np.isnan(b)
-        with np.errstate(invalid="ignore"):
-            close = np.abs(b - a) <= atol + rtol * np.abs(a)
+        finite = np.isfinite(a) & np.isfinite(b)
+        with np.errstate(invalid="ignore", over="ignore"):
+            close = finite & (np.abs(b - a) <= atol + rtol * np.abs(a))
         return np.flatnonzero(~(close | both_missing | (a == b)))
     a = old.astype(object).where(old.notna(), "").astype(str).to_numpy()
     b = new.astype(object).where(new.notna(), "").astype(str).to_numpy()
@@ -107,4 +182,5 @@ def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:
 def _text(value) -> str:
     if isinstance(value, float):
         return "" if np.isnan(value) else f"{value:.17g}"
-    return str(value)
+    text = str(value)
+    return text if len(text) <= MAX_CELL_TEXT else text[:MAX_CELL_TEXT] + "..."

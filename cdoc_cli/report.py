@@ -3,6 +3,12 @@
 Per problem: its sweep and Monte-Carlo tables, the alphas that failed with their
 messages, the draws that did not replay, and links to its figures (relative to the
 report, so the page works inside the uploaded results folder).
+
+Every text that comes from a file (titles, names, messages, the configuration's name) is
+written through `text`: control characters shown escaped (so no newline can forge a
+heading or a row, no terminal escape reaches a log), HTML's `& < >` as entities and
+Markdown's inline punctuation backslash-escaped, so it renders as the characters it is
+and never as markup, HTML, a link or a comment.
 """
 
 from __future__ import annotations
@@ -10,9 +16,21 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from .errors import printable
+
 SWEEP_COLUMNS = ("alpha", "status", "J", "J_s", "sensitivity", "tf", "error_estimate", "nodes")
 MONTECARLO_COLUMNS = ("alpha", "samples", "J_mean", "J_std", "J_std_linear", "J_min",
                       "J_max", "tf_mean", "tf_std", "draws_failed")
+
+
+_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
+_PUNCTUATION = frozenset("\\`*_[]()!|~{}#")
+
+
+def text(value) -> str:
+    """`value` as inert Markdown text (module docstring)."""
+    shown = printable(str(value))
+    return "".join(_ENTITIES.get(c) or (f"\\{c}" if c in _PUNCTUATION else c) for c in shown)
 
 
 def markdown_table(frame, columns) -> list[str]:
@@ -28,7 +46,7 @@ def markdown_table(frame, columns) -> list[str]:
 def _cell(value) -> str:
     if isinstance(value, float):
         return "" if math.isnan(value) else f"{value:.7g}"
-    return str(value).replace("|", "\\|")
+    return text(value)
 
 
 def batch_report(outcomes, root: Path, title: str) -> str:
@@ -36,7 +54,7 @@ def batch_report(outcomes, root: Path, title: str) -> str:
     from . import __version__
 
     failed = sum(len(o.failed) for o in outcomes)
-    lines = [f"# {title}", "",
+    lines = [f"# {text(title)}", "",
              f"{len(outcomes)} problems, cdoc {__version__}: "
              + ("every alpha solved." if not failed else f"{failed} alpha not solved."), "",
              "| problem | alphas | solved | not solved | draws that did not replay |",
@@ -44,11 +62,11 @@ def batch_report(outcomes, root: Path, title: str) -> str:
     for outcome in outcomes:
         solutions = outcome.solutions
         draws = sum(sum(kinds.values()) for kinds in outcome.failed_draws.values())
-        lines.append(f"| {outcome.study.spec.name} | {len(solutions)} | "
+        lines.append(f"| {text(outcome.study.spec.name)} | {len(solutions)} | "
                      f"{sum(s.solved for s in solutions)} | {len(outcome.failed)} | {draws} |")
     for outcome in outcomes:
         spec = outcome.study.spec
-        lines += ["", f"## {spec.name}: {spec.display_title}", ""]
+        lines += ["", f"## {text(spec.name)}: {text(spec.display_title)}", ""]
         if outcome.sweep is not None:
             lines += ["Sweep:", ""] + markdown_table(outcome.sweep.to_frame(),
                                                         SWEEP_COLUMNS)
@@ -57,17 +75,24 @@ def batch_report(outcomes, root: Path, title: str) -> str:
                                                                MONTECARLO_COLUMNS)
         if outcome.failed:
             lines += ["", "Not solved:", ""]
-            lines += [f"- alpha = {s.alpha:g}: {s.status}" + (f": {s.message}" if s.message
-                                                                else "")
+            lines += [f"- alpha = {s.alpha:g}: {text(s.status)}" +
+                      (f": {text(s.message)}" if s.message else "")
                       for s in outcome.failed]
         if outcome.failed_draws:
             lines += ["", "Draws that did not replay:", ""]
-            lines += [f"- alpha = {alpha:g}: " + ", ".join(f"{count} {kind}" for kind, count
-                                                           in kinds.items())
+            lines += [f"- alpha = {alpha:g}: " + ", ".join(f"{count} {text(kind)}" for kind,
+                                                           count in kinds.items())
                       for alpha, kinds in outcome.failed_draws.items()]
         figures = [Path(p) for p in outcome.written if str(p).endswith(".png")]
         if figures:
-            links = [f"[{p.stem}]({p.relative_to(root).as_posix()})" for p in figures
-                     if p.is_relative_to(root)]
+            links = [f"[{text(p.stem)}]({_link(p.relative_to(root).as_posix())})"
+                     for p in figures if p.is_relative_to(root)]
             lines += ["", "Figures: " + ", ".join(links)]
     return "\n".join(lines) + "\n"
+
+
+def _link(relative: str) -> str:
+    """A relative link target that stays one: only the characters cdoc's names have."""
+    from urllib.parse import quote
+
+    return quote(relative, safe="/._-")

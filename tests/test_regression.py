@@ -96,7 +96,7 @@ def test_batch_report_and_baseline(cli, tmp_path):
     assert zermelo.count("| solved |") == 2
     assert "(zermelo/summary.png)" in zermelo  # figures linked relative to the report
     stuck = report.split("## stuck:")[1]
-    assert "Not solved:" in stuck and "- alpha = 0: max_iter" in stuck
+    assert "Not solved:" in stuck and "- alpha = 0: max\\_iter" in stuck
     # a re-run against the first as baseline: nothing moved, so only the failure counts
     code, out, err = cli("batch", config, "--out", tmp_path / "two", "--no-plots",
                          "--baseline", tmp_path / "one")
