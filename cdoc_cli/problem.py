@@ -24,6 +24,9 @@ if TYPE_CHECKING:
 Guess = float | tuple[float, float]  # a constant, or linear in time from start to end
 
 
+MAX_REPLAY_SPAN = 10.0  # a replay that has not stopped ends by t0 + 10 (tf - t0)
+
+
 @dataclass(frozen=True)
 class TerminalConstraint:
     """psi(x(tf), p, tf) = 0; `label` is the relation as the user wrote it."""
@@ -77,6 +80,12 @@ class Problem:
     tf_upper: float = np.nan
     replay_limit: float = np.nan  # free time: where an event-stopped replay gives up
     stop: cs.SX | None = None  # s(x, p, t): a replay ends at its first zero after t0
+
+    def replay_end(self, tf: float) -> float:
+        """Where a replay that has not reached its stop gives up (status `no_stop`): the
+        problem's replay limit (time.final.upper, or t0 + 3 (guess - t0) without one), but
+        never past t0 + MAX_REPLAY_SPAN (tf - t0), tf the solved final time."""
+        return max(tf, min(self.replay_limit, self.t0 + MAX_REPLAY_SPAN * (tf - self.t0)))
 
     @property
     def n(self) -> int:

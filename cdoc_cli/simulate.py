@@ -27,6 +27,11 @@ from .problem import Problem
 
 RTOL = 1e-11
 ATOL = 1e-12
+# Evaluations of the dynamics one replay may take: EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT
+# a segment of the mesh (a smooth replay takes 100-400 a segment); past it the draw is
+# `diverged` (a pole of the cost, a state oscillating ever faster), never an endless run.
+EVALUATIONS_BASE = 100_000
+EVALUATIONS_PER_SEGMENT = 2_000
 
 
 @dataclass
@@ -54,6 +59,7 @@ class Replayer:
         self.ode = problem.ode_function()
         self.phi = problem.terminal_function_of_time()
         self.stop = problem.stop_function() if problem.stop is not None else None
+        self._budget = EVALUATIONS_BASE
 
     def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
             t_start: float | None = None) -> Replay:
@@ -63,6 +69,7 @@ class Replayer:
         replay from time t gives the cost-to-go from t.
         """
         P = self._columns(P)
+        self._reset_budget(control)
         if self.stop is not None:
             return self._run_to_stop(control, P, x_start, t_start)
         y = self.integrate(control, P, x_start, t_start, control.tf)
@@ -70,6 +77,9 @@ class Replayer:
         phi = np.asarray(self.phi(x_final, P, control.tf)).reshape(-1)
         return Replay(x_final=x_final, running=running, J=phi + running,
                       t_final=np.full(P.shape[1], control.tf))
+
+    def _reset_budget(self, control: ControlSignal) -> None:
+        self._budget = EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT * control.mesh.segments
 
     def _start(self, x_start, samples: int) -> np.ndarray:
         """[x; 0] for every draw: x_start (n,) or (n, S), default x(t0)."""
@@ -94,7 +104,7 @@ class Replayer:
         s_previous = self._stop_values(y, P, t_start)
         pieces = [(k, max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1])
                   for k in range(mesh.segments) if mesh.boundaries[k + 1] > t_start]
-        limit = max(problem.replay_limit, mesh.tf)
+        limit = problem.replay_end(mesh.tf)
         if limit > max(mesh.tf, t_start):
             pieces.append((None, max(mesh.tf, t_start), limit))
         for k, a, b in pieces:
@@ -180,6 +190,10 @@ class Replayer:
                 return values @ basis.control_at(np.array([(t - start) / width]))[0]
 
         def rate(t, flat):
+            self._budget -= 1
+            if self._budget < 0:
+                raise FloatingPointError("replay stopped: it needed more evaluations of "
+                                         "the dynamics than a replay may take")
             state = flat.reshape(shape)
             xdot, running = ode(state[:-1], u_at(t), P, t)
             return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
@@ -217,6 +231,7 @@ class Replayer:
         """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
         mesh = control.mesh
         P = self._columns(P)
+        self._reset_budget(control)
         samples = P.shape[1]
         t_start = mesh.t0 if t_start is None else float(t_start)
         y = self._start(x_start, samples)
@@ -236,17 +251,19 @@ class Replayer:
         it), the grid going on past tf, with u(tf) held, as far as the last stop."""
         problem, mesh = self.problem, control.mesh
         P = self._columns(P)
+        self._reset_budget(control)
         samples = P.shape[1]
         y = self._start(x_start, samples)
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         ends = None
         if self.stop is not None:
             ends = self._run_to_stop(control, P, x_start, None).t_final
-            ends = np.where(np.isfinite(ends), ends, max(problem.replay_limit, mesh.tf))
+            ends = np.where(np.isfinite(ends), ends, problem.replay_end(mesh.tf))
+            self._reset_budget(control)
         intervals = [(k, mesh.boundaries[k], mesh.boundaries[k + 1])
                      for k in range(mesh.segments)]
         if ends is not None and ends.max() > mesh.tf:
-            width = mesh.h[-1]
+            width = max(mesh.h[-1], (ends.max() - mesh.tf) / 200)  # at most 200 pieces
             count = int(np.ceil((ends.max() - mesh.tf) / width))
             intervals += [(None, mesh.tf + i * width, mesh.tf + (i + 1) * width)
                           for i in range(count)]

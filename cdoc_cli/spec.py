@@ -43,6 +43,7 @@ from .yamlfile import read_yaml
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # used with fullmatch: no trailing newline
 NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
 MAX_IDENTIFIER = 64
+MAX_DEFINITIONS = 1000  # the hang glider needs 3; 25,000 took minutes to check and build
 
 
 def _number(value: Any) -> float:
@@ -333,7 +334,7 @@ class ProblemSpec(_Strict):
     """The uncertain parameters p."""
     constants: dict[str, Number] = Field(default_factory=dict)
     """Named numbers the expressions may use."""
-    definitions: dict[str, Expression] = Field(default_factory=dict)
+    definitions: dict[str, Expression] = Field(default_factory=dict, max_length=MAX_DEFINITIONS)
     """Named expressions, in order (extension): each may use the states, controls,
     parameters, constants, t and the definitions above it, and every expression may use
     it wherever the names it stands for are allowed."""
@@ -631,11 +632,23 @@ def _check_sizes(spec: ProblemSpec, fail) -> None:
              f"{cells:,} cells, more than {MAX_TABLE_CELLS:,}; use fewer draws or alphas")
 
 
+def _check_span(fail, path: str, t0: float, t1: float) -> None:
+    """t1 - t0 finite and resolvable: a mesh of it has distinct breakpoints."""
+    span = t1 - t0
+    if not math.isfinite(span):
+        fail(path, f"the horizon {t1:g} - ({t0:g}) overflows to {span}; shift time.initial "
+             "and the final time towards 0")
+    if span < 1e-9 * max(abs(t0), abs(t1)):
+        fail(path, f"the horizon {t1:g} - ({t0:g}) = {span:g} is below the resolution of "
+             "times of that size (1e-9 of them); shift time.initial towards 0")
+
+
 def _check_time(time: TimeSpec, fail) -> None:
     t0 = time.initial
     if not time.free:
         if time.final <= t0:
             fail("time.final", f"must be greater than time.initial ({t0})")
+        _check_span(fail, "time.final", t0, time.final)
         if time.stop is not None:
             fail("time.stop", "a stopping condition needs a free final time (time.final: "
                  "{guess: ..., lower: ..., upper: ...})")
@@ -645,6 +658,8 @@ def _check_time(time: TimeSpec, fail) -> None:
         value = getattr(final, key)
         if value is not None and value <= t0:
             fail(f"time.final.{key}", f"must be greater than time.initial ({t0})")
+        if value is not None and math.isfinite(value):
+            _check_span(fail, f"time.final.{key}", t0, value)
     _check_bounds(fail, "time.final", final.lower, final.upper)
     if not _within(final.guess, final.lower, final.upper):
         fail("time.final.guess", f"{final.guess} lies outside [{final.lower}, {final.upper}]")
