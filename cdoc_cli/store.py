@@ -77,6 +77,7 @@ OUTPUT_NAMES = frozenset({
     "montecarlo.png", "cost.png", "tradeoff.png", "montecarlo_trajectories.png",
     "compare.png", "frontier.png",
 })
+_STATUS = re.compile(r"[a-z][a-z_]{0,39}")  # solved, inaccurate, max_iter, ...
 _KEY = re.compile(r"[0-9a-f]{16}")
 _TOKEN = re.compile(r"[0-9a-f]{32}")
 # write_atomic's temporary name: "." + name + "." + the run's token + "." + a count + ".tmp"
@@ -604,6 +605,9 @@ class ResultsFolder:
                     header[len(CACHE_MAGIC):].decode() != hashlib.sha256(payload).hexdigest():
                 raise ValueError("checksum does not match")
             with np.load(io.BytesIO(payload), allow_pickle=False) as data:
+                if float(data["alpha"]) != float(alpha) or \
+                        not _STATUS.fullmatch(str(data["status"])):
+                    raise ValueError("its alpha or status is not one cdoc writes")
                 mesh = Mesh(data["breakpoints"], data["degrees"])
                 return Solution(
                     alpha=float(data["alpha"]), status=str(data["status"]), mesh=mesh,

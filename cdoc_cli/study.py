@@ -145,6 +145,11 @@ class Study:
         solutions, previous = [], None
         for alpha in sorted(set(float(a) for a in alphas)):
             solution = cache.load_solution(alpha) if cache is not None else None
+            if solution is not None and not self._fits(solution):
+                getattr(cache, "note", print)(
+                    f"cached solution of alpha={alpha:g} does not fit this problem (its "
+                    "arrays have other shapes); solving it again")
+                solution = None
             if solution is None:
                 solution = self.solve(alpha, warm=previous)
                 if cache is not None:
@@ -155,6 +160,14 @@ class Study:
             if on_solution:
                 on_solution(solutions)
         return solutions
+
+    def _fits(self, solution: Solution) -> bool:
+        """Whether a cached solution has the shapes of this problem's solutions."""
+        points = solution.mesh.collocation_count
+        return (solution.n == self.problem.n and solution.U.shape == (self.problem.m, points)
+                and solution.Z.ndim == 2 and solution.Z.shape[1] == points + 1
+                and solution.Z.shape[0] == self.transcription.nz
+                and np.asarray(solution.mu0).shape == (self.problem.l,))
 
     def solve(self, alpha: float, warm: Solution | None = None) -> Solution:
         """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a

@@ -344,6 +344,35 @@ def test_a_fifo_as_a_cached_entry_is_recomputed(tmp_path):
     assert code == 0 and "is damaged" in err, err
 
 
+@pytest.mark.parametrize("forgery", ["shapes", "status", "alpha"])
+def test_a_forged_cache_entry_with_a_valid_checksum_is_solved_again(cli, tmp_path, forgery):
+    import io
+
+    from cdoc_cli.store import CACHE_MAGIC
+
+    out = tmp_path / "o"
+    args = ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
+    assert cli(*args)[0] == 0
+    first = pd.read_csv(out / "sweep.csv")
+    entry = next((out / ".cache").rglob("alpha_10.0.npz"))
+    with np.load(io.BytesIO(entry.read_bytes().partition(b"\n")[2])) as data:
+        arrays = dict(data)
+    if forgery == "shapes":
+        arrays["U"] = np.zeros((3, 7))
+    elif forgery == "status":
+        arrays["status"] = np.array("[blink]solved\x1b[2J")
+    else:
+        arrays["alpha"] = np.array(0.0)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    payload = buffer.getvalue()
+    entry.write_bytes(CACHE_MAGIC + hashlib.sha256(payload).hexdigest().encode() + b"\n"
+                      + payload)
+    code, out_text, err = cli(*args)
+    assert code == 0 and "solving it again" in err and "\x1b" not in out_text + err, err
+    assert pd.read_csv(out / "sweep.csv").J[0] == pytest.approx(first.J[0], abs=1e-12)
+
+
 def test_a_fifo_as_a_table_or_baseline_does_not_block(tmp_path):
     old, new = tmp_path / "old", tmp_path / "new"
     for folder in (old, new):
