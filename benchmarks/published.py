@@ -1,4 +1,4 @@
-"""The README's table of published problems: each solved from its file (no mesh) with
+"""The table of published problems in docs/numerics.md: each solved from its file (no mesh) with
 refinement to 1e-8 (or the looser tolerance tests/test_published.py gives it), beside the
 uniform degree-4 mesh a user would need for the same J.
 

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "problems" / "published"
 sys.path.insert(0, str(ROOT))
 
-import cdoc_cli as cdoc  # noqa: E402 - only its public API (README "Python API")
+import cdoc_cli as cdoc  # noqa: E402 - only its public API (docs/python-api.md)
 from benchmarks.baseline import baseline, lagrange_at, replay_model  # noqa: E402
 
 SWEEP_ALPHAS = np.logspace(-1, 4, 20)

@@ -1,7 +1,7 @@
 """cdoc: batch studies of co-state desensitized optimal control (C-DOC).
 
 The public Python API is `load`, `load_batch` and what they return, with `run_batch`,
-`diff` and `schema` (`cdoc_cli.api`, README "Python API"); the command line and the
+`diff` and `schema` (`cdoc_cli.api`, docs/python-api.md); the command line and the
 benchmarks use nothing else. Every other module is internal. The names are imported on
 first use, so `cdoc --version` does not pay for CasADi.
 """

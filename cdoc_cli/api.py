@@ -8,7 +8,7 @@
     spread.summary                               # montecarlo_summary.csv
     spread.save_figures("figures")               # the PNGs a run writes
 
-Every result holds pandas DataFrames with the columns of the CSV files (README, Outputs;
+Every result holds pandas DataFrames with the columns of the CSV files (docs/commands.md, Outputs;
 docs/problem-format.md) and the solved alphas (`solutions`). Nothing is written unless
 asked (`save_figures`). The commands are here too, writing results folders as the
 command line does (it calls nothing else): `Problem.run` (sweep, montecarlo),

@@ -1,5 +1,5 @@
-"""The public Python API (issue 14): the README's example runs as written, and its
-numbers are the command line's."""
+"""The public Python API (issue 14): the examples of docs/python-api.md run as written,
+and their numbers are the command line's."""
 
 import re
 
@@ -9,16 +9,16 @@ from conftest import ROOT
 
 
 def readme_example(which: int = 0) -> str:
-    text = (ROOT / "README.md").read_text()
-    section = text.split("### Python API", 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"```python\n(.*?)```", section, re.S)[which]
+    """The `which`-th Python example of the API's page (linked from the README)."""
+    text = (ROOT / "docs" / "python-api.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, re.S)[which]
 
 
 def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     example = readme_example().replace('"zermelo-figures"', repr(str(tmp_path / "figs")))
     namespace = {}
-    exec(compile(example, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    exec(compile(example, "python-api.md", "exec"), namespace)  # noqa: S102 - our own docs
     sweep, spread = namespace["sweep"], namespace["spread"]
     assert list(sweep.table["status"]) == ["solved"] * 3
     assert sweep.table["J"].iloc[0] == pytest.approx(-2.7807536, abs=1e-6)
@@ -38,7 +38,7 @@ def test_the_readme_commands_example_runs_as_written(tmp_path, monkeypatch):
     setup = "\n".join(line for line in first if "cdoc.load(" in line or "import" in line)
     example = readme_example(1).replace('"baseline/smoke"', '"results/smoke"')
     namespace = {}
-    exec(compile(setup + "\n" + example, "README.md", "exec"), namespace)  # noqa: S102
+    exec(compile(setup + "\n" + example, "python-api.md", "exec"), namespace)  # noqa: S102
     run, check, runs = namespace["run"], namespace["check"], namespace["runs"]
     assert check.passed and not run.failed
     assert (tmp_path / "results" / "zermelo" / "check.csv").exists()
