@@ -23,8 +23,12 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 from .errors import InputError
 from .progress import Reporter
@@ -88,8 +92,8 @@ class MonteCarloResult:
     (montecarlo_summary.csv); `draws` (l, samples)."""
 
     sweep: SweepResult
-    table: object
-    summary: object
+    table: pd.DataFrame
+    summary: pd.DataFrame
     draws: np.ndarray = field(repr=False)
     replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
     notes: list = field(default_factory=list)  # why a replay was not compiled, if it was not
@@ -105,7 +109,7 @@ class CheckResult:
     """`cdoc check`: co-states against finite differences of the replayed cost-to-go;
     `table` (check.csv), `passed` when every row is within `tolerance`."""
 
-    table: object
+    table: pd.DataFrame
     tolerance: float
 
     @property
@@ -122,7 +126,7 @@ class Run:
     folder: Path
     written: list[Path]
     solutions: list
-    summary: object = None  # montecarlo_summary.csv as a DataFrame, with Monte-Carlo
+    summary: pd.DataFrame = None  # montecarlo_summary.csv as a DataFrame, with Monte-Carlo
     failed_draws: dict = field(default_factory=dict)  # alpha -> {status: count}
     replay: dict = field(default_factory=dict)
 
@@ -141,7 +145,7 @@ class Run:
 class Comparison:
     """`cdoc compare`: compare.csv as `table`, each method's run, the root folder."""
 
-    table: object
+    table: pd.DataFrame
     runs: list[Run]
     folder: Path
 
@@ -150,7 +154,7 @@ class Comparison:
 class Frontier:
     """`cdoc frontier`: frontier.csv as `table` (bound, J, J_c, status), its folder."""
 
-    table: object
+    table: pd.DataFrame
     folder: Path
 
 

@@ -80,7 +80,8 @@ def load_batch(path: str | Path, extra: Overrides | None = None
         first = first_error(error)
         raise InputError(str(path), yaml_path(first["loc"]), error_message(first, BatchConfig)) \
             from None
-    specs, names = [], {}
+    specs: list[tuple[ProblemSpec, str]] = []
+    names: dict[str, int] = {}
     from_command_line = set(extra.changes()) if extra is not None else set()
     for index, entry in enumerate(config.problems):
         file = (path.parent / entry.file)

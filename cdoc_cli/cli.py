@@ -17,6 +17,7 @@ import typer
 
 from . import __version__
 from .errors import InputError, printable
+from .progress import Reporter
 
 app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -65,7 +66,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """cdoc: batch studies of co-state desensitized optimal control."""
 
 
-class _RichReporter:
+class _RichReporter(Reporter):
     """Progress bars on stderr (rich) at a terminal, one line per finished step in a log;
     notes as plain lines. rich is imported only when it draws."""
 
@@ -242,6 +243,12 @@ def _finish_draws(runs) -> None:
     if listing:
         _fail("some Monte-Carlo draws did not replay (status in montecarlo.csv; statistics "
               f"over the others): {'; '.join(listing)}", 1)
+
+
+def _print_run(run, console) -> None:
+    """A batch problem's sweep and Monte-Carlo tables, as it finishes."""
+    _print_sweep(run, console)
+    _print_montecarlo(run.summary, console)
 
 
 def _print_sweep(run, console) -> None:
@@ -467,8 +474,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                        allow_other_files=allow_other_files, reporter=reporter,
                        oversubscribe=oversubscribe)
     runs = run_batch(loaded, root, progress=reporter,
-                     on_problem=lambda run: (_print_sweep(run, reporter.tables),
-                                             _print_montecarlo(run.summary, reporter.tables)),
+                     on_problem=lambda run: _print_run(run, reporter.tables),
                      **options)
     reporter.note(f"wrote {root}/batch_summary.csv, {root}/report.md and one folder per "
                   f"problem under {root}/")
@@ -653,7 +659,7 @@ def main() -> None:
             _interrupted()
         if not _is_usage_error(error):
             raise
-        message = " ".join(error.format_message().split())
+        message = " ".join(error.format_message().split())  # type: ignore[attr-defined]
         typer.echo(printable(f"cdoc: {message} (see cdoc --help)"), err=True)
         sys.exit(2)
     if code == 130:  # typer turns KeyboardInterrupt into exit code 130

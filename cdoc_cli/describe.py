@@ -37,7 +37,9 @@ def _stop_lines(problem: Desensitized) -> list[str]:
              "  c = (phi_x f + phi_t + L) / sdot, sdot = s_x f + s_t = "
              f"{_text(model.stop_rate)}, at tf with u(tf):",
              f"  c = {_text(c)}"]
-    lines += [f"  {name}(tf) = {_text(problem.stop_values[i])}" for i, name in
+    values = problem.stop_values
+    assert values is not None, "stop lines are written for a stopping condition only"
+    lines += [f"  {name}(tf) = {_text(values[i])}" for i, name in
               enumerate(problem.extra_names)]
     return lines
 

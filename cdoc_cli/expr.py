@@ -173,10 +173,11 @@ class _Converter:
         """A left-leaning chain `a + b - c * ...` converted without recursing down its
         left spine, so a flat sum of many terms counts as one level of nesting."""
         chain = []
-        while isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            chain.append(node)
-            node = node.left
-        result = self.convert(node, depth + 1)
+        left: ast.expr = node
+        while isinstance(left, ast.BinOp) and type(left.op) in _BINARY:
+            chain.append(left)
+            left = left.left
+        result = self.convert(left, depth + 1)
         for link in reversed(chain):
             right = self.convert(link.right, depth + 1)
             result = self.apply(link, result, right)
@@ -242,5 +243,5 @@ def split_relation(text: str, allowed: tuple[str, ...]) -> tuple[str, str, str]:
         raise ExpressionError(f"expected a relation `lhs {' or '.join(allowed)} rhs`, "
                               f"got {text!r}")
     source = _source(text)
-    return (ast.get_source_segment(source, node.left), _COMPARISONS[type(node.ops[0])],
-            ast.get_source_segment(source, node.comparators[0]))
+    return (ast.get_source_segment(source, node.left) or "", _COMPARISONS[type(node.ops[0])],
+            ast.get_source_segment(source, node.comparators[0]) or "")

@@ -41,7 +41,9 @@ class FastReplayer:
     def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
         self.compiled = False
-        self._inlined = self._calls = None  # the two graphs, each built on first use
+        # the two graphs, each built on first use
+        self._inlined: cs.Function | None = None
+        self._calls: cs.Function | None = None
         if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps)
 
@@ -255,7 +257,7 @@ class _SteppedReplay:
         if later.any():
             rest, failed = Replayer(problem).run_each(control, P[:, later], x0)
             replay.x_final[:, later], replay.running[later] = rest.x_final, rest.running
-            replay.J[later], replay.t_final[later] = rest.J, rest.t_final
+            replay.J[later], t_final[later] = rest.J, rest.t_final
             replay.no_stop[later] = rest.no_stop & ~failed
         return replay
 
@@ -315,8 +317,9 @@ def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: fl
     return cs.Function("segment", [y0, Uk, P, start], [y])
 
 
-def _extrapolated_step(f, y0, s0: float, ds: float, width: float):
-    """One Gragg-Bulirsch-Stoer step over [s0, s0 + ds] of the segment (order 12).
+def _extrapolated_step(f, y0, s0, ds, width):
+    """One Gragg-Bulirsch-Stoer step over [s0, s0 + ds] of the segment (order 12); s0, ds
+    and width are numbers or CasADi symbols.
 
     Modified midpoint rule with n = 2, 4, ..., 12 substeps, extrapolated to zero step by
     Aitken-Neville in h^2 (Hairer, Norsett & Wanner, Solving ODEs I, II.9)."""
@@ -350,6 +353,7 @@ def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.nd
         return None  # no probe replays at all: leave every draw to the adaptive replay
     probes, reference = probes[:, finite], reference[finite]
     if problem.stop is not None:  # J and the stop time must both agree
+        assert replay.t_final is not None
         reference = np.concatenate([reference, replay.t_final[finite]])
     allowed = tolerance * np.maximum(1.0, np.abs(reference))
     change = np.inf

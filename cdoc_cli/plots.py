@@ -124,7 +124,7 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
                trajectory: pd.DataFrame, samples: pd.DataFrame | None = None,
                summary: pd.DataFrame | None = None) -> list[Path]:
     """Write the study's figures to `where(name)` for each file name; returns their paths."""
-    written = []
+    written: list[Path] = []
     if trajectory.empty:
         return written
     colours = _colours(sorted(trajectory["alpha"].unique()))

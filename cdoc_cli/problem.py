@@ -118,6 +118,7 @@ class Problem:
 
     def stop_function(self) -> cs.Function:
         """(x, p, t) -> s, the stopping condition (free final time with `stop` only)."""
+        assert self.stop is not None, "a stop function needs time.stop"
         return cs.Function("stop", [self.x, self.p, self.t], [self.stop])
 
     def stop_rate_function(self) -> cs.Function:
@@ -127,6 +128,7 @@ class Problem:
     @property
     def stop_rate(self) -> cs.SX:
         """ds/dt along the path, s_x f + s_t, in (x, u, p, t)."""
+        assert self.stop is not None, "a stop rate needs time.stop"
         return cs.mtimes(cs.jacobian(self.stop, self.x), self.f) + cs.jacobian(self.stop,
                                                                                self.t)
 
@@ -174,7 +176,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
     u = cs.vertcat(*[cs.SX.sym(name) for name in controls])
     p = cs.vertcat(*[cs.SX.sym(name) for name in parameters])
     t = cs.SX.sym("t")
-    symbols = {name: x[i] for i, name in enumerate(states)}
+    symbols: dict[str, cs.SX | float] = {name: x[i] for i, name in enumerate(states)}
     symbols.update({name: u[i] for i, name in enumerate(controls)})
     symbols.update({name: p[i] for i, name in enumerate(parameters)})
     symbols.update({name: value for name, value in spec.constants.items()})

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -57,9 +58,9 @@ class Outcome:
     folder: ResultsFolder
     solutions: list[Solution]
     written: list[Path] = field(default_factory=list)
-    sweep: object = None  # the sweep table (tables.Table)
+    sweep: Any = None  # the sweep table (tables.Table)
     replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
-    summary: object = None  # Monte-Carlo summary frame, when there is one
+    summary: Any = None  # Monte-Carlo summary frame (a DataFrame), when there is one
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
     failed_draws: dict = field(default_factory=dict)  # alpha -> {nan: k, diverged: k}

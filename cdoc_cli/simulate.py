@@ -42,7 +42,7 @@ class Replay:
     running: np.ndarray  # (S,) integral of L from the start time to tf
     J: np.ndarray  # (S,) phi(x(tf), p, tf) + running
     t_final: np.ndarray | None = None  # (S,) where each replay ended (its stop time)
-    no_stop: np.ndarray | None = None  # (S,) bool: never reached the stop by the limit
+    no_stop: np.ndarray = None  # type: ignore[assignment]  # (S,) bool; set when None
 
     def __post_init__(self):
         samples = self.J.shape[0]
@@ -102,7 +102,8 @@ class Replayer:
         y_stop = np.full((n + 1, samples), np.nan)
         open_ = np.ones(samples, dtype=bool)
         s_previous = self._stop_values(y, P, t_start)
-        pieces = [(k, max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1])
+        pieces: list[tuple[int | None, float, float]] = [
+            (k, max(mesh.boundaries[k], t_start), mesh.boundaries[k + 1])
                   for k in range(mesh.segments) if mesh.boundaries[k + 1] > t_start]
         limit = problem.replay_end(mesh.tf)
         if limit > max(mesh.tf, t_start):
@@ -117,7 +118,7 @@ class Replayer:
                 s_previous = np.where(started, s_previous, s_now)  # a start on s = 0
                 crossing = open_ & started & (s_previous * s_now <= 0)
                 for j in np.flatnonzero(crossing):
-                    t_j = self._locate(brentq, interpolants[i - 1], j, P[:, j], steps[i - 1],
+                    t_j = self._locate(brentq, interpolants[i - 1], int(j), P[:, j], steps[i - 1],
                                        steps[i], s_now[j])
                     y_j = np.asarray(interpolants[i - 1](t_j)).reshape(n + 1, samples)[:, j]
                     t_stop[j], y_stop[:, j], open_[j] = t_j, y_j, False
@@ -133,6 +134,7 @@ class Replayer:
         return Replay(x_final=x_final, running=running, J=J, t_final=t_stop, no_stop=open_)
 
     def _stop_values(self, y: np.ndarray, P: np.ndarray, t: float) -> np.ndarray:
+        assert self.stop is not None
         return np.asarray(self.stop(y[:-1], P, t)).reshape(-1)
 
     def _locate(self, brentq, interpolant, j: int, p: np.ndarray, a: float, b: float,
@@ -223,6 +225,7 @@ class Replayer:
                 continue
             replay.x_final[:, j], replay.running[j], replay.J[j] = \
                 one.x_final[:, 0], one.running[0], one.J[0]
+            assert replay.t_final is not None and one.t_final is not None
             replay.t_final[j], replay.no_stop[j] = one.t_final[0], one.no_stop[0]
         return replay, failed
 
@@ -257,11 +260,12 @@ class Replayer:
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         ends = None
         if self.stop is not None:
-            ends = self._run_to_stop(control, P, x_start, None).t_final
-            ends = np.where(np.isfinite(ends), ends, problem.replay_end(mesh.tf))
+            stops = self._run_to_stop(control, P, x_start, None).t_final
+            assert stops is not None
+            ends = np.where(np.isfinite(stops), stops, problem.replay_end(mesh.tf))
             self._reset_budget(control)
-        intervals = [(k, mesh.boundaries[k], mesh.boundaries[k + 1])
-                     for k in range(mesh.segments)]
+        intervals: list[tuple[int | None, float, float]] = [
+            (k, mesh.boundaries[k], mesh.boundaries[k + 1]) for k in range(mesh.segments)]
         if ends is not None and ends.max() > mesh.tf:
             width = max(mesh.h[-1], (ends.max() - mesh.tf) / 200)  # at most 200 pieces
             count = int(np.ceil((ends.max() - mesh.tf) / width))

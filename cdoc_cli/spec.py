@@ -17,7 +17,7 @@ import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import casadi as cs
 import numpy as np
@@ -138,23 +138,32 @@ class TimeSpec(_Strict):
         return isinstance(self.final, FreeFinalTimeSpec)
 
     @property
+    def free_final(self) -> FreeFinalTimeSpec | None:
+        """time.final as a free final time, or None when tf is fixed."""
+        return self.final if isinstance(self.final, FreeFinalTimeSpec) else None
+
+    @property
     def final_guess(self) -> float:
         """tf itself when fixed; the guess when free (the NLP's reference interval)."""
-        return self.final.guess if self.free else self.final
+        free = self.free_final
+        return free.guess if free is not None else float(self.final)  # type: ignore[arg-type]
 
     @property
     def final_lower(self) -> float:
         """The lowest tf allowed: the bound, or just above t0."""
-        if self.free and self.final.lower is not None:
-            return self.final.lower
-        return self.initial + 1e-9 * max(1.0, abs(self.final_guess - self.initial)) \
-            if self.free else self.final
+        free = self.free_final
+        if free is None:
+            return self.final_guess
+        if free.lower is not None:
+            return free.lower
+        return self.initial + 1e-9 * max(1.0, abs(free.guess - self.initial))
 
     @property
     def final_upper(self) -> float:
-        if self.free:
-            return math.inf if self.final.upper is None else self.final.upper
-        return self.final
+        free = self.free_final
+        if free is None:
+            return self.final_guess
+        return math.inf if free.upper is None else free.upper
 
     @property
     def replay_limit(self) -> float:
@@ -235,22 +244,37 @@ def _method_key_field(key) -> tuple:
     return (kind, Field(default=key.unused, description=described))
 
 
+class _DesensitizeFields(_DesensitizeBase):
+    # The static form of DesensitizeSpec, for type checkers: its fields and their types;
+    # the model below, built from the method registry, redefines each with its schema.
+
+    method: str = "costate"
+    weights: dict[str, Any] = Field(default_factory=dict)
+    state_weights: dict[str, float] | None = None
+    perturbation_weights: dict[str, float] = Field(default_factory=dict)
+    final_only: bool = False
+    alpha: list[float] = Field(default_factory=lambda: [0.0])
+
+
 # Extensions beyond format 1 (all optional, defaults keep format-1 files unchanged): the
 # method and the keys its registry entry takes (desensitize.METHODS, KEYS).
-DesensitizeSpec = create_model(
-    "DesensitizeSpec", __base__=_DesensitizeBase,
-    method=(Literal[tuple(METHODS)],
-            Field(default="costate", description="The desensitization: costate (the "
-                  "paper's C-DOC), sensitivity-matrix or sensitivity-function "
-                  "(extension).")),
-    weights=(dict[str, Expression],
-             Field(default_factory=dict, description="w_q(t) per parameter, an expression "
-                   "in t and constants, finite and >= 0 over the horizon (0 for a parameter "
-                   "not named).")),
-    **{key.name: _method_key_field(key) for key in KEYS},
-    alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000,
-                               description="The weights alpha >= 0 of the sweep.")),
-)
+if TYPE_CHECKING:
+    DesensitizeSpec = _DesensitizeFields
+else:
+    DesensitizeSpec = create_model(
+        "DesensitizeSpec", __base__=_DesensitizeFields,
+        method=(Literal[tuple(METHODS)],
+                Field(default="costate", description="The desensitization: costate (the "
+                      "paper's C-DOC), sensitivity-matrix or sensitivity-function "
+                      "(extension).")),
+        weights=(dict[str, Expression],
+                 Field(default_factory=dict, description="w_q(t) per parameter, an expression "
+                       "in t and constants, finite and >= 0 over the horizon (0 for a parameter "
+                       "not named).")),
+        **{key.name: _method_key_field(key) for key in KEYS},
+        alpha=(list[Number], Field(default_factory=lambda: [0.0], min_length=1, max_length=1000,
+                                   description="The weights alpha >= 0 of the sweep.")),
+    )
 
 
 class MonteCarloSpec(_Strict):
@@ -437,7 +461,7 @@ def _unwrap(model: Any) -> Any:
 
 def first_error(error: ValidationError) -> dict:
     """The error to show: a misspelt key before the 'missing' that it causes."""
-    errors = error.errors()
+    errors: list[dict] = [dict(e) for e in error.errors()]
     return next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
 
 
@@ -645,15 +669,15 @@ def _check_span(fail, path: str, t0: float, t1: float) -> None:
 
 def _check_time(time: TimeSpec, fail) -> None:
     t0 = time.initial
-    if not time.free:
-        if time.final <= t0:
+    final = time.free_final
+    if final is None:
+        if time.final_guess <= t0:
             fail("time.final", f"must be greater than time.initial ({t0})")
-        _check_span(fail, "time.final", t0, time.final)
+        _check_span(fail, "time.final", t0, time.final_guess)
         if time.stop is not None:
             fail("time.stop", "a stopping condition needs a free final time (time.final: "
                  "{guess: ..., lower: ..., upper: ...})")
         return
-    final = time.final
     for key in ("guess", "lower", "upper"):
         value = getattr(final, key)
         if value is not None and value <= t0:
@@ -761,7 +785,7 @@ def _check_weight(spec: ProblemSpec, path: str, weight: cs.SX, symbols, fail) ->
     weight = cs.substitute([weight], constants, list(spec.constants.values()))[0]
     varies = cs.depends_on(weight, t)
     time = spec.time
-    times = np.linspace(time.initial, time.replay_limit if time.free else time.final,
+    times = np.linspace(time.initial, time.replay_limit if time.free else time.final_guess,
                         1001 if varies else 1)
     w = np.asarray(cs.Function("w", [t], [weight]).map(times.size)(times)).ravel()
     good = np.isfinite(w) & (w >= 0)

@@ -37,6 +37,7 @@ import stat
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -149,7 +150,7 @@ def _new_temporary(path: Path, token: str) -> Path:
     raise OSError(f"no free temporary name beside {path}")
 
 
-def write_atomic(path: Path, writer: Callable[[Path], None]) -> None:
+def write_atomic(path: Path, writer: Callable[[Path], object]) -> None:
     """Write through a temporary file in the same folder, fsync it, rename over `path`.
     Inside a claimed results folder the temporary carries the run's token and the file's
     sha256 is recorded in the manifest before the rename."""
@@ -627,6 +628,9 @@ class ResultsFolder:
 
     def save_solution(self, solution: Solution) -> None:
         buffer = io.BytesIO()
+        arrays: dict[str, Any] = {
+            f"warm_{key}": np.asarray(solution.warm.get(key, np.zeros(0)), dtype=float).ravel()
+            for key in ("x", "lam_x", "lam_g")}
         np.savez(buffer, alpha=solution.alpha, status=solution.status, Z=solution.Z,
                  U=solution.U, breakpoints=solution.mesh.boundaries,
                  degrees=solution.mesh.degrees, n=solution.n, mu0=solution.mu0,
@@ -634,10 +638,7 @@ class ResultsFolder:
                  J=solution.J, J_s=solution.J_s,
                  sensitivity=solution.sensitivity, iterations=solution.iterations,
                  solve_s=solution.solve_s, return_status=solution.return_status,
-                 message=solution.message,
-                 **{f"warm_{key}": np.asarray(solution.warm.get(key, np.zeros(0)),
-                                              dtype=float).ravel()
-                    for key in ("x", "lam_x", "lam_g")})
+                 message=solution.message, **arrays)
         payload = buffer.getvalue()
         header = CACHE_MAGIC + hashlib.sha256(payload).hexdigest().encode() + b"\n"
         write_atomic(self.path(self._solution_name(solution.alpha)),

@@ -207,7 +207,8 @@ class Study:
                 check = self._degree_check(solution)
                 if check.holds:
                     break
-                errors = check.errors  # refine where the two controls differ most
+                if check.errors is not None:
+                    errors = check.errors  # refine where the two controls differ most
             mesh = next_mesh(solution.mesh, errors, self.tolerance)
             if mesh is None:
                 if check is not None:  # J moved, yet the two controls agree everywhere
@@ -362,9 +363,11 @@ def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
     draws = []
     for parameter in spec.parameters.values():
         if spec.montecarlo.distribution == "uniform":
+            assert parameter.range is not None  # the spec requires it for uniform draws
             low, high = parameter.range
             draws.append(rng.uniform(low, high, samples))
         else:
+            assert parameter.std is not None  # the spec requires it for normal draws
             draws.append(rng.normal(parameter.nominal, parameter.std, samples))
     return np.vstack(draws)
 

@@ -12,6 +12,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +59,7 @@ def sweep_frame(study: Study, solutions: list[Solution],
     parameters = study.problem.parameters
     rows = []
     for solution in solutions:
-        row = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
+        row: dict[str, Any] = {"alpha": solution.alpha, "status": solution.status, "J": solution.J,
                "J_s": solution.J_s, "sensitivity": solution.sensitivity, "tf": solution.tf}
         mu0 = solution.mu0
         row.update({f"mu0_{q}": float(mu0[i]) for i, q in enumerate(parameters)})

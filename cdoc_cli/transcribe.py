@@ -22,6 +22,7 @@ import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -201,7 +202,7 @@ class Transcription:
 
     def _build(self) -> None:
         problem, mesh = self.problem, self.mesh
-        symbolic = self.GRAPHS[self.graph]
+        symbolic: Any = self.GRAPHS[self.graph]  # cs.SX or cs.MX
         Z = symbolic.sym("Z", self.nz, mesh.node_count)
         U = symbolic.sym("U", problem.m, mesh.collocation_count)
         alpha = symbolic.sym("alpha")
@@ -232,7 +233,7 @@ class Transcription:
         if self.free_time:
             self.variable_labels.append(("the final time tf", mesh.tf))
 
-        w = cs.veccat(Z, U, T) if self.free_time else cs.veccat(Z, U)
+        w = cs.veccat(Z, U, T) if T is not None else cs.veccat(Z, U)
         parameters = cs.vertcat(alpha, P)
         g = cs.vertcat(*constraints)
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
