@@ -28,10 +28,11 @@ from .problem import Problem
 RTOL = 1e-11
 ATOL = 1e-12
 # Evaluations of the dynamics one replay may take: EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT
-# a segment of the mesh (a smooth replay takes 100-400 a segment); past it the draw is
-# `diverged` (a pole of the cost, a state oscillating ever faster), never an endless run.
-EVALUATIONS_BASE = 100_000
-EVALUATIONS_PER_SEGMENT = 2_000
+# a segment of the mesh (the nominal replays of problems/ take 30-130 a segment: Zermelo
+# 33, Goddard 82, the hang glider 133); past it the draw is `diverged` (a pole of the cost,
+# a state oscillating ever faster), never an endless run.
+EVALUATIONS_BASE = 20_000
+EVALUATIONS_PER_SEGMENT = 1_000
 
 
 @dataclass

@@ -413,8 +413,12 @@ def test_draws_that_never_stop_end_at_a_bounded_horizon(tmp_path):
     assert (table.status != "ok").any() and (table.status == "ok").any()
 
 
-def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path):
+def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
+    import cdoc_cli.simulate as simulate
     from cdoc_cli.api import load
+
+    monkeypatch.setattr(simulate, "EVALUATIONS_BASE", 2_000)  # the mechanism, quickly
+    monkeypatch.setattr(simulate, "EVALUATIONS_PER_SEGMENT", 100)
     from cdoc_cli.control_signal import ControlSignal
     from cdoc_cli.simulate import Replayer
 
@@ -429,7 +433,7 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path):
     control = ControlSignal(mesh, np.zeros((1, mesh.collocation_count)))
     started = time.monotonic()
     replay, failed = Replayer(study.problem).run_each(control, np.array([[0.0, 1.0]]))
-    assert time.monotonic() - started < 60
+    assert time.monotonic() - started < 30
     assert list(failed) == [False, True] and np.isfinite(replay.J[0])
 
 
