@@ -30,13 +30,15 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas as pd
 
+from .control_law import ControlLaw, OpenLoop
 from .errors import InputError
 from .progress import Reporter
 from .spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
 
-__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "Diff", "Frontier",
-           "InputError", "MonteCarloResult", "Problem", "Reporter", "Run", "SweepResult",
-           "diff", "load", "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
+__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "ControlLaw", "Diff",
+           "Frontier", "InputError", "MonteCarloResult", "OpenLoop", "Problem", "Reporter",
+           "Run", "SweepResult", "diff", "load", "load_batch", "methods", "reach_scheduler",
+           "run_batch", "schema"]
 
 # What Problem.run and the other runs take besides the folder, with their defaults.
 RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "scheduler": None,
@@ -293,11 +295,13 @@ class Problem:
 
     def montecarlo(self, sweep: SweepResult | None = None, samples: int | None = None,
                    seed: int | None = None, jobs: int = 1,
-                   compile_cache: str | Path | None = None) -> MonteCarloResult:
+                   compile_cache: str | Path | None = None,
+                   control_law=None) -> MonteCarloResult:
         """Replay the solved controls of `sweep` (default: the file's sweep) on `samples`
         draws from `seed` (default: the file's), on `jobs` local workers. With a
         `compile_cache` folder the replay is compiled as `solver.compile` says (the
-        library kept there); without one it is interpreted."""
+        library kept there); without one it is interpreted. `control_law(solution)` gives
+        the ControlLaw each alpha's control is applied by (default: OpenLoop)."""
         from .spec import MAX_TABLE_CELLS
         from .study import draw_parameters, montecarlo
         from .tables import montecarlo_frame, montecarlo_summary
@@ -318,7 +322,13 @@ class Problem:
         settings = self.spec.montecarlo
         draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
                                 settings.seed if seed is None else seed)
+        if control_law is not None and not callable(control_law):
+            raise TypeError("montecarlo: control_law must be a callable of a solution "
+                            "(a ControlLaw class such as OpenLoop, or a function)")
         result = montecarlo(self.study, sweep.solutions, draws, jobs=jobs,
+                            control_law=None if control_law is None else
+                            (lambda solution: control_law(solution.control)
+                             if isinstance(control_law, type) else control_law(solution)),
                             compiled_in=None if compile_cache is None else str(compile_cache))
         return MonteCarloResult(sweep, montecarlo_frame(self.study, result),
                                 montecarlo_summary(self.study, sweep.solutions, result), draws,

@@ -47,9 +47,17 @@ class ControlSignal:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.t0, self.tf)
         return self.mesh.control_values(self.values, t)
 
+    def __reduce__(self):
+        """Pickled as its mesh's record and the values (worker tasks carry signals)."""
+        return _signal, (self.mesh.record(), self.values)
+
     def segment(self, k: int) -> tuple[np.ndarray, np.ndarray, float, float]:
         """(values (m, d_k), Radau points on [0, 1], start, width) of segment k: what a
         replay needs to evaluate u inside the segment as values @ basis(s)."""
         mesh = self.mesh
         return (self.values[:, mesh.points(k)], mesh.basis(k).radau,
                 float(mesh.boundaries[k]), float(mesh.h[k]))
+
+
+def _signal(record, values) -> ControlSignal:
+    return ControlSignal(Mesh.from_record(record), values)

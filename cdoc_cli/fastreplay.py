@@ -24,7 +24,7 @@ import casadi as cs
 import numpy as np
 
 from .collocation import Mesh, lagrange_symbolic, segment_basis
-from .control_signal import ControlSignal
+from .control_law import Control, ControlLaw, OpenLoop, as_law
 from .problem import Problem
 from .simulate import Replay, Replayer
 
@@ -38,21 +38,24 @@ NEWTON_STEPS = 12
 class FastReplayer:
     """Fixed-step extrapolated replay of controls on one mesh, for many parameter columns."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int,
+                 law: type[ControlLaw] | ControlLaw = OpenLoop):
+        """`law`: the control law whose apply the graph holds (default: open loop)."""
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
+        self.law = law
         self.compiled = False
         # the two graphs, each built on first use
         self._inlined: cs.Function | None = None
         self._calls: cs.Function | None = None
         if problem.stop is not None:
-            self.stepped = _SteppedReplay(problem, mesh, substeps)
+            self.stepped = _SteppedReplay(problem, mesh, substeps, law)
 
     @property
     def function(self) -> cs.Function:
         """The replay for many draws: the SX graph with every segment inlined (the
         fastest interpreted), or its compiled C."""
         if self._inlined is None:
-            self._inlined = _build(self.problem, self.mesh, self.substeps)
+            self._inlined = _build(self.problem, self.mesh, self.substeps, self.law)
         return self._inlined
 
     @property
@@ -61,7 +64,7 @@ class FastReplayer:
         the inlined graph's build time, about 10 % slower to evaluate; for the probes of
         the step choice, and what is compiled."""
         if self._calls is None:
-            self._calls = _build(self.problem, self.mesh, self.substeps, cs.MX)
+            self._calls = _build(self.problem, self.mesh, self.substeps, self.law, cs.MX)
         return self._calls
 
     @property
@@ -98,14 +101,18 @@ class FastReplayer:
         self.compiled = function is not None
         return why
 
-    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
+    def run(self, control: Control, P: np.ndarray, x_start: np.ndarray | None = None,
             probe: bool = False) -> Replay:
         """The replay of `control` (on this replayer's mesh) for parameter columns P (l, S)
         from x_start (default x(t0)), as the adaptive Replayer returns it; a draw that
         blows up gives NaN or inf. `probe`: a few columns, on the graph that is cheaper to
         build (the same numbers)."""
+        control = as_law(control)
         if control.mesh != self.mesh:
             raise ValueError("this fast replay was built for another mesh")
+        if control.key != self.law.key:
+            raise ValueError(f"this fast replay was built for another control law "
+                             f"({self.law.key}, not {control.key})")
         P = np.atleast_2d(np.asarray(P, dtype=float))
         x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         if self.problem.stop is not None:
@@ -118,7 +125,7 @@ class FastReplayer:
                       J=np.asarray(J).reshape(-1))
 
 
-def _build(problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX) -> cs.Function:
+def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
     """The replay of a control on `mesh`: (U, P, x0) -> (J, x(tf), the running cost). On
     SX symbols the segment functions are inlined (fastest interpreted); on MX they stay
     calls (compact C)."""
@@ -134,7 +141,7 @@ def _build(problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX) -> cs.Fu
         for known, function in segments.setdefault(d, []):
             if abs(known - width) <= 1e-12 * known:
                 return function
-        function = _segment_function(rhs, n, m, l, mesh.basis(k), width, substeps)
+        function = _segment_function(rhs, n, m, l, mesh.basis(k), width, substeps, law)
         segments[d].append((width, function))
         return function
 
@@ -154,8 +161,8 @@ def _build(problem: Problem, mesh: Mesh, substeps: int, symbolic=cs.SX) -> cs.Fu
 class _SteppedReplay:
     """The fixed-step replay with a stopping condition (see the module's docstring)."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int):
-        self.problem, self.mesh, self.substeps = problem, mesh, substeps
+    def __init__(self, problem: Problem, mesh: Mesh, substeps: int, law):
+        self.problem, self.mesh, self.substeps, self.law = problem, mesh, substeps, law
         self.rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
                                [cs.vertcat(problem.f, problem.running)])
         width = float(mesh.h[-1])
@@ -197,8 +204,9 @@ class _SteppedReplay:
         n = self.problem.n
 
         def f(state, s):
-            return self.rhs(state[:n], cs.mtimes(Uk, lagrange_symbolic(radau, s)), P,
-                            start + width * s)
+            t = start + width * s
+            u = self.law.apply(cs.mtimes(Uk, lagrange_symbolic(radau, s)), state[:n], t)
+            return self.rhs(state[:n], u, P, t)
         return f
 
     def _steps_function(self, degree: int, width: float) -> cs.Function:
@@ -231,7 +239,7 @@ class _SteppedReplay:
                 [g, cs.jacobian(g, theta), y, t])
         return self._partials[degree]
 
-    def run(self, control: ControlSignal, P: np.ndarray, x0: np.ndarray) -> Replay:
+    def run(self, control: ControlLaw, P: np.ndarray, x0: np.ndarray) -> Replay:
         problem, n = self.problem, self.problem.n
         samples, count = P.shape[1], self.times.size
         Y = np.asarray(self.function.map(samples)(
@@ -299,8 +307,9 @@ class _SteppedReplay:
 
 
 def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: float,
-                      substeps: int) -> cs.Function:
-    """One segment of `width` with the control basis `basis`, `substeps` GBS steps."""
+                      substeps: int, law) -> cs.Function:
+    """One segment of `width` with the control basis `basis`, `substeps` GBS steps, the
+    control applied by `law`."""
     y0 = cs.SX.sym("y0", n + 1)
     Uk = cs.SX.sym("Uk", m, basis.degree)
     P = cs.SX.sym("P", l)
@@ -309,7 +318,8 @@ def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: fl
     def f(state, s):
         """The ODE and running cost at segment fraction s (a number)."""
         control = cs.mtimes(Uk, cs.DM(basis.control_at(np.array([s]))[0]))
-        return rhs(state[:n], control, P, start + width * s)
+        t = start + width * s
+        return rhs(state[:n], law.apply(control, state[:n], t), P, t)
 
     y = y0
     for j in range(substeps):
@@ -338,13 +348,14 @@ def _extrapolated_step(f, y0, s0, ds, width):
     return table[-1][-1]
 
 
-def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.ndarray,
+def choose_fast_replayer(problem: Problem, control: Control, probes: np.ndarray,
                          tolerance: float = TOLERANCE, x_start: np.ndarray | None = None
                          ) -> FastReplayer | None:
     """The fast replay with the smallest power-of-two step count K per segment whose J on
     the probe columns is within `tolerance`: it must agree with 2 K steps (whose error is
     2^12 times smaller) and with the adaptive replay. None when MAX_SUBSTEPS does not get
     there (a stiff or rough problem: the caller falls back to the adaptive replay)."""
+    control = as_law(control)
     mesh = control.mesh
     replay, failed = Replayer(problem).run_each(control, probes, x_start)
     reference = replay.J
@@ -363,10 +374,10 @@ def choose_fast_replayer(problem: Problem, control: ControlSignal, probes: np.nd
         return result.J if problem.stop is None else np.concatenate([result.J,
                                                                      result.t_final])
 
-    coarse = FastReplayer(problem, mesh, 1)
+    coarse = FastReplayer(problem, mesh, 1, control)
     coarse_J = outcome(coarse)
     while coarse.substeps <= MAX_SUBSTEPS:
-        fine = FastReplayer(problem, mesh, 2 * coarse.substeps)
+        fine = FastReplayer(problem, mesh, 2 * coarse.substeps, control)
         fine_J = outcome(fine)
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
             if np.all(np.isfinite(fine_J)) else np.inf

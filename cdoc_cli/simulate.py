@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .collocation import lagrange_symbolic
-from .control_signal import ControlSignal
+from .control_law import Control, ControlLaw, as_law
 from .problem import Problem
 
 RTOL = 1e-11
@@ -62,7 +62,7 @@ class Replayer:
         self.stop = problem.stop_function() if problem.stop is not None else None
         self._budget = EVALUATIONS_BASE
 
-    def run(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None = None,
+    def run(self, control: Control, P: np.ndarray, x_start: np.ndarray | None = None,
             t_start: float | None = None) -> Replay:
         """Replay `control` for parameter columns P (l, S) up to the signal's tf.
 
@@ -70,6 +70,7 @@ class Replayer:
         replay from time t gives the cost-to-go from t.
         """
         P = self._columns(P)
+        control = as_law(control)
         self._reset_budget(control)
         if self.stop is not None:
             return self._run_to_stop(control, P, x_start, t_start)
@@ -79,7 +80,7 @@ class Replayer:
         return Replay(x_final=x_final, running=running, J=phi + running,
                       t_final=np.full(P.shape[1], control.tf))
 
-    def _reset_budget(self, control: ControlSignal) -> None:
+    def _reset_budget(self, control: Control) -> None:
         self._budget = EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT * control.mesh.segments
 
     def _start(self, x_start, samples: int) -> np.ndarray:
@@ -89,7 +90,7 @@ class Replayer:
         x = np.broadcast_to(x.reshape(problem.n, -1), (problem.n, samples)).copy()
         return np.vstack([x, np.zeros((1, samples))])
 
-    def _run_to_stop(self, control: ControlSignal, P: np.ndarray, x_start, t_start
+    def _run_to_stop(self, control: ControlLaw, P: np.ndarray, x_start, t_start
                      ) -> Replay:
         """Replay every column until its first zero of the stopping condition after the
         start, holding u(tf) past tf, up to the problem's replay limit."""
@@ -157,7 +158,7 @@ class Replayer:
         return float(brentq(s_of, a, b, xtol=1e-15 * max(1.0, abs(b)), rtol=1e-15,
                             maxiter=200))
 
-    def _dense(self, y, control: ControlSignal, k, a, b, P, active):
+    def _dense(self, y, control: ControlLaw, k, a, b, P, active):
         """Integrate segment k (None: the hold of u(tf) past tf) over [a, b] with dense
         output; the draws not `active` are frozen. (step times, states (n + 1, S, T),
         the step interpolants)."""
@@ -177,20 +178,22 @@ class Replayer:
             raise FloatingPointError(f"replay failed on [{a:.6g}, {b:.6g}]: {result.message}")
         return result.t, result.y.reshape(*shape, -1), result.sol.interpolants
 
-    def _rate(self, control: ControlSignal, k, P, shape):
-        """rhs(t, flat) of the stacked system on segment k, or past tf when k is None."""
+    def _rate(self, control: ControlLaw, k, P, shape):
+        """rhs(t, flat) of the stacked system on segment k, or past tf when k is None:
+        the law's control from the reference polynomial at t and the states."""
         ode = self.ode
         if k is None:
-            held = control(np.array([control.tf]))[:, :1]
+            held = control.reference(np.array([control.tf]))[:, :1]
 
-            def u_at(t):
-                return held
+            def u_at(t, x):
+                return control.apply(held, x, t)
         else:
             values, _, start, width = control.segment(k)
             basis = control.mesh.basis(k)
 
-            def u_at(t):
-                return values @ basis.control_at(np.array([(t - start) / width]))[0]
+            def u_at(t, x):
+                weights = basis.control_at(np.array([(t - start) / width]))[0]
+                return control.apply((values @ weights)[:, None], x, t)
 
         def rate(t, flat):
             self._budget -= 1
@@ -198,15 +201,16 @@ class Replayer:
                 raise FloatingPointError("replay stopped: it needed more evaluations of "
                                          "the dynamics than a replay may take")
             state = flat.reshape(shape)
-            xdot, running = ode(state[:-1], u_at(t), P, t)
+            xdot, running = ode(state[:-1], u_at(t, state[:-1]), P, t)
             return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
         return rate
 
-    def run_each(self, control: ControlSignal, P: np.ndarray,
+    def run_each(self, control: Control, P: np.ndarray,
                  x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
         """Like `run`, but a draw whose replay fails does not take the others with it:
         (replay with NaN for failed draws, a boolean mask of the draws that failed)."""
         P = self._columns(P)
+        control = as_law(control)
         try:
             return self.run(control, P, x_start), np.zeros(P.shape[1], dtype=bool)
         except (FloatingPointError, ValueError, OverflowError):
@@ -230,9 +234,10 @@ class Replayer:
             replay.t_final[j], replay.no_stop[j] = one.t_final[0], one.no_stop[0]
         return replay, failed
 
-    def integrate(self, control: ControlSignal, P: np.ndarray, x_start: np.ndarray | None,
+    def integrate(self, control: Control, P: np.ndarray, x_start: np.ndarray | None,
                   t_start: float | None, t_end: float) -> np.ndarray:
         """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
+        control = as_law(control)
         mesh = control.mesh
         P = self._columns(P)
         self._reset_budget(control)
@@ -247,12 +252,13 @@ class Replayer:
             y = self._segment(y, control, k, a, b, P)[:, :, -1]
         return y
 
-    def trajectories(self, control: ControlSignal, P: np.ndarray, per_segment: int = 10,
+    def trajectories(self, control: Control, P: np.ndarray, per_segment: int = 10,
                      x_start: np.ndarray | None = None):
         """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
         signal's mesh (`per_segment` points a segment and tf), from x_start (default
         x(t0)). With a stopping condition each draw's path ends at its stop (NaN after
         it), the grid going on past tf, with u(tf) held, as far as the last stop."""
+        control = as_law(control)
         problem, mesh = self.problem, control.mesh
         P = self._columns(P)
         self._reset_budget(control)
@@ -284,7 +290,7 @@ class Replayer:
         return t, x
 
     @staticmethod
-    def grid(control: ControlSignal, per_segment: int = 10) -> np.ndarray:
+    def grid(control: Control, per_segment: int = 10) -> np.ndarray:
         """The times `trajectories` returns: t0, then `per_segment` a segment up to its end."""
         mesh = control.mesh
         return np.concatenate([[mesh.t0]] + [_fine(a, b, per_segment) for a, b in
@@ -294,7 +300,7 @@ class Replayer:
         P = np.atleast_2d(np.asarray(P, dtype=float))
         return P if P.shape[0] == self.problem.l else P.reshape(self.problem.l, -1)
 
-    def _segment(self, y, control: ControlSignal, k, a, b, P, t_eval=None):
+    def _segment(self, y, control: ControlLaw, k, a, b, P, t_eval=None):
         """[x; running cost] of every draw at t_eval (default: b only), (n + 1, S, T), on
         segment k (None: the hold of u(tf) past tf)."""
         rhs = self._rate(control, k, P, y.shape)
@@ -330,10 +336,10 @@ class CompiledReplay:
     def __init__(self, problem: Problem, rtol: float = 1e-10, atol: float = 1e-14):
         self.problem, self.rtol, self.atol = problem, rtol, atol
         self.phi = problem.terminal_function_of_time()
-        self._integrators: dict[int, object] = {}
+        self._integrators: dict[tuple, object] = {}  # (degree, law key) -> CVODES
 
-    def _integrator(self, degree: int, radau: np.ndarray):
-        if degree not in self._integrators:
+    def _integrator(self, degree: int, radau: np.ndarray, law: ControlLaw):
+        if (degree, law.key) not in self._integrators:
             import casadi as cs
 
             problem = self.problem
@@ -341,27 +347,31 @@ class CompiledReplay:
             y, s = cs.SX.sym("y", n + 1), cs.SX.sym("s")
             start, width = cs.SX.sym("start"), cs.SX.sym("width")
             values, p = cs.SX.sym("U", m, degree), cs.SX.sym("p", l)
-            u = cs.mtimes(values, lagrange_symbolic(radau, s))
+            u = law.apply(cs.mtimes(values, lagrange_symbolic(radau, s)), y[:n],
+                          start + width * s)
             rate = cs.substitute(cs.vertcat(problem.f, problem.running),
                                  cs.vertcat(problem.x, problem.u, problem.p, problem.t),
                                  cs.vertcat(y[:n], u, p, start + width * s))
             dae = {"x": y, "t": s, "p": cs.vertcat(cs.vec(values), p, start, width),
                    "ode": width * rate}
-            self._integrators[degree] = cs.integrator(
+            self._integrators[degree, law.key] = cs.integrator(
                 "segment", "cvodes", dae, 0.0, 1.0,
                 {"abstol": self.atol, "reltol": self.rtol, "linear_multistep_method": "adams",
                  "max_num_steps": 100000})
-        return self._integrators[degree]
+        return self._integrators[degree, law.key]
 
-    def cost(self, control: ControlSignal, p: np.ndarray, x_start: np.ndarray) -> float:
-        """J of the control from x_start with parameters p; NaN when the replay fails."""
+    def cost(self, control: Control, p: np.ndarray,
+             x_start: np.ndarray) -> float:
+        """J of the control (a law, or a signal replayed open loop) from x_start with
+        parameters p; NaN when the replay fails."""
+        control = as_law(control)
         mesh = control.mesh
         p = np.asarray(p, dtype=float).ravel()
         y = np.concatenate([np.asarray(x_start, dtype=float).ravel(), [0.0]])
         try:
             for k in range(mesh.segments):
                 values, radau, start, width = control.segment(k)
-                integrator = self._integrator(int(mesh.degrees[k]), radau)
+                integrator = self._integrator(int(mesh.degrees[k]), radau, control)
                 result = integrator(x0=y, p=np.concatenate([values.ravel(order="F"), p,
                                                             [start, width]]))
                 y = np.asarray(result["xf"]).ravel()

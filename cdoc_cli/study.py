@@ -19,7 +19,7 @@ import numpy as np
 
 from .accuracy import DegreeCheck, control_gaps, estimate
 from .collocation import Mesh
-from .control_signal import ControlSignal
+from .control_law import ControlLaw, OpenLoop
 from .desensitize import KEY_DEFAULTS, METHODS, desensitize
 from .errors import InputError
 from .fastreplay import choose_fast_replayer, probe_columns
@@ -401,9 +401,10 @@ def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
     return status
 
 
-def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.ndarray,
+def replay_alpha(spec_json: str, law: ControlLaw, draws: np.ndarray,
                  x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None):
-    """Worker task: one alpha's control replayed from x0 at p0 and on every draw.
+    """Worker task: one alpha's control, applied by `law` (control_law: open loop, or a
+    law of the caller's), replayed from x0 at p0 and on every draw.
 
     Uses the fast replay validated on probe draws, or the adaptive one where that does not
     converge, and replays in fixed chunks. Every number depends only on the alpha's control
@@ -417,7 +418,7 @@ def replay_alpha(spec_json: str, mesh_record: dict, U: np.ndarray, draws: np.nda
     if parent is not None:
         _end_with_parent(parent)
     problem = _problem(spec_json)
-    control = ControlSignal(Mesh.from_record(mesh_record), U)
+    control = law
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
     why = ""
     if fast is not None and compiled_in is not None:
@@ -504,8 +505,10 @@ class MonteCarlo:
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
                progress: Progress | None = None, scheduler: str | None = None,
-               compiled_in: str | None = None) -> MonteCarlo:
-    """Replay each solved control on every draw (and once at p0), one task per alpha.
+               compiled_in: str | None = None,
+               control_law: Callable[[Solution], ControlLaw] | None = None) -> MonteCarlo:
+    """Replay each solved control on every draw (and once at p0), one task per alpha,
+    applied by `control_law(solution)` (default: open loop, OpenLoop(solution.control)).
 
     Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
     dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
@@ -519,7 +522,8 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
-    tasks = [(spec_json, s.mesh.record(), s.U, draws, s.x0, parent, folder) for s in solved]
+    make_law = control_law if control_law is not None else (lambda s: OpenLoop(s.control))
+    tasks = [(spec_json, make_law(s), draws, s.x0, parent, folder) for s in solved]
     results = []
     if not local_pool and scheduler is None:
         for task in tasks:

@@ -108,8 +108,10 @@ def test_the_command_line_and_the_benchmarks_use_only_the_api():
 
     cli = {module for module, _ in _imports(ROOT / "cdoc_cli" / "cli.py")
            if module.startswith(".")}
-    # .errors is the API's exception (cdoc_cli.InputError) and its one-line text
-    assert cli <= {".", ".api", ".errors"}, cli
+    # .errors is the API's exception (cdoc_cli.InputError) and its one-line text; .progress
+    # the API's Reporter (cdoc_cli.Reporter), which the command line's reporter extends
+    # (through .api it would load CasADi for `cdoc --version`)
+    assert cli <= {".", ".api", ".errors", ".progress"}, cli
     assert {name for module, name in _imports(ROOT / "cdoc_cli" / "cli.py")
             if module == ".api"} <= set(cdoc_cli.__all__)
     for script in ("run.py", "published.py"):
@@ -199,3 +201,14 @@ def test_check_refuses_a_method_without_costates(cli, tmp_path):
     file.write_text(__import__("yaml").safe_dump(data))
     code, _, err = cli("check", file, "--out", tmp_path / "o")
     assert code == 2 and "carries none" in err and not (tmp_path / "o").exists()
+
+
+def test_the_control_law_example_runs_as_written(tmp_path, monkeypatch):
+    """The third example: a law of one's own, after the first example's sweep."""
+    monkeypatch.chdir(ROOT)
+    setup = readme_example(0).replace('"zermelo-figures"', repr(str(tmp_path / "figs")))
+    namespace = {}
+    exec(compile(setup + "\n" + readme_example(2), "python-api.md", "exec"), namespace)  # noqa: S102
+    biased, spread = namespace["biased"], namespace["spread"]
+    assert biased.table["J"].notna().all()
+    assert biased.summary["J_mean"].iloc[0] != pytest.approx(spread.summary["J_mean"].iloc[0])

@@ -6,6 +6,7 @@ import pytest
 from conftest import ROOT
 
 from cdoc_cli.compiled import compiler
+from cdoc_cli.control_law import OpenLoop
 from cdoc_cli.spec import Overrides, load_spec, resolve
 from cdoc_cli.study import Study, draw_parameters, replay_alpha
 
@@ -23,7 +24,7 @@ def setup(name, setting):
 
 
 def replay(spec, solution, draws, folder):
-    return replay_alpha(spec.model_dump_json(), solution.mesh.record(), solution.U, draws,
+    return replay_alpha(spec.model_dump_json(), OpenLoop(solution.control), draws,
                         solution.x0, None, None if folder is None else str(folder))
 
 
@@ -104,7 +105,7 @@ def test_the_compiled_source_holds_each_segment_once(tmp_path):
     sizes = {}
     for symbolic in (cs.SX, cs.MX):
         generator = cs.CodeGenerator("replay.c")
-        generator.add(_build(study.problem, mesh, 1, symbolic))
+        generator.add(_build(study.problem, mesh, 1, OpenLoop, symbolic))
         generator.generate(str(tmp_path) + "/")
         sizes[symbolic.__name__] = (tmp_path / "replay.c").stat().st_size
     assert sizes["MX"] < sizes["SX"] / 10, sizes

@@ -1,0 +1,88 @@
+"""How a replay applies a solved control: the seam between the control a solve found and
+the u(t, x) that a replay integrates.
+
+Every replay (the adaptive reference in `simulate`, the fixed-step one in `fastreplay`, its
+compiled C, the CVODES check of J) evaluates the solved control polynomial u_ref(t) on each
+segment in its own arithmetic, numbers or CasADi symbols, exactly as before, and asks the
+law for the control it applies: `law.apply(u_ref, x, t)`: in numbers u_ref is (m, 1) and x
+is (n, S), a column per draw, and the result (m, 1) or (m, S); in symbols u_ref is an
+m-vector and x an n-vector; t is the time. A law is one small class:
+
+    class Offset(OpenLoop):
+        def __init__(self, signal, c):
+            super().__init__(signal)
+            self.c = c
+            self.key = ("offset", c)
+
+        def apply(self, u_ref, x, t):
+            return u_ref + self.c
+
+`key` names what the law computes, so a replay graph built for one law is not reused for
+another. Laws are picklable (Monte-Carlo tasks carry them to worker processes). OpenLoop,
+today's law, returns u_ref itself: the same operations, so the same bits, as before.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .control_signal import ControlSignal
+
+
+class ControlLaw:
+    """u = apply(u_ref(t), x, t) on the mesh of a solved control `signal`."""
+
+    key: tuple = ("law",)
+
+    def __init__(self, signal: ControlSignal):
+        self.signal = signal
+
+    # what a replay reads of the reference signal, as ControlSignal gives it
+    @property
+    def mesh(self):
+        return self.signal.mesh
+
+    @property
+    def t0(self) -> float:
+        return self.signal.t0
+
+    @property
+    def tf(self) -> float:
+        return self.signal.tf
+
+    @property
+    def values(self):
+        return self.signal.values
+
+    def segment(self, k: int):
+        return self.signal.segment(k)
+
+    def reference(self, t):
+        """u_ref at the times t, (m, len(t)); held constant beyond [t0, tf]."""
+        return self.signal(t)
+
+    def apply(self, u_ref: Any, x: Any, t: Any) -> Any:
+        """The applied control from the reference u_ref (m rows), the states x and t; works
+        on numpy arrays (a column per draw) and on CasADi symbols alike."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.mesh.describe()})"
+
+
+class OpenLoop(ControlLaw):
+    """The solved control as it is: u = u_ref(t), whatever the state."""
+
+    key = ("open loop",)
+
+    @staticmethod
+    def apply(u_ref: Any, x: Any, t: Any) -> Any:  # static: the class itself is a law kind
+        return u_ref
+
+
+Control = ControlSignal | ControlLaw  # what a replay takes: a law, or a signal (open loop)
+
+
+def as_law(control: Control) -> ControlLaw:
+    """A law as given, or the open-loop law of a control signal."""
+    return control if isinstance(control, ControlLaw) else OpenLoop(control)
