@@ -18,7 +18,7 @@ bound, times the segment's share of the horizon: what its overshoot moves the st
 
 None of that sees a switch of the control smeared inside a segment when the polynomials
 stay within bounds: the states then follow the smeared control exactly. Where a solution
-touches an inequality, Study._degree_check solves it again with every degree raised by 2
+touches an inequality, Refinement.degree_check solves it again with every degree raised by 2
 and compares J (`DegreeCheck`, `control_gaps`).
 """
 
@@ -71,7 +71,7 @@ class Accuracy:
 
 @dataclass
 class DegreeCheck:
-    """The degree + 2 check of a solution (Study._degree_check): whether J held, and if
+    """The degree + 2 check of a solution (Refinement.degree_check): whether J held, and if
     not, why and where to refine (per segment, `control_gaps`)."""
 
     holds: bool

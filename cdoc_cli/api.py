@@ -302,8 +302,8 @@ class Problem:
         `compile_cache` folder the replay is compiled as `solver.compile` says (the
         library kept there); without one it is interpreted. `control_law(solution)` gives
         the ControlLaw each alpha's control is applied by (default: OpenLoop)."""
+        from .montecarlo import draw_parameters, montecarlo
         from .spec import MAX_TABLE_CELLS
-        from .study import draw_parameters, montecarlo
         from .tables import montecarlo_frame, montecarlo_summary
 
         if samples is not None:
@@ -552,6 +552,6 @@ def methods(problem: Problem | None = None) -> list[str]:
 def reach_scheduler(address: str) -> str | None:
     """Why the dask.distributed scheduler at `address` cannot be used, or None when it
     answers (asked before any work, under a deadline)."""
-    from .study import reach_scheduler as reach
+    from .montecarlo import reach_scheduler as reach
 
     return reach(address)

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from . import __version__
+from .montecarlo import MonteCarlo, draw_parameters, montecarlo
 from .progress import Reporter
 from .spec import ProblemSpec, method_variant
 from .store import (
@@ -34,7 +35,7 @@ from .store import (
     solution_key,
     write_text,
 )
-from .study import MonteCarlo, Study, draw_parameters, montecarlo
+from .study import Study
 from .transcribe import Solution
 
 

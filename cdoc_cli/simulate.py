@@ -329,7 +329,7 @@ def _fine(a: float, b: float, count: int) -> np.ndarray:
 
 class CompiledReplay:
     """One parameter column replayed segment by segment with CVODES (Adams, in C): the
-    cheap check that a solved control reproduces its J (`Study._judge`). The control
+    cheap check that a solved control reproduces its J (`Refinement.judge`). The control
     polynomial of each degree is a CasADi expression in the segment fraction s; the
     integrator of each degree is built once."""
 

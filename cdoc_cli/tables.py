@@ -16,8 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from .montecarlo import MonteCarlo
 from .store import write_atomic
-from .study import MonteCarlo, Study
+from .study import Study
 from .transcribe import Solution
 
 FLOAT_FORMAT = "%.15g"

@@ -7,8 +7,9 @@ from conftest import ROOT
 
 from cdoc_cli.compiled import compiler
 from cdoc_cli.control_law import OpenLoop
+from cdoc_cli.montecarlo import draw_parameters, replay_alpha
 from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study, draw_parameters, replay_alpha
+from cdoc_cli.study import Study
 
 needs_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 

@@ -12,9 +12,10 @@ from scipy.integrate import solve_ivp
 
 from cdoc_cli.control_law import OpenLoop
 from cdoc_cli.control_signal import ControlSignal
+from cdoc_cli.montecarlo import draw_parameters, montecarlo
 from cdoc_cli.simulate import CompiledReplay, Replayer
 from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study, draw_parameters, montecarlo
+from cdoc_cli.study import Study
 
 
 class Offset(OpenLoop):

@@ -6,8 +6,9 @@ import yaml
 from conftest import PAPER, study, sweep
 
 from cdoc_cli.fastreplay import FastReplayer, choose_fast_replayer, probe_columns
+from cdoc_cli.montecarlo import draw_parameters, montecarlo
 from cdoc_cli.simulate import Replayer
-from cdoc_cli.study import Study, draw_parameters, montecarlo
+from cdoc_cli.study import Study
 
 
 @pytest.mark.parametrize("name", PAPER)

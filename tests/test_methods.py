@@ -8,8 +8,9 @@ from conftest import LQR, PAPER, PROBLEMS, lqr_coefficients, riccati_cost, study
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli.frontier import bounds_from_sweep, solve_frontier
+from cdoc_cli.montecarlo import draw_parameters, montecarlo
 from cdoc_cli.spec import load_spec, method_variant
-from cdoc_cli.study import Study, draw_parameters, montecarlo
+from cdoc_cli.study import Study
 
 METHODS = [("costate", {}), ("sensitivity-matrix", {}), ("sensitivity-function", {}),
            ("sensitivity-function", {"final_only": True})]

@@ -14,6 +14,7 @@ from conftest import ROOT, riccati_cost
 from scipy.optimize import fsolve
 from test_optima import zermelo_analytic_x1
 
+from cdoc_cli.refinement import Refinement
 from cdoc_cli.spec import Overrides, load_spec, resolve
 from cdoc_cli.study import Study
 
@@ -203,7 +204,7 @@ def test_the_degree_check_sees_a_switch_smeared_inside_a_segment():
     study = Study(spec, str(path))
     solution = study.transcription.solve(0.0)
     assert study.transcription.touches_an_inequality(solution)
-    check = study._degree_check(solution)
+    check = Refinement(study).degree_check(solution)
     assert not check.holds and "J moves by" in check.reason
     tau = (3.0 - math.sqrt(5.0)) / 2.0
     flagged = np.flatnonzero(check.errors)
@@ -219,7 +220,7 @@ def test_the_degree_check_is_skipped_where_no_inequality_is_active():
     study = Study(spec)
     solution = study.transcription.solve(0.0)
     assert not study.transcription.touches_an_inequality(solution)
-    assert study._degree_check(solution).holds
+    assert Refinement(study).degree_check(solution).holds
 
 
 def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():

@@ -6,7 +6,7 @@ import pytest
 from conftest import LQR, PROBLEMS, ROOT, study, sweep
 from PIL import Image
 
-from cdoc_cli.study import draw_parameters, montecarlo
+from cdoc_cli.montecarlo import draw_parameters, montecarlo
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,271 @@
+"""Monte-Carlo replays of the solved controls, one task per alpha, in this process, on
+local joblib workers or on a dask cluster.
+
+The draws are made up front from the seed, the same for every alpha, and each alpha is one
+task whose numbers depend only on its control law and the draws, so any number of workers
+(local or on a dask cluster) gives the same files. A task carries the validated problem as
+JSON (built once per worker) and the alpha's `ControlLaw`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .control_law import ControlLaw, OpenLoop
+from .fastreplay import choose_fast_replayer, probe_columns
+from .problem import Problem, build_problem
+from .simulate import Replayer
+from .spec import ProblemSpec
+from .transcribe import Solution
+
+if TYPE_CHECKING:
+    from .study import Study
+
+CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
+SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
+
+Progress = Callable[[int], None]
+
+
+def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
+    """Independent draws per parameter, (l, samples), from one seeded generator
+    (numpy's default_rng(seed); a negative seed s stands for 2^64 + s)."""
+    rng = np.random.default_rng(seed if seed >= 0 else 2**64 + seed)
+    draws = []
+    for parameter in spec.parameters.values():
+        if spec.montecarlo.distribution == "uniform":
+            assert parameter.range is not None  # the spec requires it for uniform draws
+            low, high = parameter.range
+            draws.append(rng.uniform(low, high, samples))
+        else:
+            assert parameter.std is not None  # the spec requires it for normal draws
+            draws.append(rng.normal(parameter.nominal, parameter.std, samples))
+    return np.vstack(draws)
+
+
+@lru_cache(maxsize=8)
+def _spec(spec_json: str) -> ProblemSpec:
+    return ProblemSpec.model_validate(json.loads(spec_json))
+
+
+@lru_cache(maxsize=8)
+def _problem(spec_json: str) -> Problem:
+    return build_problem(_spec(spec_json))
+
+
+# "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
+DRAW_OK, DRAW_NAN, DRAW_DIVERGED, DRAW_NO_STOP = "ok", "nan_cost", "diverged", "no_stop"
+ADAPTIVE = "adaptive"  # how a replay went where the fast one does not converge
+
+
+def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
+                no_stop: np.ndarray | None = None) -> np.ndarray:
+    """Per draw: `ok`; `diverged` when the replay failed or its final state is not finite
+    (a blow-up); `nan_cost` when the final state is finite but the cost is not (a cost
+    undefined at that draw, such as the log of a negative number); `no_stop` when an
+    event-stopped replay did not reach its stop by the replay limit."""
+    status = np.full(J.shape, DRAW_OK, dtype=object)
+    status[~np.isfinite(J)] = DRAW_NAN
+    status[np.isinf(J) | ~np.all(np.isfinite(x_final), axis=0) | failed] = DRAW_DIVERGED
+    if no_stop is not None:
+        status[no_stop & ~failed] = DRAW_NO_STOP
+    return status
+
+
+def replay_alpha(spec_json: str, law: ControlLaw, draws: np.ndarray,
+                 x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None):
+    """Worker task: one alpha's control, applied by `law` (control_law: open loop, or a
+    law of the caller's), replayed from x0 at p0 and on every draw.
+
+    Uses the fast replay validated on probe draws, or the adaptive one where that does not
+    converge, and replays in fixed chunks. Every number depends only on the alpha's control
+    and the draws, never on the worker that computes it; a draw that fails is marked, not
+    raised. `parent`, for a local worker process, is the pid whose death ends it. With
+    `compiled_in` (a folder) the fast replay is compiled there when solver.compile asks.
+    Returns (J, x_final, J at p0, how it replayed (FastReplayer.label, or ADAPTIVE for the
+    adaptive replay), draw status, the final time of each draw: its stop time, or the
+    solved tf without a stop, and why a wanted compile did not happen, or "").
+    """
+    if parent is not None:
+        _end_with_parent(parent)
+    problem = _problem(spec_json)
+    control = law
+    fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
+    why = ""
+    if fast is not None and compiled_in is not None:
+        from .compiled import AUTO_MAX_SOURCE, wants_compile
+
+        setting = _spec(spec_json).solver.compile
+        if wants_compile(setting, draws.shape[1] * fast.work):
+            why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
+    adaptive = Replayer(problem)
+
+    def replay(P):
+        if fast is not None:
+            with np.errstate(all="ignore"):
+                return fast.run(control, P, x0), np.zeros(P.shape[1], dtype=bool)
+        return adaptive.run_each(control, P, x0)
+
+    nominal = replay(problem.p0.reshape(-1, 1))[0].J
+    parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
+    J = np.concatenate([part.J for part, _ in parts])
+    x_final = np.hstack([part.x_final for part, _ in parts])
+    failed = np.concatenate([mask for _, mask in parts])
+    t_final = np.concatenate([part.t_final if part.t_final is not None else
+                              np.full(part.J.shape, control.tf) for part, _ in parts])
+    no_stop = np.concatenate([part.no_stop for part, _ in parts])
+    status = draw_status(J, x_final, failed, no_stop)
+    J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
+    t_final[status != DRAW_OK] = np.nan
+    return (J, x_final, float(nominal[0]), ADAPTIVE if fast is None else fast.label,
+            status, t_final, why)
+
+
+_watched: set[int] = set()
+
+
+def _end_with_parent(parent: int) -> None:
+    """In a local worker process: exit as soon as the cdoc process that started the
+    workers is gone (killed with SIGKILL it cannot stop them itself)."""
+    import os
+    import threading
+    import time
+
+    if parent in _watched or os.getpid() == parent:
+        return
+    _watched.add(parent)
+
+    def watch():
+        while True:
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+            if os.getppid() == 1:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="cdoc-parent-watch", daemon=True).start()
+
+
+@dataclass
+class MonteCarlo:
+    """Replayed costs and final states of every solved alpha over the same draws."""
+
+    draws: np.ndarray  # (l, S)
+    alphas: list[float]
+    J: dict[float, np.ndarray]  # alpha -> (S,)
+    x_final: dict[float, np.ndarray]  # alpha -> (n, S)
+    J_replay_nominal: dict[float, float]
+    replay: dict[float, str]  # alpha -> FastReplayer.label, or ADAPTIVE
+    status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged, no_stop
+    t_final: dict[float, np.ndarray]  # alpha -> (S,) where each replay ended
+    notes: list[str] = field(default_factory=list)  # why a wanted compile did not happen
+
+    def failed_draws(self) -> dict[float, dict[str, int]]:
+        """alpha -> {status: count} of the draws that did not replay, where any did not."""
+        failed = {}
+        for alpha, status in self.status.items():
+            kinds, counts = np.unique(status[status != DRAW_OK], return_counts=True)
+            if counts.size:
+                failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
+        return failed
+
+
+def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
+               progress: Progress | None = None, scheduler: str | None = None,
+               compiled_in: str | None = None,
+               control_law: Callable[[Solution], ControlLaw] | None = None) -> MonteCarlo:
+    """Replay each solved control on every draw (and once at p0), one task per alpha,
+    applied by `control_law(solution)` (default: open loop, OpenLoop(solution.control)).
+
+    Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
+    dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
+    `compiled_in` is the folder of compiled replays (solver.compile; never on a cluster,
+    whose workers do not share it).
+    """
+    import os
+
+    spec_json = study.spec.model_dump_json()
+    solved = [s for s in solutions if s.converged]
+    local_pool = scheduler is None and jobs > 1 and len(solved) > 1
+    parent = os.getpid() if local_pool else None
+    folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
+    make_law = control_law if control_law is not None else (lambda s: OpenLoop(s.control))
+    tasks = [(spec_json, make_law(s), draws, s.x0, parent, folder) for s in solved]
+    results = []
+    if not local_pool and scheduler is None:
+        for task in tasks:
+            results.append(replay_alpha(*task))
+            if progress:
+                progress(draws.shape[1] + 1)
+    else:
+        for result in _parallel(tasks, jobs, scheduler):
+            results.append(result)
+            if progress:
+                progress(draws.shape[1] + 1)
+    alphas = [s.alpha for s in solved]
+    return MonteCarlo(draws=draws, alphas=alphas,
+                      J={a: r[0] for a, r in zip(alphas, results)},
+                      x_final={a: r[1] for a, r in zip(alphas, results)},
+                      J_replay_nominal={a: r[2] for a, r in zip(alphas, results)},
+                      replay={a: r[3] for a, r in zip(alphas, results)},
+                      status={a: r[4] for a, r in zip(alphas, results)},
+                      t_final={a: r[5] for a, r in zip(alphas, results)},
+                      notes=sorted({r[6] for r in results if r[6]}))
+
+
+def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:
+    """Why the dask scheduler at `address` cannot be used, or None when it answers its
+    identity within `timeout` seconds. Asked before any solve, so a bad address costs no
+    work; the whole exchange is under the deadline (a server that accepts and never
+    answers, or speaks another protocol, is refused, not waited for)."""
+    import asyncio
+
+    async def identity():
+        from distributed.comm import connect
+
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(identity())
+    except (asyncio.TimeoutError, TimeoutError):
+        return f"no dask scheduler answered at {address} within {timeout:g} s"
+    except MemoryError:  # what the dask framing makes of, say, an HTTP reply
+        return f"{address} does not speak the dask protocol"
+    except Exception as error:  # refused, malformed address, another protocol
+        text = " ".join(str(error).split())[:160] or type(error).__name__
+        return f"cannot use {address} as a dask scheduler ({text})"
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        return f"{address} answered, but not as a dask scheduler"
+    if not reply.get("workers"):
+        return f"the dask scheduler at {address} has no workers (start some with dask worker)"
+    return None
+
+
+def _parallel(tasks, jobs: int, scheduler: str | None):
+    """Results of replay_alpha over the tasks, in order, from joblib workers."""
+    from joblib import Parallel, delayed, parallel_config
+
+    calls = (delayed(replay_alpha)(*task) for task in tasks)
+    if scheduler is None:
+        yield from Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator")(calls)
+        return
+    from distributed import Client  # the cdoc-cli[dask] extra
+
+    with Client(scheduler, set_as_default=False, timeout=SCHEDULER_TIMEOUT) as client, \
+            parallel_config(backend="dask", client=client):
+        yield from Parallel(n_jobs=-1, return_as="generator")(calls)

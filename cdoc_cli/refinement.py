@@ -1,0 +1,178 @@
+"""Refinement of one solved alpha until it is accurate, and the judgement of its status.
+
+The driver beside `refine.next_mesh` (where the next mesh goes) and `accuracy.estimate`
+(how far off a solution is): it re-solves on finer meshes until the estimate meets the
+tolerance and J holds on degree + 2, tightens IPOPT's gap at active inequalities, keeps
+a polish only when it keeps the tolerance, and says `solved` only when every check holds
+(`judge`). It works through a `Study`'s problem, transcriptions and tolerance.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .accuracy import DegreeCheck, control_gaps, estimate
+from .collocation import Mesh
+from .freetime import early_stop, tangential_stop
+from .refine import next_mesh
+from .transcribe import Solution
+
+if TYPE_CHECKING:
+    from .study import Study
+
+MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
+CHECK_SOLVER_TOLERANCES = 10  # the degree + 2 check resolves J to 10x IPOPT's tol
+
+
+class Refinement:
+    """Refines and judges the solutions of one study."""
+
+    def __init__(self, study: Study):
+        self.study = study
+
+    def _polished(self, solution: Solution) -> Solution:
+        """The solution with its untouched inequalities removed (Transcription.polish)."""
+        return self.study.transcription_on(self.study.nlp_mesh(solution)).polish(solution)
+
+    def refined(self, solution: Solution) -> Solution:
+        """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
+        the tolerance and J stays put on degree + 2 (`degree_check`), a limit is
+        reached, or a re-solve fails; then judge the result."""
+        solution = self._tightened(solution)
+        accuracy = estimate(self.study.augmented, solution, self.study.problem.p0)
+        stopped = "" if self.study.refine else "refinement is off"
+        check = None  # the degree + 2 check of `solution`, once made
+        for _ in range(self.study.max_refinements if self.study.refine else 0):
+            errors = accuracy.errors
+            if accuracy.estimate <= self.study.tolerance:
+                check = self.degree_check(solution)
+                if check.holds:
+                    break
+                if check.errors is not None:
+                    errors = check.errors  # refine where the two controls differ most
+            mesh = next_mesh(solution.mesh, errors, self.study.tolerance)
+            if mesh is None:
+                if check is not None:  # J moved, yet the two controls agree everywhere
+                    stopped = "refinement stopped: the controls on degree + 2 agree " \
+                        "everywhere, so no segment is marked"
+                break
+            if self._too_large(mesh):
+                stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
+                           "the size limit")
+                break
+            # a refined mesh is usually solved once: cheap to build beats fast to evaluate
+            finer = self.study.transcription_on(self.study.reference(mesh), graph="MX").solve(
+                solution.alpha, warm=solution)
+            if not finer.converged:
+                stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
+                    f"{finer.status}"
+                break
+            finer = self._tightened(finer)
+            finer.solve_s += solution.solve_s  # the row reports the whole refinement
+            finer.iterations += solution.iterations
+            solution, accuracy = finer, estimate(self.study.augmented, finer, self.study.problem.p0)
+            check = None
+        else:  # shown only if the result is then not accurate
+            if self.study.refine:
+                stopped = f"refinement stopped after {self.study.max_refinements} refinements " \
+                    "(transcription.max_refinements)"
+        if check is None and accuracy.estimate <= self.study.tolerance:
+            check = self.degree_check(solution)
+        solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
+        solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
+        solution.error_estimate = accuracy.estimate
+        self.judge(solution, accuracy, stopped, check)
+        return solution
+
+    def _kept(self, solution: Solution, accuracy, candidate: Solution):
+        """(solution, its estimate): `candidate`, the same solution polished or tightened,
+        unless it loses the tolerance the estimate met."""
+        if candidate is solution:
+            return solution, accuracy
+        after = estimate(self.study.augmented, candidate, self.study.problem.p0)
+        if after.estimate <= self.study.tolerance or accuracy.estimate > self.study.tolerance:
+            return candidate, after
+        return solution, accuracy
+
+    def _tightened(self, solution: Solution) -> Solution:
+        """The solution with the gap IPOPT leaves in J at its active inequalities (its
+        barrier, and its relaxation of the bounds by 1e-8) brought to a tenth of the
+        tolerance where it passed half of it (Transcription.tighten): with hundreds of
+        active bounds the gaps add up past what J is meant to resolve (minimum fuel 1.9e-6
+        at 1e-6, Bryson-Denham 3.6e-7 at 1e-8). Below half, the solution stays as it is:
+        tightened, a control pressed onto its bound overshoots it more between nodes, and
+        refinement then chases that (Goddard's boundary arc)."""
+        transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
+        scale = self.study.tolerance * max(1.0, abs(solution.J))
+        if transcription.barrier_gap(solution) <= 0.5 * scale:
+            return solution
+        return transcription.tighten(solution, 0.1 * scale)
+
+    def degree_check(self, solution: Solution) -> DegreeCheck:
+        """Where the solution touches an inequality, the same alpha solved again with every
+        degree raised by 2 (started from it): J and J_s must stay within the tolerance
+        (relative to max(1, |J|); at least 10x IPOPT's tol and the two solutions' barrier
+        gaps, what IPOPT resolves). A switch or a junction of the control inside a
+        segment is smeared by the polynomials without a state error the estimate sees; it
+        shows here, because the other degree smears it differently."""
+        transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
+        if not transcription.touches_an_inequality(solution):
+            return DegreeCheck(holds=True)
+        mesh = self.study.reference(solution.mesh.finer())
+        other = self.study.transcription_on(mesh, graph="MX").solve(solution.alpha, warm=solution)
+        if other.converged:
+            other = self._tightened(other)
+        if not other.converged:
+            return DegreeCheck(holds=False, reason=f"the check on degree + 2 "
+                               f"({other.mesh.describe()}) ended {other.status}",
+                               errors=np.zeros(solution.mesh.segments))
+        moved = max(abs(other.J - solution.J) / max(1.0, abs(solution.J)),
+                    abs(other.J_s - solution.J_s) / max(1.0, abs(solution.J_s)))
+        # J holds no closer than IPOPT resolves it: its tolerance, and the duality gaps its
+        # barrier leaves at the two interior points
+        gaps = (transcription.barrier_gap(solution) +
+                self.study.transcription_on(mesh).barrier_gap(other)) / max(1.0, abs(solution.J))
+        resolved = CHECK_SOLVER_TOLERANCES * self.study.solver.tol
+        if moved <= max(self.study.tolerance, resolved, gaps):
+            return DegreeCheck(holds=True)
+        return DegreeCheck(holds=False, errors=control_gaps(solution, other),
+                           reason=f"J moves by {moved:.2g} (relative) on degree + 2, more "
+                           "than the tolerance: the control switches or bends inside a "
+                           "segment")
+
+    def _too_large(self, mesh: Mesh) -> bool:
+        nz = self.study.transcription.nz
+        return nz * (2 * mesh.collocation_count + 1) > MAX_REFINED_SIZE
+
+    def judge(self, solution: Solution, accuracy, stopped: str = "",
+               check: DegreeCheck | None = None) -> None:
+        """`solved` only when the estimate meets the tolerance, J holds on degree + 2 and
+        the replay of the control on the nominal model reproduces J to it; otherwise
+        `inaccurate`, with the estimate and where it is worst."""
+        tolerance, problem = self.study.tolerance, self.study.problem
+        problems = []
+        if accuracy.estimate > tolerance:
+            problems.append(f"error estimate {accuracy.estimate:.2g} > tolerance "
+                            f"{tolerance:g}, {accuracy.worst(solution, self.study.names)} on "
+                            f"{solution.mesh.describe()}")
+        elif check is not None and not check.holds:
+            problems.append(f"{check.reason} on {solution.mesh.describe()}")
+        gap = self.study.transcription_on(self.study.nlp_mesh(solution)).barrier_gap(solution)
+        if gap > tolerance * max(1.0, abs(solution.J)):
+            problems.append(f"IPOPT leaves J up to {gap:.2g} off the optimum of the NLP at "
+                            "its active inequalities (its barrier and bound relaxation), "
+                            "more than the tolerance")
+        replayed = self.study.nominal_replay.cost(solution.control, problem.p0, solution.x0)
+        if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
+            problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "
+                            f"{solution.J:.10g}")
+        problems += [why for why in (tangential_stop(problem, solution),
+                                     early_stop(problem, solution)) if why]
+        if problems:
+            solution.status = "inaccurate"
+            solution.message = "; ".join(problems + ([stopped] if stopped else []))
+        else:
+            solution.status = "solved"
+
