@@ -9,6 +9,7 @@ a polish only when it keeps the tolerance, and says `solved` only when every che
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -70,8 +71,8 @@ class Refinement:
                     f"{finer.status}"
                 break
             finer = self._tightened(finer)
-            finer.solve_s += solution.solve_s  # the row reports the whole refinement
-            finer.iterations += solution.iterations
+            finer = replace(finer, solve_s=finer.solve_s + solution.solve_s,  # the whole
+                            iterations=finer.iterations + solution.iterations)  # refinement
             solution, accuracy = finer, estimate(self.study.augmented, finer, self.study.problem.p0)
             check = None
         else:  # shown only if the result is then not accurate
@@ -82,9 +83,8 @@ class Refinement:
             check = self.degree_check(solution)
         solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
         solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
-        solution.error_estimate = accuracy.estimate
-        self.judge(solution, accuracy, stopped, check)
-        return solution
+        solution = replace(solution, error_estimate=accuracy.estimate)
+        return self.judge(solution, accuracy, stopped, check)
 
     def _kept(self, solution: Solution, accuracy, candidate: Solution):
         """(solution, its estimate): `candidate`, the same solution polished or tightened,
@@ -147,10 +147,10 @@ class Refinement:
         return nz * (2 * mesh.collocation_count + 1) > MAX_REFINED_SIZE
 
     def judge(self, solution: Solution, accuracy, stopped: str = "",
-               check: DegreeCheck | None = None) -> None:
-        """`solved` only when the estimate meets the tolerance, J holds on degree + 2 and
-        the replay of the control on the nominal model reproduces J to it; otherwise
-        `inaccurate`, with the estimate and where it is worst."""
+               check: DegreeCheck | None = None) -> Solution:
+        """The judged solution: `solved` only when the estimate meets the tolerance, J
+        holds on degree + 2 and the replay of the control on the nominal model reproduces
+        J to it; otherwise `inaccurate`, with the estimate and where it is worst."""
         tolerance, problem = self.study.tolerance, self.study.problem
         problems = []
         if accuracy.estimate > tolerance:
@@ -171,8 +171,7 @@ class Refinement:
         problems += [why for why in (tangential_stop(problem, solution),
                                      early_stop(problem, solution)) if why]
         if problems:
-            solution.status = "inaccurate"
-            solution.message = "; ".join(problems + ([stopped] if stopped else []))
-        else:
-            solution.status = "solved"
+            return replace(solution, status="inaccurate",
+                           message="; ".join(problems + ([stopped] if stopped else [])))
+        return replace(solution, status="solved")
 

@@ -12,7 +12,7 @@ import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from functools import cache
 from pathlib import Path
@@ -162,7 +162,7 @@ def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
         for solution in converged:
             mesh = study.reference(solution.mesh.finer())
             finer = study.transcription_on(mesh).solve(solution.alpha, warm=solution)
-            finer.mu0 = study.sensitivity_of_cost(finer)
+            finer = replace(finer, mu0=study.sensitivity_of_cost(finer))
             refined[solution.alpha] = finer
             advance(1)
     return refined

@@ -9,6 +9,7 @@ by `refinement`; its Monte-Carlo replays are `montecarlo`'s.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 
 import numpy as np
 
@@ -165,8 +166,7 @@ class Study:
             solution = transcription.solve(alpha)  # retry cold once
         if solution.converged:
             solution = Refinement(self).refined(solution)
-        solution.mu0 = self.sensitivity_of_cost(solution)
-        return solution
+        return replace(solution, mu0=self.sensitivity_of_cost(solution))
 
     def nlp_mesh(self, solution: Solution) -> Mesh:
         """The NLP mesh `solution` came from; for one read from the cache (which keeps

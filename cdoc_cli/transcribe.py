@@ -106,9 +106,10 @@ def _quiet_stdout():
         os.close(saved)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Solution:
-    """One solved alpha on its own mesh: node values and what the sweep table reports."""
+    """One solved alpha on its own mesh: node values and what the sweep table reports.
+    Made once; a refined, judged or re-timed solution is a new one (`dataclasses.replace`)."""
 
     alpha: float
     status: str
@@ -549,10 +550,9 @@ class Transcription:
             crossed_x = _crossed(pw, self.lbw, self.ubw) & ~keep_x
             crossed_g = _crossed(pg, self.lbg, self.ubg) & ~keep_g
             if not (crossed_x.any() or crossed_g.any()):
-                polished.bounds = bounds
-                polished.solve_s += solution.solve_s
-                polished.iterations += solution.iterations
-                return polished
+                return replace(polished, bounds=bounds,
+                               solve_s=polished.solve_s + solution.solve_s,
+                               iterations=polished.iterations + solution.iterations)
             keep_x |= crossed_x
             keep_g |= crossed_g
         return solution
@@ -581,10 +581,9 @@ class Transcription:
                                using=self._another_solver("cdoc_tight", options))
         if tightened.status != "solved":
             return solution
-        tightened.bounds = solution.bounds
-        tightened.solve_s += solution.solve_s
-        tightened.iterations += solution.iterations
-        return tightened
+        return replace(tightened, bounds=solution.bounds,
+                       solve_s=tightened.solve_s + solution.solve_s,
+                       iterations=tightened.iterations + solution.iterations)
 
     def _point(self, solution: Solution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(w, par, g) of a solution of this NLP: its variables, parameters and constraints."""

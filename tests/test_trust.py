@@ -1,5 +1,6 @@
 """Trust: co-state checks that pass and fail, failures per alpha, nothing lost on a kill."""
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -132,8 +133,8 @@ def test_failed_warm_start_never_poisons_the_next_alpha(monkeypatch):
         if not polish:  # the polish re-solves from the solution itself: not a start
             warm_from.setdefault(alpha, []).append(None if warm is None else warm.alpha)
         solution = real_solve(alpha, warm, parameters, **polish)
-        if alpha == 10.0:
-            solution.status = "max_iter"  # pretend both tries at alpha = 10 failed
+        if alpha == 10.0:  # pretend both tries at alpha = 10 failed
+            solution = dataclasses.replace(solution, status="max_iter")
         return solution
 
     monkeypatch.setattr(s.transcription, "solve", solve)
