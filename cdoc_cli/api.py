@@ -228,7 +228,7 @@ class Problem:
     @property
     def has_costates(self) -> bool:
         """The method carries co-states (C-DOC), so mu(t0) is dJ/dp and `check` applies."""
-        from .desensitize import METHODS
+        from .formulations import METHODS
 
         return METHODS[self.method].has_costates
 
@@ -543,7 +543,7 @@ def schema() -> dict:
 def methods(problem: Problem | None = None) -> list[str]:
     """The desensitization methods: all of them, or those that take `problem` (a free
     final time takes costate only)."""
-    from .desensitize import METHODS
+    from .formulations import METHODS
 
     return [name for name, method in METHODS.items()
             if problem is None or method.free_time or not problem.free_time]

@@ -6,8 +6,9 @@ import casadi as cs
 import numpy as np
 
 from .collocation import Mesh
-from .desensitize import METHODS, Desensitized
+from .desensitize import Desensitized
 from .errors import printable
+from .formulations import METHODS
 from .notation import write
 
 

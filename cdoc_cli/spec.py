@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 import casadi as cs
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -34,9 +35,9 @@ from pydantic import (
     field_validator,
 )
 
-from .desensitize import KEY_DEFAULTS, KEYS, METHODS
 from .errors import InputError
 from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
+from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option
 from .yamlfile import read_yaml
 
@@ -232,6 +233,20 @@ class _DesensitizeBase(_Strict):
         return alpha
 
 
+def _registered_method(name: str) -> str:
+    """A method of the registry (methods.METHODS, which a registered method joins)."""
+    if name not in METHODS:
+        known = list(METHODS)
+        raise ValueError(f"input should be {', '.join(map(repr, known[:-1]))} or "
+                         f"{known[-1]!r}")
+    return name
+
+
+def _method_enum(schema: dict) -> None:
+    """The registry's methods as the schema's enum (what an editor offers)."""
+    schema["enum"] = list(METHODS)
+
+
 def _method_key_field(key) -> tuple:
     """The schema of a method's key (desensitize.KEYS), by its kind."""
     kind = {"state weights": dict[str, Number], "flag": bool}[key.kind]
@@ -263,10 +278,10 @@ if TYPE_CHECKING:
 else:
     DesensitizeSpec = create_model(
         "DesensitizeSpec", __base__=_DesensitizeFields,
-        method=(Literal[tuple(METHODS)],
-                Field(default="costate", description="The desensitization: costate (the "
-                      "paper's C-DOC), sensitivity-matrix or sensitivity-function "
-                      "(extension).")),
+        method=(Annotated[str, AfterValidator(_registered_method)],
+                Field(default="costate", json_schema_extra=_method_enum,
+                      description="The desensitization: costate (the paper's C-DOC), "
+                      "sensitivity-matrix or sensitivity-function (extension).")),
         weights=(dict[str, Expression],
                  Field(default_factory=dict, description="w_q(t) per parameter, an expression "
                        "in t and constants, finite and >= 0 over the horizon (0 for a parameter "

@@ -14,8 +14,9 @@ from dataclasses import replace
 import numpy as np
 
 from .collocation import Mesh
-from .desensitize import KEY_DEFAULTS, METHODS, desensitize
+from .desensitize import desensitize
 from .errors import InputError
+from .formulations import KEY_DEFAULTS, METHODS
 from .freetime import check_free_time
 from .problem import Problem, build_problem
 from .refinement import Refinement

@@ -8,7 +8,7 @@ from test_optima import zermelo_analytic_x1
 
 from cdoc_cli.collocation import Mesh
 from cdoc_cli.control_signal import ControlSignal
-from cdoc_cli.desensitize import METHODS
+from cdoc_cli.formulations import METHODS
 from cdoc_cli.simulate import Replayer
 from cdoc_cli.spec import load_spec, method_variant
 from cdoc_cli.study import Study

@@ -16,7 +16,7 @@ from conftest import PAPER, PROBLEMS, sweep
 
 import cdoc_cli.spec
 import cdoc_cli.study
-from cdoc_cli.desensitize import augment
+from cdoc_cli.formulations.costate import augment
 
 ZERMELO = PROBLEMS / "zermelo.yaml"
 
