@@ -54,6 +54,10 @@ class Desensitized:
     counted_states: list[str] = field(default_factory=list)  # the method's state count
     stop_factor: cs.SX | None = None  # c of the stopping-condition adjoint (free tf, stop)
     stop_values: cs.SX | None = None  # [lambda; mu](tf) = [phi_x; phi_p] - c [s_x; s_p]
+    # the method's read-outs, as rows of z = [x, extra]: where the co-states of the
+    # parameters (mu, whose value at t0 is dJ/dp) and of the states (lambda) are, if any
+    mu_rows: list[int] = field(default_factory=list)
+    lambda_rows: list[int] = field(default_factory=list)
 
     @property
     def z(self) -> cs.SX:

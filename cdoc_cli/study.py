@@ -105,7 +105,7 @@ class Study:
         co-states the central difference of the adaptive replay (step 1e-5 max(1, |p|))."""
         problem = self.problem
         if self.method.has_costates:
-            return solution.Z[2 * problem.n:, 0].copy()
+            return solution.Z[self.augmented.mu_rows, 0].copy()
         p0 = problem.p0
         if not solution.converged:
             return np.full(p0.size, np.nan)

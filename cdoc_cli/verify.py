@@ -44,12 +44,13 @@ def check_costates(study: Study, solution: Solution, times: np.ndarray,
     n, l = problem.n, problem.l
     p0 = problem.p0
     names = [*problem.parameters, *problem.states]
-    costate_names = [*(f"mu_{q}" for q in problem.parameters),
-                     *(f"lambda_{s}" for s in problem.states)]
+    augmented = study.augmented
+    costate_rows = [*augmented.mu_rows, *augmented.lambda_rows]  # the co-states, in z
+    costate_names = [[*problem.states, *augmented.extra_names][row] for row in costate_rows]
     rows = []
     for t in times:
         z = solution.states_at(t)[:, 0]
-        costates = np.concatenate([z[2 * n:], z[n:2 * n]])
+        costates = z[costate_rows]
         try:
             x_t = replayer.integrate(control, p0[:, None], solution.x0, None, t)[:n, 0]
         except FloatingPointError:  # the nominal replay itself fails: nothing to compare

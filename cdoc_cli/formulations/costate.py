@@ -39,7 +39,8 @@ def build(model: Problem, settings: dict | None = None) -> Desensitized:
         terminal_penalty=cs.SX(0.0),
         terminal_residual=residual,
         counted_states=[*model.states, *model.parameters, *names], stop_factor=factor,
-        stop_values=values)
+        stop_values=values, lambda_rows=list(range(model.n, 2 * model.n)),
+        mu_rows=list(range(2 * model.n, 2 * model.n + model.l)))
 
 
 augment = build  # the name the paper's section 3 gives it
