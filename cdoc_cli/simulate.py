@@ -33,6 +33,10 @@ ATOL = 1e-12
 # a state oscillating ever faster), never an endless run.
 EVALUATIONS_BASE = 20_000
 EVALUATIONS_PER_SEGMENT = 1_000
+# ...and a replay whose time advances less than STALL_FRACTION of the segment's width over
+# STALL_EVALUATIONS evaluations (steps of 1e-9 of it: a pole of the cost) stops at once.
+STALL_EVALUATIONS = 1_000
+STALL_FRACTION = 1e-7
 
 
 @dataclass
@@ -182,6 +186,8 @@ class Replayer:
         """rhs(t, flat) of the stacked system on segment k, or past tf when k is None:
         the law's control from the reference polynomial at t and the states."""
         ode = self.ode
+        scale = STALL_FRACTION * float(control.mesh.h[-1 if k is None else k])
+        checkpoint = {"t": None, "count": 0}
         if k is None:
             held = control.reference(np.array([control.tf]))[:, :1]
 
@@ -200,6 +206,12 @@ class Replayer:
             if self._budget < 0:
                 raise FloatingPointError("replay stopped: it needed more evaluations of "
                                          "the dynamics than a replay may take")
+            checkpoint["count"] += 1
+            if checkpoint["count"] >= STALL_EVALUATIONS:
+                if checkpoint["t"] is not None and abs(t - checkpoint["t"]) <= scale:
+                    raise FloatingPointError(f"replay stopped: its steps shrank to nothing "
+                                             f"near t = {t:.6g} (a pole or a singularity)")
+                checkpoint["t"], checkpoint["count"] = t, 0
             state = flat.reshape(shape)
             xdot, running = ode(state[:-1], u_at(t, state[:-1]), P, t)
             return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()

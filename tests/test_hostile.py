@@ -437,6 +437,25 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
     assert list(failed) == [False, True] and np.isfinite(replay.J[0])
 
 
+def test_a_replay_across_a_pole_of_the_cost_fails_fast():
+    from cdoc_cli.api import load
+    from cdoc_cli.control_signal import ControlSignal
+    from cdoc_cli.simulate import Replayer
+
+    problem = load({"name": "pole", "time": {"final": 1.0},
+                    "states": {"x": {"initial": 0.0}}, "controls": {"u": {}},
+                    "parameters": {"p": {"nominal": 0.4, "range": [0.2, 0.8]}},
+                    "dynamics": {"x": "p + 0*u"}, "cost": {"running": "1/(x - 0.5)^2 + u^2"},
+                    "transcription": {"segments": 20}})
+    study = problem.study
+    control = ControlSignal(study.mesh, np.zeros((1, study.mesh.collocation_count)))
+    started = time.monotonic()
+    replay, failed = Replayer(study.problem).run_each(control, np.array([[0.4, 0.6, 0.7]]))
+    assert time.monotonic() - started < 30  # the steps collapse at x = 0.5: stopped there
+    assert list(failed) == [False, True, True]
+    assert replay.J[0] == pytest.approx(20.0, rel=1e-9)  # 1/(0.4 t - 0.5)^2 from 0 to 1
+
+
 @pytest.mark.parametrize("kind", ["tree", "chain", "many"])
 def test_show_of_chained_definitions_is_bounded(tmp_path, kind):
     if kind == "tree":  # each definition used twice in the next: 2^40 leaves
