@@ -627,6 +627,13 @@ class ResultsFolder:
             return None
 
     def save_solution(self, solution: Solution) -> None:
+        """Cache `solution` (checksummed); where its entry's name is taken by something
+        that is not a file (a folder), it is not cached, with a note."""
+        target = self.folder / self._solution_name(solution.alpha)
+        if kind(target) not in ("missing", "file"):
+            self.note(f"{target} is not a file; the solution of alpha={solution.alpha:g} "
+                      "is not cached")
+            return
         buffer = io.BytesIO()
         arrays: dict[str, Any] = {
             f"warm_{key}": np.asarray(solution.warm.get(key, np.zeros(0)), dtype=float).ravel()

@@ -373,6 +373,18 @@ def test_a_forged_cache_entry_with_a_valid_checksum_is_solved_again(cli, tmp_pat
     assert pd.read_csv(out / "sweep.csv").J[0] == pytest.approx(first.J[0], abs=1e-12)
 
 
+def test_a_folder_in_place_of_a_cached_entry_is_not_written_through(cli, tmp_path):
+    out = tmp_path / "o"
+    args = ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
+    assert cli(*args)[0] == 0
+    entry = next((out / ".cache").rglob("alpha_10.0.npz"))
+    entry.unlink()
+    entry.mkdir()
+    code, _, err = cli(*args)
+    assert code == 0 and "is damaged" in err and "is not cached" in err, err
+    assert entry.is_dir()
+
+
 def test_a_fifo_as_a_table_or_baseline_does_not_block(tmp_path):
     old, new = tmp_path / "old", tmp_path / "new"
     for folder in (old, new):
