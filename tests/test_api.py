@@ -29,6 +29,7 @@ def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     assert "lambda_x2' = -p*lambda_x1" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_the_readme_commands_example_runs_as_written(tmp_path, monkeypatch):
     """The second example: every command through the API, in a fresh folder."""
     monkeypatch.chdir(tmp_path)

@@ -70,6 +70,7 @@ def test_zermelo_matrix_desensitizes_the_final_state_and_costate_the_cost():
         assert spread[-1] < spread[0] / 20
 
 
+@pytest.mark.slow
 def test_compare_reports_state_counts_from_the_built_problems(cli, tmp_path):
     for name, n, l in [("zermelo", 2, 1), ("lqr_b", 1, 1)]:
         code, _, err = cli("compare", PROBLEMS / f"{name}.yaml", "--alpha", "0,100",

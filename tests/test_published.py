@@ -151,7 +151,12 @@ def solved(name: str, tolerance: float, refine: bool = True):
     return Study(spec, str(path)).sweep([0.0])[0]
 
 
-@pytest.mark.parametrize("name", sorted(REFERENCES))
+# the refinements that take 7-20 s each run in .ci/run's slow pass, not the default one
+SLOW = {"goddard", "hypersensitive", "hang_glider"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW
+                                  else name for name in sorted(REFERENCES)])
 def test_refinement_reaches_the_published_optimum(name):
     reference = REFERENCES[name]()
     tolerance, allowed = tolerances(name, reference)
@@ -173,7 +178,7 @@ def test_a_fixed_coarse_mesh_never_claims_digits_it_lacks(name, tolerance):
         assert solution.status == "inaccurate" and "error estimate" in solution.message
 
 
-@pytest.mark.parametrize("segments", [100, 300, 1000])
+@pytest.mark.parametrize("segments", [100, 300, pytest.param(1000, marks=pytest.mark.slow)])
 def test_mu0_near_an_inactive_constraint_is_the_unconstrained_one(segments):
     # Issue 11, item 4: the polish (Transcription.polish) removes the inequalities the
     # solution does not touch and solves again, so the barrier no longer biases mu.

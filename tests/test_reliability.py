@@ -224,6 +224,7 @@ def _sweep(out: Path, alphas: str) -> list[str]:
             "--segments", "300", "--alpha", alphas, "--no-plots", "--out", str(out)]
 
 
+@pytest.mark.slow
 def test_a_second_run_on_a_busy_folder_is_refused_and_nothing_is_lost(tmp_path):
     out = tmp_path / "shared"
     alphas = "0,1,2,5,10,20,50,100,200,500,1000,2000,5000,10000"
@@ -379,6 +380,7 @@ def test_workers_end_with_a_killed_parent(tmp_path):
 
 # -- Monte-Carlo and check never crash on a bad draw ------------------------------------
 
+@pytest.mark.slow
 def test_failed_draws_are_recorded_and_the_rest_written(cli, tmp_path):
     # x' = p x^2 + u blows up before tf for large p; sqrt(p - 0.35) is NaN for small p.
     out = tmp_path / "o"

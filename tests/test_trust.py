@@ -159,6 +159,7 @@ def _rows(path: Path) -> int:
         return 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL], ids=["sigint", "sigkill"])
 def test_interrupted_sweep_resumes_with_only_the_missing_alphas(tmp_path, how):
     total = len(SLOW_ALPHAS.split(","))
