@@ -3,16 +3,14 @@ local joblib workers or on a dask cluster.
 
 The draws are made up front from the seed, the same for every alpha, and each alpha is one
 task whose numbers depend only on its control law and the draws, so any number of workers
-(local or on a dask cluster) gives the same files. A task carries the validated problem as
-JSON (built once per worker) and the alpha's `ControlLaw`.
+(local or on a dask cluster) gives the same files. A task carries the validated problem
+(pickled, never validated again; built once per worker) and the alpha's `ControlLaw`.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -49,14 +47,18 @@ def draw_parameters(spec: ProblemSpec, samples: int, seed: int) -> np.ndarray:
     return np.vstack(draws)
 
 
-@lru_cache(maxsize=8)
-def _spec(spec_json: str) -> ProblemSpec:
-    return ProblemSpec.model_validate(json.loads(spec_json))
+_PROBLEMS: dict[str, Problem] = {}  # in a worker: each problem built once, for all alphas
 
 
-@lru_cache(maxsize=8)
-def _problem(spec_json: str) -> Problem:
-    return build_problem(_spec(spec_json))
+def _problem(spec: ProblemSpec) -> Problem:
+    """The problem of a validated spec (the task carries it as it was validated, never
+    re-validated), built once per process."""
+    key = spec.model_dump_json()
+    if key not in _PROBLEMS:
+        if len(_PROBLEMS) >= 8:
+            _PROBLEMS.clear()
+        _PROBLEMS[key] = build_problem(spec)
+    return _PROBLEMS[key]
 
 
 # "nan_cost", not "nan": pandas and most CSV readers take a bare "nan" for a missing value.
@@ -78,7 +80,7 @@ def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
     return status
 
 
-def replay_alpha(spec_json: str, law: ControlLaw, draws: np.ndarray,
+def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
                  x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None):
     """Worker task: one alpha's control, applied by `law` (control_law: open loop, or a
     law of the caller's), replayed from x0 at p0 and on every draw.
@@ -94,14 +96,14 @@ def replay_alpha(spec_json: str, law: ControlLaw, draws: np.ndarray,
     """
     if parent is not None:
         _end_with_parent(parent)
-    problem = _problem(spec_json)
+    problem = _problem(spec)
     control = law
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
     why = ""
     if fast is not None and compiled_in is not None:
         from .compiled import AUTO_MAX_SOURCE, wants_compile
 
-        setting = _spec(spec_json).solver.compile
+        setting = spec.solver.compile
         if wants_compile(setting, draws.shape[1] * fast.work):
             why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
     adaptive = Replayer(problem)
@@ -194,13 +196,12 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     """
     import os
 
-    spec_json = study.spec.model_dump_json()
     solved = [s for s in solutions if s.converged]
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
     make_law = control_law if control_law is not None else (lambda s: OpenLoop(s.control))
-    tasks = [(spec_json, make_law(s), draws, s.x0, parent, folder) for s in solved]
+    tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder) for s in solved]
     results = []
     if not local_pool and scheduler is None:
         for task in tasks:

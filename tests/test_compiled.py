@@ -25,7 +25,7 @@ def setup(name, setting):
 
 
 def replay(spec, solution, draws, folder):
-    return replay_alpha(spec.model_dump_json(), OpenLoop(solution.control), draws,
+    return replay_alpha(spec, OpenLoop(solution.control), draws,
                         solution.x0, None, None if folder is None else str(folder))
 
 

@@ -123,10 +123,9 @@ def test_a_draw_that_never_stops_is_reported_and_leaves_the_others_alone():
     solution = study.sweep([0.0])[0]
     good = np.array([[0.6, 0.9, 1.2, 1.4]])
     bad = np.array([[0.25]])  # would stop at t = 4, past the upper bound 3
-    spec_json = study.spec.model_dump_json()
-    mixed = replay_alpha(spec_json, OpenLoop(solution.control),
+    mixed = replay_alpha(study.spec, OpenLoop(solution.control),
                          np.hstack([good[:, :2], bad, good[:, 2:]]), solution.x0)
-    alone = replay_alpha(spec_json, OpenLoop(solution.control), good, solution.x0)
+    alone = replay_alpha(study.spec, OpenLoop(solution.control), good, solution.x0)
     J, status, t_final = mixed[0], mixed[4], mixed[5]
     assert list(status) == [DRAW_OK, DRAW_OK, DRAW_NO_STOP, DRAW_OK, DRAW_OK]
     assert np.isnan(J[2]) and np.isnan(t_final[2])
