@@ -84,24 +84,35 @@ def kind(path: Path) -> str:
     return "other"
 
 
+# open for reading: never through a link, never blocking (a FIFO, a device), not inherited
+READ_FLAGS = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | \
+    getattr(os, "O_CLOEXEC", 0)
+
+
+def _open_regular(path: Path) -> tuple[int, os.stat_result]:
+    """(a descriptor, its stat) of the regular file `path`; UnsafePath for a link or
+    anything but a regular file, OSError when it cannot be opened."""
+    try:
+        descriptor = os.open(path, READ_FLAGS)
+    except OSError as error:
+        if error.errno == getattr(os, "ELOOP", -1) or os.path.islink(path):
+            raise UnsafePath(f"{path} is a symbolic link") from None
+        raise
+    info = os.fstat(descriptor)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(descriptor)
+        what = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+        raise UnsafePath(f"{path} is {what}")
+    return descriptor, info
+
+
 def read_regular(path: Path, limit: int, root: Path | None = None) -> bytes:
     """The bytes of the regular file `path` (at most `limit`), opened without following a
     link and without blocking; UnsafePath for anything else, OSError when unreadable."""
     if root is not None:
         check_inside(root, path, final_may_be_missing=False)
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | \
-        getattr(os, "O_CLOEXEC", 0)
+    descriptor, info = _open_regular(path)
     try:
-        descriptor = os.open(path, flags)
-    except OSError as error:
-        if error.errno == getattr(os, "ELOOP", -1) or os.path.islink(path):
-            raise UnsafePath(f"{path} is a symbolic link") from None
-        raise
-    try:
-        info = os.fstat(descriptor)
-        if not stat.S_ISREG(info.st_mode):
-            what = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-            raise UnsafePath(f"{path} is {what}")
         if info.st_size > limit:
             raise UnsafePath(f"{path} is {info.st_size:,} bytes, more than {limit:,}")
         chunks, size = [], 0
@@ -153,15 +164,11 @@ def file_digest(path: Path) -> str | None:
     it is not a regular file or cannot be read."""
     import hashlib
 
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | \
-        getattr(os, "O_CLOEXEC", 0)
     try:
-        descriptor = os.open(path, flags)
-    except OSError:
+        descriptor, _ = _open_regular(path)
+    except (UnsafePath, OSError):
         return None
     try:
-        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
-            return None
         digest = hashlib.sha256()
         while chunk := os.read(descriptor, 1 << 20):
             digest.update(chunk)

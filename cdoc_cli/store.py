@@ -46,6 +46,7 @@ from . import __version__
 from .collocation import Mesh
 from .errors import InputError
 from .safefs import (
+    READ_FLAGS,
     UnsafePath,
     check_inside,
     file_digest,
@@ -62,7 +63,6 @@ RUN_FILE = "run.yaml"
 REPORT_FILE = "report.md"  # a batch's one-page summary (report.py)
 MANIFEST = ".cdoc-manifest.json"
 LOCK = ".cdoc.lock"
-RESERVED = (MANIFEST, LOCK, CACHE, ARCHIVE)  # names no problem folder may take
 CACHE_MAGIC = b"cdoc-cache 3 "  # 3: a solution carries its mesh, dJ/dp and error estimate
 HARMLESS = frozenset({".gitkeep"})  # a marker that keeps an empty folder in git
 MANIFEST_FORMAT = 2  # 2: files with their sha256, run tokens, a checksum of the whole
@@ -150,29 +150,38 @@ def _new_temporary(path: Path, token: str) -> Path:
     raise OSError(f"no free temporary name beside {path}")
 
 
+def _replace(path: Path, writer: Callable[[Path], object], token: str,
+             before_rename: Callable[[Path], None] | None = None) -> None:
+    """Write through a temporary file (named with `token`) beside `path`, fsync it, call
+    `before_rename(temporary)`, rename it over `path`; the temporary never outlives it."""
+    temporary = _new_temporary(path, token)
+    try:
+        writer(temporary)
+        os.chmod(temporary, 0o644)  # results are meant to be shared
+        _fsync(temporary)
+        if before_rename is not None:
+            before_rename(temporary)
+        os.replace(temporary, path)
+        _fsync(path.parent, directory=True)
+    finally:
+        if kind(temporary) != "missing":
+            temporary.unlink()
+
+
 def write_atomic(path: Path, writer: Callable[[Path], object]) -> None:
     """Write through a temporary file in the same folder, fsync it, rename over `path`.
     Inside a claimed results folder the temporary carries the run's token and the file's
     sha256 is recorded in the manifest before the rename."""
     path = Path(path)
     owner = _owner(path)
-    if owner is not None:
-        owner.check(path)
-        make_folders(owner.folder, path.parent)
-    else:
+    if owner is None:
         path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = _new_temporary(path, owner.token if owner else secrets.token_hex(16))
-    try:
-        writer(temporary)
-        os.chmod(temporary, 0o644)  # results are meant to be shared
-        _fsync(temporary)
-        if owner is not None:
-            owner.record(path, file_digest(temporary))
-        os.replace(temporary, path)
-        _fsync(path.parent, directory=True)
-    finally:
-        if kind(temporary) != "missing":
-            temporary.unlink()
+        _replace(path, writer, secrets.token_hex(16))
+        return
+    owner.check(path)
+    make_folders(owner.folder, path.parent)
+    _replace(path, writer, owner.token,
+             lambda temporary: owner.record(path, file_digest(temporary)))
 
 
 def write_text(path: Path, text: str) -> None:
@@ -289,13 +298,16 @@ class ResultsFolder:
         self.token = secrets.token_hex(16)
         self._lock: int | None = None
 
-    @property
-    def files(self) -> set[str]:
-        """The files cdoc wrote here (relative paths)."""
-        return set(self.manifest.files)
-
     def _refuse(self, message: str) -> InputError:
         return InputError("command line", "--out", f"{self.folder}{message}")
+
+    def _refuse_link(self, error: UnsafePath) -> InputError:
+        return self._refuse(f": {error}; cdoc reads and writes nothing through links")
+
+    def _in_use(self) -> InputError:
+        holder = _lock_holder(self.folder / LOCK) or "unknown"
+        return self._refuse(f" is in use by another cdoc run (pid {holder}); wait for it to "
+                            "finish or choose another folder")
 
     # -- claiming ---------------------------------------------------------------------
 
@@ -334,8 +346,7 @@ class ResultsFolder:
                 make_folders(folder, folder / CACHE / self.solution_key)
         except UnsafePath as error:
             self.release()
-            raise self._refuse(f": {error}; cdoc reads and writes nothing through links") \
-                from None
+            raise self._refuse_link(error) from None
         except OSError as error:
             self.release()
             raise self._refuse(f": {error.strerror or error}") from None
@@ -347,12 +358,11 @@ class ResultsFolder:
         try:
             if parent is not None:
                 check_inside(parent.folder, self.folder)
-            for name in (*RESERVED, RUN_FILE):
+            for name in (MANIFEST, LOCK, CACHE, ARCHIVE, RUN_FILE):
                 if kind(self.folder / name) == "link":
                     raise UnsafePath(f"{self.folder / name} is a symbolic link")
         except UnsafePath as error:
-            raise self._refuse(f": {error}; cdoc reads and writes nothing through links") \
-                from None
+            raise self._refuse_link(error) from None
 
     def _verified_manifest(self) -> Manifest | None:
         if not self.folder.is_dir():
@@ -454,17 +464,14 @@ class ResultsFolder:
         path = self.folder / LOCK
         if kind(path) != "file":
             return
-        flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
         try:
-            descriptor = os.open(path, flags)
+            descriptor = os.open(path, READ_FLAGS)
         except OSError:
             return
         try:
             fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = _lock_holder(path) or "unknown"
-            raise self._refuse(f" is in use by another cdoc run (pid {holder}); wait for it "
-                               "to finish or choose another folder") from None
+            raise self._in_use() from None
         finally:
             os.close(descriptor)
 
@@ -482,10 +489,8 @@ class ResultsFolder:
             try:
                 fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                holder = _lock_holder(path) or "unknown"
                 os.close(descriptor)
-                raise self._refuse(f" is in use by another cdoc run (pid {holder}); wait "
-                                   "for it to finish or choose another folder") from None
+                raise self._in_use() from None
             try:  # the holder removes the file as it ends: is ours still the one there?
                 same = os.lstat(path).st_ino == os.fstat(descriptor).st_ino
             except FileNotFoundError:
@@ -531,16 +536,9 @@ class ResultsFolder:
         self.release()
 
     def _save_manifest(self) -> None:
-        path = self.folder / MANIFEST
-        temporary = _new_temporary(path, self.token)
-        try:
-            temporary.write_text(self.manifest.encode(), encoding="utf-8")
-            _fsync(temporary)
-            os.replace(temporary, path)
-            _fsync(self.folder, directory=True)
-        finally:
-            if kind(temporary) != "missing":
-                temporary.unlink()
+        text = self.manifest.encode()
+        _replace(self.folder / MANIFEST, lambda p: p.write_text(text, encoding="utf-8"),
+                 self.token)
 
     def _archive(self, names: list[str], previous: str) -> Path:
         """Move the earlier run's files (and only those) to archive/<previous key>/."""
@@ -567,7 +565,7 @@ class ResultsFolder:
         try:
             check_inside(self.folder, path)
         except UnsafePath as error:
-            raise self._refuse(f": {error}; cdoc writes nothing through links") from None
+            raise self._refuse_link(error) from None
         name = str(Path(path).relative_to(self.folder))
         if name not in self.manifest.files and kind(path) != "missing":
             raise self._refuse(f": {name} is not a file cdoc wrote (or it changed since); "
