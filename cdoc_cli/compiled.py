@@ -92,6 +92,7 @@ def _verified(library: Path) -> bytes | None:
 def _build(cc: str, source: Path, library: Path, work: Path) -> str:
     """Compile `source` into `library` with its sha256 beside it; "" or why it failed."""
     partial = library.parent / f".{library.name}.{os.getpid()}.{os.urandom(4).hex()}.part"
+    record = library.parent / f".{library.name}.{os.urandom(8).hex()}.sha256.part"
     log = work / "compiler.log"
     try:
         with open(log, "wb") as output:
@@ -108,15 +109,15 @@ def _build(cc: str, source: Path, library: Path, work: Path) -> str:
             text = log.read_text(errors="replace").strip().splitlines()[:1]
             return f"the C compiler failed ({text[0] if text else f'exit code {code}'})"
         data = read_regular(partial, MAX_LIBRARY_BYTES)
-        record = library.parent / f".{library.name}.{os.urandom(8).hex()}.sha256.part"
         record.write_text(hashlib.sha256(data).hexdigest() + "\n", encoding="ascii")
         os.replace(partial, library)  # atomic: a parallel compile writes the same
         os.replace(record, Path(f"{library}.sha256"))
         return ""
     except (OSError, UnsafePath, subprocess.SubprocessError) as error:
         return f"the C compiler could not run ({error})"
-    finally:
-        Path(partial).unlink(missing_ok=True)
+    finally:  # neither temporary outlives the build, whatever happened
+        partial.unlink(missing_ok=True)
+        record.unlink(missing_ok=True)
 
 
 def compiler() -> str | None:

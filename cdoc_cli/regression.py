@@ -58,10 +58,15 @@ class Found:
     limit: int
 
     def add(self, items) -> None:
-        for item in items:
-            self.total += 1
-            if len(self.moved) < self.limit:
-                self.moved.append(item)
+        items = list(items)
+        self.add_made(len(items), items.__getitem__)
+
+    def add_made(self, count: int, make) -> None:
+        """Count `count` differences, keeping make(i) for those that fit in the limit
+        (the others are never made: a million moved values cost their count only)."""
+        room = max(0, self.limit - len(self.moved))
+        self.moved += [make(i) for i in range(min(count, room))]
+        self.total += count
 
 
 def is_timing(column: str) -> bool:
@@ -156,12 +161,15 @@ def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float, atol:
     keys = [c for c in KEY_COLUMNS if c in old.columns and c in new.columns]
     for column in [c for c in old.columns if c in new.columns and not is_timing(str(c))]:
         differing = _differing_rows(old[column], new[column], rtol, atol)
-        room = max(0, found.limit - len(found.moved))
-        found.add(Moved(name, int(row), ", ".join(f"{k}={_text(old[k].iloc[row])}"
-                                                  for k in keys if k != column),
-                        str(column), _text(old[column].iloc[row]),
-                        _text(new[column].iloc[row])) for row in differing[:room])
-        found.total += max(0, differing.size - room)
+
+        def moved_at(i, column=column, differing=differing):
+            row = int(differing[i])
+            return Moved(name, row, ", ".join(f"{k}={_text(old[k].iloc[row])}"
+                                              for k in keys if k != column),
+                         str(column), _text(old[column].iloc[row]),
+                         _text(new[column].iloc[row]))
+
+        found.add_made(differing.size, moved_at)
 
 
 def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:
