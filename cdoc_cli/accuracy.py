@@ -32,7 +32,7 @@ from numpy.polynomial import legendre
 
 from .collocation import lagrange_matrix, radau_points, segment_basis
 from .desensitize import Desensitized
-from .transcribe import Solution
+from .solution import Solution
 
 
 @lru_cache(maxsize=64)

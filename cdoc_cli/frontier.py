@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .solution import Solution
 from .study import Study
-from .transcribe import Solution, Transcription
+from .transcription import transcribe
 
 
 @dataclass
@@ -54,7 +55,8 @@ def solve_frontier(study: Study, sweep: list[Solution], bounds: np.ndarray,
     (nearest feasible point of the penalty family), so no guess has to be made up.
     """
     mode = "bound-sensitivity" if bound == "sensitivity" else "bound-cost"
-    transcription = Transcription(study.augmented, study.mesh, study.solver, mode=mode)
+    transcription = transcribe(study.scheme, study.augmented, study.mesh, study.solver,
+                               mode=mode)
     solved = [s for s in sweep if s.solved]
     measure = (lambda s: s.sensitivity) if bound == "sensitivity" else (lambda s: s.J)
     result = []

@@ -5,7 +5,7 @@ make IPOPT load a library or open a file: `hsllib`, `pardisolib`, `output_file`,
 `option_file_name`, the HSL and Pardiso linear solvers (loaded from a library at run
 time) and the print options are not on this list. Each allowed option has its kind
 checked here, before any solver is built; IPOPT still checks the ranges of the values
-(`transcribe.check_ipopt_options`, on a one-variable problem).
+(`nlp_policy.check_ipopt_options`, on a one-variable problem).
 """
 
 from __future__ import annotations

@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .control_law import ControlLaw, OpenLoop
+from .control_law import ControlLaw
 from .fastreplay import choose_fast_replayer, probe_columns
 from .problem import Problem, build_problem
 from .simulate import Replayer
+from .solution import Solution
 from .spec import ProblemSpec
-from .transcribe import Solution
 
 if TYPE_CHECKING:
     from .study import Study
@@ -187,7 +187,7 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                compiled_in: str | None = None,
                control_law: Callable[[Solution], ControlLaw] | None = None) -> MonteCarlo:
     """Replay each solved control on every draw (and once at p0), one task per alpha,
-    applied by `control_law(solution)` (default: open loop, OpenLoop(solution.control)).
+    applied by `control_law(solution)` (default: the transcription's open-loop law).
 
     Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
     dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
@@ -200,7 +200,7 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     local_pool = scheduler is None and jobs > 1 and len(solved) > 1
     parent = os.getpid() if local_pool else None
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
-    make_law = control_law if control_law is not None else (lambda s: OpenLoop(s.control))
+    make_law = control_law if control_law is not None else study.transcription.control_law
     tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder) for s in solved]
     results = []
     if not local_pool and scheduler is None:

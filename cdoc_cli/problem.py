@@ -4,7 +4,7 @@ x' = f(x, u, p, t) on [t0, tf], J = phi(x(tf), p, tf) + integral of L(x, u, p, t
 tf fixed or free (then between bounds, and optionally set by a stopping condition s = 0),
 bounds, fixed initial and final values, guesses, labelled constraints, the nominal
 parameters p0 and the desensitization weights w(t). `build_problem` makes it once from
-a validated spec; nothing below this module (desensitize, transcribe, simulate,
+a validated spec; nothing below this module (desensitize, radau, simulate,
 fastreplay, verify) reads the spec. How the problem is discretised is not its business.
 """
 

@@ -1,10 +1,11 @@
 """Refinement of one solved alpha until it is accurate, and the judgement of its status.
 
-The driver beside `refine.next_mesh` (where the next mesh goes) and `accuracy.estimate`
-(how far off a solution is): it re-solves on finer meshes until the estimate meets the
-tolerance and J holds on degree + 2, tightens IPOPT's gap at active inequalities, keeps
-a polish only when it keeps the tolerance, and says `solved` only when every check holds
-(`judge`). It works through a `Study`'s problem, transcriptions and tolerance.
+The driver beside `refine.next_mesh` (where the next mesh goes) and the scheme's error
+estimate (`Transcription.estimate`, how far off a solution is): it re-solves on finer
+meshes until the estimate meets the tolerance and J holds on degree + 2, tightens IPOPT's
+gap at active inequalities, keeps a polish only when it keeps the tolerance, and says
+`solved` only when every check holds (`judge`). It works through a `Study`'s problem,
+transcriptions and tolerance.
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .accuracy import DegreeCheck, control_gaps, estimate
+from .accuracy import DegreeCheck, control_gaps
 from .collocation import Mesh
 from .freetime import early_stop, tangential_stop
 from .refine import next_mesh
-from .transcribe import Solution
+from .solution import Solution
 
 if TYPE_CHECKING:
     from .study import Study
@@ -33,16 +34,20 @@ class Refinement:
     def __init__(self, study: Study):
         self.study = study
 
+    def _estimate(self, solution: Solution):
+        """The scheme's error estimate of `solution` (Transcription.estimate)."""
+        return self.study.transcription.estimate(solution)
+
     def _polished(self, solution: Solution) -> Solution:
         """The solution with its untouched inequalities removed (Transcription.polish)."""
         return self.study.transcription_on(self.study.nlp_mesh(solution)).polish(solution)
 
     def refined(self, solution: Solution) -> Solution:
-        """Refine the mesh (accuracy.estimate, refine.next_mesh) until the estimate meets
+        """Refine the mesh (Transcription.estimate, refine.next_mesh) until the estimate meets
         the tolerance and J stays put on degree + 2 (`degree_check`), a limit is
         reached, or a re-solve fails; then judge the result."""
         solution = self._tightened(solution)
-        accuracy = estimate(self.study.augmented, solution, self.study.problem.p0)
+        accuracy = self._estimate(solution)
         stopped = "" if self.study.refine else "refinement is off"
         check = None  # the degree + 2 check of `solution`, once made
         for _ in range(self.study.max_refinements if self.study.refine else 0):
@@ -73,7 +78,7 @@ class Refinement:
             finer = self._tightened(finer)
             finer = replace(finer, solve_s=finer.solve_s + solution.solve_s,  # the whole
                             iterations=finer.iterations + solution.iterations)  # refinement
-            solution, accuracy = finer, estimate(self.study.augmented, finer, self.study.problem.p0)
+            solution, accuracy = finer, self._estimate(finer)
             check = None
         else:  # shown only if the result is then not accurate
             if self.study.refine:
@@ -91,7 +96,7 @@ class Refinement:
         unless it loses the tolerance the estimate met."""
         if candidate is solution:
             return solution, accuracy
-        after = estimate(self.study.augmented, candidate, self.study.problem.p0)
+        after = self._estimate(candidate)
         if after.estimate <= self.study.tolerance or accuracy.estimate > self.study.tolerance:
             return candidate, after
         return solution, accuracy

@@ -24,6 +24,7 @@ import yaml
 from . import __version__
 from .montecarlo import MonteCarlo, draw_parameters, montecarlo
 from .progress import Reporter
+from .solution import Solution
 from .spec import ProblemSpec, method_variant
 from .store import (
     REPORT_FILE,
@@ -36,7 +37,6 @@ from .store import (
     write_text,
 )
 from .study import Study
-from .transcribe import Solution
 
 
 @dataclass

@@ -55,7 +55,7 @@ from .safefs import (
     read_regular,
     walk_files,
 )
-from .transcribe import Solution
+from .solution import Solution
 
 CACHE = ".cache"
 ARCHIVE = "archive"

@@ -18,12 +18,14 @@ from .desensitize import desensitize
 from .errors import InputError
 from .formulations import KEY_DEFAULTS, METHODS
 from .freetime import check_free_time
+from .nlp_policy import SolverOptions, check_ipopt_options
 from .problem import Problem, build_problem
 from .refinement import Refinement
 from .simulate import CompiledReplay, Replayer
 from .smoothness import nonsmooth_notes
+from .solution import Solution
 from .spec import ProblemSpec
-from .transcribe import Solution, SolverOptions, Transcription, check_ipopt_options
+from .transcription import Transcription, transcribe
 
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 
@@ -67,8 +69,9 @@ class Study:
         self.tolerance = spec.transcription.tolerance
         self.refine = spec.transcription.refine
         self.max_refinements = spec.transcription.max_refinements
-        self.transcription = Transcription(self.augmented, mesh or file_mesh(spec),
-                                           self.solver)
+        self.scheme = spec.transcription.method
+        self.transcription = transcribe(self.scheme, self.augmented, mesh or file_mesh(spec),
+                                        self.solver)
         self._transcriptions = {self.transcription.mesh: self.transcription}
         problem = self.transcription.check_guess()
         if problem is not None:
@@ -96,8 +99,8 @@ class Study:
         if mesh not in self._transcriptions:
             if len(self._transcriptions) >= 16:
                 self._transcriptions.pop(next(iter(self._transcriptions)))
-            self._transcriptions[mesh] = Transcription(self.augmented, mesh, self.solver,
-                                                       graph=graph)
+            self._transcriptions[mesh] = transcribe(self.scheme, self.augmented, mesh,
+                                                    self.solver, graph=graph)
         return self._transcriptions[mesh]
 
     def sensitivity_of_cost(self, solution: Solution) -> np.ndarray:

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from .montecarlo import MonteCarlo
+from .solution import Solution
 from .store import write_atomic
 from .study import Study
-from .transcribe import Solution
 
 FLOAT_FORMAT = "%.15g"
 

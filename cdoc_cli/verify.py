@@ -14,7 +14,7 @@ import numpy as np
 
 from .control_signal import ControlSignal
 from .simulate import Replayer
-from .transcribe import Solution
+from .solution import Solution
 
 if TYPE_CHECKING:
     from .study import Study

@@ -262,7 +262,7 @@ def test_a_failed_solve_names_times_on_its_own_horizon():
     t0, guess = transcription.mesh.t0, transcription.mesh.tf
     w[-1] = t0 + 2 * (guess - t0)  # the guess on a horizon twice as long
     par = np.concatenate([[0.0], transcription.problem.p0])
-    g = np.asarray(transcription._constraint_function(w, par)).ravel()
+    g = transcription.constraint_values(w, par)
     worst = int(np.argmax(np.maximum(np.maximum(transcription.lbg - g, g - transcription.ubg),
                                      0.0)))
     t_reference = transcription.constraint_labels[worst][1]

@@ -242,7 +242,7 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     solution = transcription.solve(0.0)
     w = np.asarray(solution.warm["x"]).ravel()
     par = np.concatenate([[0.0], transcription.problem.p0])
-    flat = transcription._flat(w, par, solution.warm["lam_g"])
+    flat = transcription.policy.flat(w, par, solution.warm["lam_g"])
     controls = slice(transcription.nz * transcription.mesh.node_count, w.size)
     assert flat[controls].all()
     assert transcription.polish(solution) is solution
@@ -251,7 +251,7 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     solution = study.transcription.solve(0.0)
     w = np.asarray(solution.warm["x"]).ravel()
     par = np.concatenate([[0.0], study.problem.p0])
-    flat = study.transcription._flat(w, par, solution.warm["lam_g"])
+    flat = study.transcription.policy.flat(w, par, solution.warm["lam_g"])
     nz, nodes = study.transcription.nz, study.transcription.mesh.node_count
     # x (row 0 of Z, stored node by node) has curvature at every collocation point; x(t0)
     # is fixed, and x(tf) carries no quadrature weight in Radau collocation

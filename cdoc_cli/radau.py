@@ -1,0 +1,457 @@
+"""hp Legendre-Gauss-Radau collocation: the desensitized problem on a mesh as one NLP.
+
+The NLP is built once per (problem, mesh) with alpha and the nominal parameters as NLP
+parameters, so a sweep re-solves the same object. Unknowns: the states z = [x, extra]
+(extra = lambda, mu for C-DOC) at the sum(d_k) + 1 state nodes and the controls at the
+sum(d_k) Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0),
+x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
+mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
+alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
+
+A free final time is one more unknown, T, last in the NLP vector. The mesh is then the
+reference mesh on [t0, tf guess], and time is scaled onto it: t = t0 + sigma (tau - t0),
+sigma = (T - t0) / (tf guess - t0), so the rates and the quadrature gain the factor sigma;
+a solution's own mesh is the reference mesh stretched onto [t0, T]. A stopping condition
+is imposed at T as a terminal equality s(x(T), p, T) = 0.
+
+IPOPT is driven by `nlp_policy.NlpPolicy`; this module builds the NLP, turns the policy's
+outcomes into `Solution`s and gives the scheme's error estimate (`accuracy.estimate`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from . import accuracy
+from .collocation import Mesh, lagrange_matrix
+from .control_law import ControlLaw, OpenLoop
+from .desensitize import Desensitized
+from .nlp_policy import NlpPolicy, Outcome, SolverOptions
+from .solution import Solution
+from .transcription import Transcription
+
+COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration) is none
+
+
+class RadauTranscription(Transcription):
+    """The hp Radau collocation NLP of one desensitized problem on one mesh."""
+
+    GRAPHS = {"SX": cs.SX, "MX": cs.MX}
+
+    def __init__(self, augmented: Desensitized, mesh: Mesh,
+                 solver: SolverOptions | None = None, mode: str = "penalty",
+                 graph: str = "SX"):
+        """`graph` SX (the default) expands the NLP into scalar operations: slower to
+        build, fastest to evaluate. MX keeps it as a map of the one-point dynamics: about
+        5x cheaper to build and up to 1.5x slower to solve, which pays on a mesh solved
+        once (an intermediate mesh of a refinement). Both are the same NLP."""
+        if mode not in self.MODES:
+            raise ValueError(f"mode must be one of {self.MODES}")
+        if graph not in self.GRAPHS:
+            raise ValueError(f"graph must be one of {tuple(self.GRAPHS)}")
+        self.mode = mode
+        self.graph = graph
+        self.augmented = augmented
+        self.problem = augmented.problem
+        self.free_time = self.problem.free_time  # then T, the final time, ends the vector
+        self.mesh = mesh
+        self.solver_options = solver or SolverOptions()
+        self.nz = augmented.z.numel()
+        self.augmented_names = [*self.problem.states, *augmented.costate_names]
+        nlp = self._build()
+        self._bounds()
+        self.policy = NlpPolicy(nlp, self.lbw, self.ubw, self.lbg, self.ubg,
+                                self.solver_options)
+
+    # -- construction -------------------------------------------------------------------
+
+    def _build(self) -> dict:
+        problem, mesh = self.problem, self.mesh
+        symbolic: Any = self.GRAPHS[self.graph]  # cs.SX or cs.MX
+        Z = symbolic.sym("Z", self.nz, mesh.node_count)
+        U = symbolic.sym("U", problem.m, mesh.collocation_count)
+        alpha = symbolic.sym("alpha")
+        P = symbolic.sym("P", problem.l)
+        T = symbolic.sym("T") if self.free_time else None
+        self._T = T if self.free_time else problem.tf
+        defects, running, penalty = self._defects(Z, U, P)
+        cost, sensitivity, residual = self._objective_terms(Z, U, running, penalty, P)
+        names = self.augmented_names
+        constraints = [cs.vec(defects), residual]
+        lower = [np.zeros(defects.numel() + residual.numel())]
+        upper = [np.zeros(defects.numel() + residual.numel())]
+        labels = [(f"collocation of {names[i]}'", t) for t in mesh.collocation_times
+                  for i in range(self.nz)]
+        labels += [(f"terminal condition of {name}", problem.tf)
+                   for name in (names[problem.n:] if residual.numel() else [])]
+        objective, bound = self._objective(cost, sensitivity, alpha)
+        for part in [bound, self._pinned_final_control(U), *self._user_constraints(Z, U, P)]:
+            if part is not None:
+                constraints.append(part[0])
+                lower.append(part[1])
+                upper.append(part[2])
+                labels += part[3]
+        self.constraint_labels = labels
+        self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
+                                + [(c, t) for t in mesh.collocation_times
+                                   for c in problem.controls])
+        if self.free_time:
+            self.variable_labels.append(("the final time tf", mesh.tf))
+
+        w = cs.veccat(Z, U, T) if T is not None else cs.veccat(Z, U)
+        parameters = cs.vertcat(alpha, P)
+        g = cs.vertcat(*constraints)
+        self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
+        self.lbg = np.concatenate(lower)
+        self.ubg = np.concatenate(upper)
+        self.variable_count = w.numel()
+        self.constraint_count = self.lbg.size
+        return {"x": w, "p": parameters, "f": objective, "g": g}
+
+    def _defects(self, Z, U, P):
+        """Collocation Z D^T - h f(Z, U) at the Radau points, and the running cost and
+        penalty integrands there."""
+        mesh, nz = self.mesh, self.nz
+        nodes, points = mesh.node_count, mesh.collocation_count
+        times = self._times(mesh.collocation_times)
+        dynamics = self.augmented.dynamics_function().map(points)
+        z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
+        h = cs.DM(mesh.step_sizes()).T * self._stretch()
+        rows, cols, values = mesh.differentiation()
+        D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
+        return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
+
+    def _stretch(self):
+        """sigma = d t / d tau: 1 on a fixed final time, (T - t0) / (tf guess - t0) free."""
+        if not self.free_time:
+            return 1.0
+        mesh = self.mesh
+        return (self._T - mesh.t0) / (mesh.tf - mesh.t0)
+
+    def _times(self, reference: np.ndarray):
+        """The physical times of reference-mesh times, as a row."""
+        if not self.free_time:
+            return cs.DM(reference).T
+        t0 = self.mesh.t0
+        return t0 + self._stretch() * cs.DM(reference - t0).T
+
+    def _objective_terms(self, Z, U, running, penalty, P):
+        """(J, J_c, the method's terminal residual): Radau quadrature of the integrands."""
+        weights = cs.DM(self.mesh.quadrature)
+        cost_running = cs.mtimes(running, weights) * self._stretch()
+        sensitivity = cs.mtimes(penalty, weights) * self._stretch()
+        z_final, T = Z[:, -1], self._T
+        residual, terminal_penalty = self.augmented.terminal_function()(z_final, U[:, -1],
+                                                                        P, T)
+        sensitivity = sensitivity + terminal_penalty
+        phi = self.problem.terminal_function_of_time()(z_final[:self.problem.n], P, T) \
+            if self.free_time else self.problem.terminal_function()(z_final[:self.problem.n], P)
+        return phi + cost_running, sensitivity, residual
+
+    def _objective(self, cost, sensitivity, alpha):
+        """The objective and, in the bound modes, the bound as a constraint part. alpha
+        is the penalty weight, or the bound of the paper's Problem 1 (J_c <= D) or 2."""
+        tf = self.problem.tf
+        if self.mode == "penalty":
+            return cost + alpha * sensitivity, None
+        if self.mode == "bound-sensitivity":  # Problem 1: min J s.t. J_c <= D
+            return cost, (sensitivity / alpha - 1.0, np.full(1, -np.inf), np.zeros(1),
+                          [("bound on the sensitivity J_c <= D", tf)])  # relative: D spans decades
+        return sensitivity, (cost - alpha, np.full(1, -np.inf), np.zeros(1),  # Problem 2
+                             [("bound on the cost J <= J_bar", tf)])
+
+    def _pinned_final_control(self, U):
+        """With a free final time, u(tf) continues the last segment's polynomial through
+        its other Radau points. Left free, the control at the last point steers only the
+        final slopes: it barely moves J (O(h^2)) but moves the co-states' terminal values
+        (through x'(tf) and the stop's rate) by O(h), so IPOPT's choice of it would decide
+        mu(t0). None on a fixed final time or a last segment of degree 1."""
+        mesh = self.mesh
+        d = int(mesh.degrees[-1])
+        if not self.free_time or d < 2:
+            return None
+        radau = mesh.basis(mesh.segments - 1).radau
+        weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
+        last = U[:, -d:]
+        pinned = last[:, -1] - cs.mtimes(last[:, :-1], cs.DM(weights))
+        m = self.problem.m
+        return (pinned, np.zeros(m), np.zeros(m),
+                [(f"u(tf) on the last segment's polynomial ({c})", mesh.tf)
+                 for c in self.problem.controls])
+
+    def _user_constraints(self, Z, U, P):
+        """The problem's terminal equalities and path inequalities, as constraint parts
+        (expression, lower, upper, labels)."""
+        problem, mesh = self.problem, self.mesh
+        points, tf = mesh.collocation_count, problem.tf
+        x_final = Z[:problem.n, -1]
+        parts = []
+        for constraint in problem.terminal_constraints:
+            psi = cs.Function("psi", [problem.x, problem.p, problem.t], [constraint.expression])
+            parts.append((psi(x_final, P, self._T), np.zeros(1), np.zeros(1),
+                          [(f"terminal constraint {constraint.label}", tf)]))
+        if problem.stop is not None:
+            parts.append((problem.stop_function()(x_final, P, self._T), np.zeros(1),
+                          np.zeros(1), [("the stopping condition time.stop = 0", tf)]))
+        times = self._times(mesh.collocation_times)
+        x_nodes = Z[:problem.n, 1:]
+        for constraint in problem.path_constraints:
+            g = cs.Function("g", [problem.x, problem.u, problem.p, problem.t],
+                            [constraint.expression]).map(points)
+            parts.append((cs.vec(g(x_nodes, U, cs.repmat(P, 1, points), times)),
+                          np.full(points, constraint.lower), np.full(points, constraint.upper),
+                          [(f"path constraint {constraint.label}", t)
+                           for t in mesh.collocation_times]))
+        return parts
+
+    def _bounds(self) -> None:
+        problem, mesh = self.problem, self.mesh
+        n = problem.n
+        lbz = np.full((self.nz, mesh.node_count), -np.inf)
+        ubz = np.full((self.nz, mesh.node_count), np.inf)
+        lbz[:n, :] = problem.state_lower[:, None]
+        ubz[:n, :] = problem.state_upper[:, None]
+        for i in range(n):
+            if not np.isnan(problem.x0[i]):
+                lbz[i, 0] = ubz[i, 0] = problem.x0[i]
+            if not np.isnan(problem.xf[i]):
+                lbz[i, -1] = ubz[i, -1] = problem.xf[i]
+        for index, value in self.augmented.initial_values.items():
+            lbz[n + index, 0] = ubz[n + index, 0] = value
+        lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
+        ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
+        final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])
+        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), final[0]])
+        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F"), final[1]])
+
+    # -- guesses and solving ------------------------------------------------------------
+
+    def initial_guess(self) -> np.ndarray:
+        """The user's guesses: linear in time for pairs, co-states zero."""
+        problem, mesh = self.problem, self.mesh
+        Z = np.zeros((self.nz, mesh.node_count))
+        fraction = (mesh.node_times - mesh.t0) / (mesh.tf - mesh.t0)
+        for i, guess in enumerate(problem.state_guess):
+            Z[i] = _profile(guess, fraction)
+        U = np.zeros((problem.m, mesh.collocation_count))
+        fraction_u = (mesh.collocation_times - mesh.t0) / (mesh.tf - mesh.t0)
+        for i, guess in enumerate(problem.control_guess):
+            U[i] = np.clip(_profile(guess, fraction_u), problem.control_lower[i],
+                           problem.control_upper[i])
+        return self._vector(Z, U, problem.tf)
+
+    def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+        final = [tf] if self.free_time else []
+        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F"), final])
+
+    def start_from(self, solution: Solution) -> np.ndarray:
+        """A primal starting point from a solution on any mesh, interpolated onto this one
+        (in the fraction of the horizon, when the final time is free)."""
+        target = self.mesh.rescaled(solution.tf) if self.free_time else self.mesh
+        if solution.mesh == target:
+            return self._vector(solution.Z, solution.U, solution.tf)
+        Z, U = solution.mesh.interpolate(solution.Z, solution.U, target)
+        return self._vector(Z, U, solution.tf)
+
+    def _parameters(self, alpha: float, parameters: np.ndarray | None = None) -> np.ndarray:
+        p0 = self.problem.p0 if parameters is None else np.asarray(parameters, dtype=float)
+        return np.concatenate([[alpha], p0])
+
+    def _warm(self, solution: Solution | None) -> bool:
+        """Whether `solution` is a primal-dual point of this very NLP."""
+        return solution is not None and bool(solution.warm) and \
+            solution.reference_mesh == self.mesh
+
+    def solve(self, alpha: float, warm: Solution | None = None,
+              parameters: np.ndarray | None = None,
+              start: np.ndarray | None = None) -> Solution:
+        """Solve at one alpha (or bound), from the user's guess, from the primal point
+        `start`, or warm-started (primal and dual) from the solution `warm` on this mesh
+        (from its interpolation onto this mesh otherwise)."""
+        par = self._parameters(alpha, parameters)
+        if warm is not None and self._warm(warm):
+            outcome = self.policy.solve(par, warm=warm.warm)
+        elif warm is not None:
+            outcome = self.policy.solve(par, start=self.start_from(warm))
+        else:
+            outcome = self.policy.solve(par, start=self.initial_guess() if start is None
+                                        else start)
+        return self._solution(alpha, par, outcome)
+
+    def _solution(self, alpha: float, par: np.ndarray, outcome: Outcome) -> Solution:
+        """The policy's outcome as a Solution on this mesh, with a message where it failed."""
+        w, status = outcome.w, outcome.status
+        cost, objective, sensitivity = (float(v) for v in self._report(outcome.warm["x"],
+                                                                          cs.DM(par)))
+        Z, U = self._split(w)
+        mesh, collapsed = self._solved_mesh(w)
+        if collapsed and status in ("solved", "acceptable"):
+            status = "tf_collapsed"
+        message = "" if status == "solved" else self.diagnose(w, par)
+        if collapsed:
+            message = "; ".join(filter(None, [
+                f"the final time collapsed onto t0 (tf = {w[-1]:.3g}): the cost is lowest "
+                "with no time at all; give time.final.lower", message]))
+        if status == "acceptable":
+            message = "; ".join(filter(None, [
+                "IPOPT stopped at its acceptable level, not at tol "
+                f"{self.solver_options.tol:g}: the optimum is not resolved to the tolerance",
+                message]))
+        return Solution(alpha=float(alpha), status=status, mesh=mesh, Z=Z, U=U, J=cost,
+                        J_s=objective, sensitivity=sensitivity,
+                        iterations=outcome.iterations, solve_s=outcome.solve_s,
+                        functions_s=outcome.functions_s, n=self.problem.n,
+                        return_status=outcome.return_status, message=message,
+                        nlp_mesh=self.mesh if self.free_time else None, warm=outcome.warm)
+
+    def _solved_mesh(self, w: np.ndarray) -> tuple[Mesh, bool]:
+        """(the solution's own mesh, whether its horizon collapsed): a free final time
+        stretches the reference mesh onto [t0, T], T held to its bounds (IPOPT may cross
+        them by its bound relaxation); T within COLLAPSED of t0 leaves no horizon."""
+        if not self.free_time:
+            return self.mesh, False
+        t0, reference = self.mesh.t0, self.mesh.tf
+        T = float(np.clip(w[-1], self.problem.tf_lower, self.problem.tf_upper)) \
+            if np.isfinite(w[-1]) else np.nan
+        if not np.isfinite(T) or T - t0 <= COLLAPSED * (reference - t0):
+            return self.mesh, True
+        return self.mesh.rescaled(T), False
+
+    def polish(self, solution: Solution) -> Solution:
+        """The solution again with the inequalities it does not touch removed
+        (NlpPolicy.polish); `solution` itself when nothing is inactive or the polish does
+        not converge."""
+        if not self._warm(solution):
+            return solution
+        par = self._parameters(solution.alpha)
+
+        def accept(outcome: Outcome) -> Solution | None:
+            polished = self._solution(solution.alpha, par, outcome)
+            return polished if polished.status == "solved" else None
+
+        result = self.policy.polish(solution.warm, par, accept)
+        if result is None:
+            return solution
+        polished, bounds = result
+        return replace(polished, bounds=bounds, solve_s=polished.solve_s + solution.solve_s,
+                       iterations=polished.iterations + solution.iterations)
+
+    def tighten(self, solution: Solution, gap: float) -> Solution:
+        """The solution again with IPOPT's duality gap driven to about `gap`
+        (NlpPolicy.tighten); `solution` itself where that does not converge."""
+        if not self._warm(solution):
+            return solution
+        par = self._parameters(solution.alpha)
+        tightened = self._solution(solution.alpha, par, self.policy.tighten(
+            solution.warm, par, solution.bounds, gap))
+        if tightened.status != "solved":
+            return solution
+        return replace(tightened, bounds=solution.bounds,
+                       solve_s=tightened.solve_s + solution.solve_s,
+                       iterations=tightened.iterations + solution.iterations)
+
+    def touches_an_inequality(self, solution: Solution) -> bool:
+        """Whether the solution sits on a bound of a state or a control, or on a path
+        constraint, anywhere (equalities and the final time's bounds aside): where an
+        inequality becomes active the control may switch or bend inside a segment, and
+        the collocation polynomials then smear the corner without any state error that
+        the estimate would see."""
+        if not self._warm(solution):
+            return False
+        count = self.nz * self.mesh.node_count + self.problem.m * self.mesh.collocation_count
+        return self.policy.touches(solution.warm, self._parameters(solution.alpha), count)
+
+    def barrier_gap(self, solution: Solution) -> float:
+        """NlpPolicy.barrier_gap of the solution; 0 for one of another NLP."""
+        if not self._warm(solution):
+            return 0.0
+        return self.policy.barrier_gap(solution.warm, self._parameters(solution.alpha))
+
+    def estimate(self, solution: Solution) -> accuracy.Accuracy:
+        """The GPOPS-II estimate of every segment (accuracy.estimate) at the nominal p, of a
+        solution on any mesh."""
+        return accuracy.estimate(self.augmented, solution, self.problem.p0)
+
+    def control_law(self, solution: Solution) -> ControlLaw:
+        """Open loop on the collocation polynomial of the solved controls."""
+        return OpenLoop(solution.control)
+
+    def constraint_values(self, w: np.ndarray, par: np.ndarray) -> np.ndarray:
+        return self.policy.constraint_values(w, par)
+
+    def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
+        count = self.nz * self.mesh.node_count
+        Z = w[:count].reshape((self.nz, self.mesh.node_count), order="F")
+        U = w[count:count + self.problem.m * self.mesh.collocation_count].reshape(
+            (self.problem.m, self.mesh.collocation_count), order="F")
+        return Z, U
+
+    def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:
+        """A hint for a failed solve: the worst constraint, and any runaway variable."""
+        hints = []
+        worst = self.policy.worst_violation(w, par)
+        if worst is not None:
+            index, size = worst
+            label, t = self.constraint_labels[index]
+            hints.append(f"largest violation {size:.3g}: {label} at t = "
+                         f"{self._time_at(t, w):.4g}")
+        magnitude = np.abs(w)
+        magnitude[~np.isfinite(w)] = np.inf
+        if magnitude.size and magnitude.max() > 1e6:
+            index = int(np.argmax(magnitude))
+            name, t = self.variable_labels[index]
+            hints.append(f"{name} reaches {w[index]:.3g} at t = {self._time_at(t, w):.4g}: "
+                         "check the scaling, bounds and guess")
+        return "; ".join(hints)
+
+    def _time_at(self, t: float, w: np.ndarray) -> float:
+        """The time of the iterate w at reference-mesh time t: t itself on a fixed final
+        time; stretched onto [t0, T] with a free one (T the last entry of w)."""
+        T = w[-1] if self.free_time else None
+        if T is None or not np.isfinite(T):
+            return t
+        t0 = self.mesh.t0
+        return t0 + (t - t0) * (T - t0) / (self.mesh.tf - t0)
+
+    def check_guess(self) -> tuple[str, str] | None:
+        """(YAML path, message) of the first expression that is not finite at the guess."""
+        problem, mesh = self.problem, self.mesh
+        guess = self.initial_guess()
+        Z, U = self._split(guess)
+        X, times = Z[:problem.n, 1:], mesh.collocation_times
+        P = np.tile(problem.p0[:, None], (1, times.size))
+        arguments = [problem.x, problem.u, problem.p, problem.t]
+        checks = [(f"dynamics.{s}", problem.f[i]) for i, s in enumerate(problem.states)]
+        checks.append(("cost.running", problem.running))
+        checks += [(f"desensitize.weights.{q}", problem.weights[i])
+                   for i, q in enumerate(problem.parameters)]
+        checks += [(f"constraints.path[{i}]", c.expression) for i, c in
+                   enumerate(problem.path_constraints)]
+        for path, expression in checks:
+            function = cs.Function("check", arguments, [expression]).map(times.size)
+            values = np.asarray(function(X, U, P, times)).ravel()
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                j = int(bad[0])
+                where = ", ".join([f"t = {times[j]:.4g}"]
+                                  + [f"{s} = {X[i, j]:.4g}"
+                                     for i, s in enumerate(problem.states)]
+                                  + [f"{c} = {U[i, j]:.4g}" for i, c in
+                                     enumerate(problem.controls)])
+                return path, f"evaluates to {values[j]} at the initial guess ({where}); " \
+                    "change the guess or the expression"
+        value = float(problem.terminal_function()(Z[:problem.n, -1], problem.p0))
+        if not np.isfinite(value):
+            return "cost.terminal", f"evaluates to {value} at the initial guess"
+        return None
+
+
+def _profile(guess, fraction: np.ndarray) -> np.ndarray:
+    if isinstance(guess, tuple):
+        return guess[0] + (guess[1] - guess[0]) * fraction
+    return np.full(fraction.shape, float(guess))
