@@ -8,7 +8,7 @@ import numpy as np
 from .collocation import Mesh
 from .desensitize import Desensitized
 from .errors import printable
-from .formulations import METHODS
+from .formulations import METHODS, ShowText
 from .notation import write
 
 
@@ -45,11 +45,25 @@ def _stop_lines(problem: Desensitized) -> list[str]:
     return lines
 
 
+def shared_show(problem: Desensitized) -> ShowText:
+    """The lines of `show` for a method that gives none of its own: its penalty, running
+    or at tf, and its state count as the method writes it."""
+    model = problem.problem
+    if not problem.penalty.is_zero() or problem.terminal_penalty.is_zero():
+        penalty = f"penalty: alpha * integral of {_text(problem.penalty)} dt"
+    else:
+        penalty = f"penalty at tf: alpha * {_text(problem.terminal_penalty)}"
+    return ShowText(penalty=penalty,
+                    count=f"states {METHODS[problem.method].count} = {problem.state_count} "
+                          f"(n = {model.n}, l = {model.l}): " + ", ".join(problem.state_names))
+
+
 def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     """States, added equations, boundary conditions, penalty, the state count and the
     mesh, for the sweep over `alphas`."""
     model = problem.problem
     method = METHODS[problem.method]
+    own = method.show_text(problem, _text) or shared_show(problem)
     n, l = model.n, model.l
     lines = [f"{printable(model.title)}  [{model.name}]",
              f"method: {problem.method}",
@@ -58,9 +72,7 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     lines.append(f"parameters p ({l}), elevated to states with p' = 0, p(t0) = p0: "
                  + ", ".join(f"{q} = {p:g}" for q, p in zip(model.parameters, model.p0)))
     lines.append(f"controls u ({model.m}): {', '.join(model.controls)}")
-    if problem.has_costates:
-        lam = problem.extra[:n]
-        lines += ["", f"H = L + lambda^T f = {_text(model.running + cs.dot(lam, model.f))}"]
+    lines += own.preamble
     lines += ["", "dynamics:"]
     lines += [f"  {name}' = {_text(model.f[i])}" for i, name in enumerate(model.states)]
     lines += [f"  {q}' = 0" for q in model.parameters]
@@ -80,28 +92,16 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     if problem.stop_factor is not None:
         lines += _stop_lines(problem)
     elif residual.numel():
-        title = ("transversality conditions (lambda(tf) = dphi/dx, mu(tf) = dphi/dp)"
-                 if problem.has_costates else "terminal conditions")
-        lines.append(f"{title}:")
+        lines.append(f"{own.terminal_title}:")
         for i, name in enumerate(problem.extra_names):
             value = _text(problem.extra[i] - residual[i])
             lines.append(f"  {name}(tf) = {value}")
     if model.path_constraints:
         lines.append("path constraints: " + "; ".join(c.label for c in model.path_constraints))
     lines += ["", f"cost: J = {_text(model.terminal)} + integral of {_text(model.running)} dt"]
-    if problem.has_costates:
-        lines.append("penalty: alpha * integral of sum_q w_q(t) mu_q^2 dt, w * mu^2 = "
-                     f"{_text(problem.penalty)}")
-    elif not problem.penalty.is_zero() or problem.terminal_penalty.is_zero():
-        lines.append(f"penalty: alpha * integral of {_text(problem.penalty)} dt")
-    else:
-        lines.append(f"penalty at tf: alpha * {_text(problem.terminal_penalty)}")
+    lines.append(own.penalty)
     lines.append(f"alpha: {', '.join(f'{a:g}' for a in alphas)}")
     lines.append("")
-    lines.append(f"states {method.count} = {problem.state_count} (n = {n}, "
-                 f"l = {l}): " + ", ".join(problem.state_names))
-    if problem.method == "costate":
-        lines[-1] = (f"augmented states 2(n + l) = 2({n} + {l}) = {problem.state_count}: "
-                     + ", ".join(problem.state_names))
+    lines.append(own.count)
     lines.append(f"transcription: hp Legendre-Gauss-Radau, {mesh.describe()}")
     return "\n".join(lines)

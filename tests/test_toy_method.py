@@ -11,7 +11,7 @@ from conftest import PROBLEMS
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli.desensitize import Desensitized
-from cdoc_cli.formulations import METHODS, Method, register
+from cdoc_cli.formulations import METHODS, Method, ShowText, register
 
 
 def build(model, settings):
@@ -22,7 +22,14 @@ def build(model, settings):
                         counted_states=list(model.states))
 
 
-NOTHING = Method("nothing", build, (), lambda n, l: 0, "n", "nothing added", "replay")
+def show(problem, text):
+    """Its own lines of `cdoc show`: the cost it leaves alone, and its count."""
+    return ShowText(penalty=f"penalty: none, J = {text(problem.problem.running)} stays",
+                    count=f"states n = {problem.state_count}")
+
+
+NOTHING = Method("nothing", build, (), lambda n, l: 0, "n", "nothing added", "replay",
+                 show=show)
 
 
 @pytest.fixture
@@ -45,7 +52,9 @@ def test_a_registered_method_solves_a_problem_file(registered, tmp_path):
     costate = cdoc.load(PROBLEMS / "zermelo.yaml", alpha=[0.0], segments=10).sweep()
     assert sweep.table["mu0_p"].iloc[1] == pytest.approx(costate.table["mu0_p"].iloc[0],
                                                          rel=1e-6)
-    assert "nothing added" in problem.describe()
+    text = problem.describe()
+    assert "nothing added" in text
+    assert "penalty: none, J = 0 stays" in text and "\nstates n = 2\n" in text
 
 
 def test_a_name_is_registered_once(registered):

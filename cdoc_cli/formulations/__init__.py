@@ -4,8 +4,11 @@ reads it).
 One `Method` entry per formulation holds its name, its builder (a module of this package
 with `build(problem, settings) -> Desensitized`, imported when first used, or any callable),
 the keys it accepts under `desensitize` (the schema refuses them under another method), its
-state count, how `show` describes it and how dJ/dp is obtained. A new method is one module
-(its builder) and one `register(Method(...))`, and its tests.
+state count, how `show` describes it and how dJ/dp is obtained. A builder module may also
+define `show(problem, text) -> ShowText`: its lines of `cdoc show` (`text` writes an
+expression in the file's notation); without one, `show` prints the lines every method
+shares. A new method is one module (its builder) and one `register(Method(...))`, and
+its tests.
 """
 
 from __future__ import annotations
@@ -14,6 +17,16 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+
+@dataclass(frozen=True)
+class ShowText:
+    """A method's own lines of `cdoc show`, beside those every method shares."""
+
+    penalty: str  # the penalty line
+    count: str  # the state-count line
+    preamble: tuple[str, ...] = ()  # after the controls (C-DOC's Hamiltonian)
+    terminal_title: str = "terminal conditions"  # heading of the conditions at tf
 
 
 @dataclass(frozen=True)
@@ -28,6 +41,7 @@ class Method:
     title: str  # what its added equations are, for `show`
     dJ_dp: str  # "costates": mu(t0); "replay": central difference of the replayed cost
     free_time: bool = False  # takes a free final time (time.final as a mapping)
+    show: Callable[..., ShowText] | None = None  # for a callable builder: its show text
 
     def build(self, problem, settings: dict | None = None):
         """The desensitized problem (desensitize.Desensitized) of `problem`."""
@@ -35,6 +49,14 @@ class Method:
         if isinstance(builder, str):
             builder = importlib.import_module(f"{__name__}.{builder}").build
         return builder(problem, settings or {})
+
+    def show_text(self, problem, text: Callable[[Any], str]) -> ShowText | None:
+        """The method's own lines of `cdoc show` for the desensitized `problem`, or None
+        where it has none (its builder module defines no `show`)."""
+        show = self.show
+        if show is None and isinstance(self.builder, str):
+            show = getattr(importlib.import_module(f"{__name__}.{self.builder}"), "show", None)
+        return None if show is None else show(problem, text)
 
     @property
     def has_costates(self) -> bool:

@@ -6,6 +6,7 @@ import casadi as cs
 
 from ..desensitize import Desensitized
 from ..problem import Problem
+from . import ShowText
 
 
 def build(model: Problem, settings: dict | None = None) -> Desensitized:
@@ -41,6 +42,21 @@ def build(model: Problem, settings: dict | None = None) -> Desensitized:
         counted_states=[*model.states, *model.parameters, *names], stop_factor=factor,
         stop_values=values, lambda_rows=list(range(model.n, 2 * model.n)),
         mu_rows=list(range(2 * model.n, 2 * model.n + model.l)))
+
+
+def show(problem: Desensitized, text) -> ShowText:
+    """The Hamiltonian, the transversality conditions, the penalty in mu and the paper's
+    count 2(n + l) of `cdoc show`."""
+    model = problem.problem
+    n, l = model.n, model.l
+    hamiltonian = model.running + cs.dot(problem.extra[:n], model.f)
+    return ShowText(
+        preamble=("", f"H = L + lambda^T f = {text(hamiltonian)}"),
+        terminal_title="transversality conditions (lambda(tf) = dphi/dx, mu(tf) = dphi/dp)",
+        penalty="penalty: alpha * integral of sum_q w_q(t) mu_q^2 dt, w * mu^2 = "
+                f"{text(problem.penalty)}",
+        count=f"augmented states 2(n + l) = 2({n} + {l}) = {problem.state_count}: "
+              + ", ".join(problem.state_names))
 
 
 augment = build  # the name the paper's section 3 gives it
