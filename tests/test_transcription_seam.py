@@ -1,0 +1,55 @@
+"""The transcription seam (issue 22): a study reaches its scheme only through the
+`Transcription` interface, chosen from TRANSCRIPTIONS by `transcription.method`, and IPOPT
+only through the scheme-free `NlpPolicy`. A scheme written in one class below (Radau that
+counts what it is asked) is the one every solve, refinement and estimate of a sweep goes
+through; its result is still the linear-tangent optimum."""
+
+import pytest
+from conftest import PROBLEMS
+from test_optima import zermelo_analytic_x1
+
+from cdoc_cli.radau import RadauTranscription
+from cdoc_cli.spec import Overrides, load_spec, resolve
+from cdoc_cli.study import Study
+from cdoc_cli.transcription import TRANSCRIPTIONS, Transcription
+
+ASKED: list[str] = []
+
+
+class Counting(RadauTranscription):
+    """A scheme: Radau, recording each call a study makes of it."""
+
+    def solve(self, alpha, warm=None, parameters=None, start=None):
+        ASKED.append("solve")
+        return super().solve(alpha, warm=warm, parameters=parameters, start=start)
+
+    def estimate(self, solution):
+        ASKED.append("estimate")
+        return super().estimate(solution)
+
+    def control_law(self, solution):
+        ASKED.append("control_law")
+        return super().control_law(solution)
+
+
+def test_a_study_goes_through_the_scheme_it_is_given(monkeypatch):
+    monkeypatch.setitem(TRANSCRIPTIONS, "radau", lambda: Counting)
+    ASKED.clear()
+    path = PROBLEMS / "zermelo.yaml"
+    study = Study(resolve(load_spec(path), Overrides(alpha=[0.0], segments=10), str(path)))
+    assert isinstance(study.transcription, Counting)
+    solution = study.solve(0.0)
+    assert solution.status == "solved"
+    assert solution.J == pytest.approx(-zermelo_analytic_x1(10.0), rel=1e-7)
+    assert {"solve", "estimate"} <= set(ASKED)
+    law = study.transcription.control_law(solution)
+    assert law.apply(1.5, None, 0.0) == 1.5  # open loop: u_ref itself
+
+
+def test_a_scheme_must_implement_the_whole_interface():
+    class Half(Transcription):
+        def solve(self, alpha, warm=None, parameters=None, start=None):
+            raise NotImplementedError
+
+    with pytest.raises(TypeError, match="abstract"):
+        Half()  # type: ignore[abstract]
