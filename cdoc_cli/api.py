@@ -30,10 +30,10 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas as pd
 
-from .control_law import ControlLaw, OpenLoop
+from ._model.spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
+from ._replay.control_law import ControlLaw, OpenLoop
 from .errors import InputError
 from .progress import Reporter
-from .spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "ControlLaw", "Diff",
            "Frontier", "InputError", "MonteCarloResult", "OpenLoop", "Problem", "Reporter",
@@ -68,13 +68,13 @@ class SweepResult:
 
     @cached_property
     def table(self):
-        from .tables import sweep_frame
+        from ._outputs.tables import sweep_frame
 
         return sweep_frame(self.problem.study, self.solutions).to_frame()
 
     @cached_property
     def trajectories(self):
-        from .tables import trajectory_frame
+        from ._outputs.tables import trajectory_frame
 
         return trajectory_frame(self.problem.study, self.solutions).to_frame()
 
@@ -228,7 +228,7 @@ class Problem:
     @property
     def has_costates(self) -> bool:
         """The method carries co-states (C-DOC), so mu(t0) is dJ/dp and `check` applies."""
-        from .formulations import METHODS
+        from ._model.formulations import METHODS
 
         return METHODS[self.method].has_costates
 
@@ -251,7 +251,7 @@ class Problem:
     def study(self):
         """The internal Study (private: its interface may change)."""
         if self._study is None:
-            from .study import Study
+            from ._studies.study import Study
 
             self._study = Study(self.spec, self.source, mesh=self._mesh)
         return self._study
@@ -268,7 +268,7 @@ class Problem:
 
     def describe(self) -> str:
         """What `cdoc show` prints: the augmented problem in the file's notation."""
-        from .describe import describe
+        from ._outputs.describe import describe
 
         return describe(self.study.augmented, self.study.mesh, self.spec.alphas)
 
@@ -302,9 +302,9 @@ class Problem:
         `compile_cache` folder the replay is compiled as `solver.compile` says (the
         library kept there); without one it is interpreted. `control_law(solution)` gives
         the ControlLaw each alpha's control is applied by (default: OpenLoop)."""
-        from .montecarlo import draw_parameters, montecarlo
-        from .spec import MAX_TABLE_CELLS
-        from .tables import montecarlo_frame, montecarlo_summary
+        from ._model.spec import MAX_TABLE_CELLS
+        from ._outputs.tables import montecarlo_frame, montecarlo_summary
+        from ._studies.montecarlo import draw_parameters, montecarlo
 
         if samples is not None:
             width = len(self.alphas) * (4 + len(self.parameters) + len(self.states))
@@ -338,7 +338,7 @@ class Problem:
               tolerance: float = 1e-3) -> CheckResult:
         """lambda(t) and mu(t) of each solved alpha against central differences of the
         replayed cost-to-go at `times` times in [t0, tf)."""
-        from .verify import check_table
+        from ._studies.verify import check_table
 
         _require_int("check: times", times, 1, 10_000)
         _require_number("check: tolerance", tolerance, above=0.0)
@@ -355,7 +355,7 @@ class Problem:
         """`cdoc sweep` (`montecarlo=True`: `cdoc montecarlo`): solve, replay, write the
         tables, figures and run.yaml to `out` (default results/<name>). Options: jobs,
         force, plots, scheduler, mesh_check, allow_other_files (RUN_OPTIONS)."""
-        from .runs import run_sweep
+        from ._studies.runs import run_sweep
 
         command = command or ("montecarlo" if montecarlo else "sweep")
         outcome = run_sweep(self.spec, _run_options(out, options), progress, command=command,
@@ -366,7 +366,7 @@ class Problem:
                   tolerance: float = 1e-3, progress: Reporter | None = None,
                   **options) -> tuple[CheckResult, Run]:
         """`cdoc check`: the sweep's folder, and check.csv in it."""
-        from .runs import run_check
+        from ._studies.runs import run_check
 
         _require_int("run_check: times", times, 1, 10_000)
         _require_number("run_check: tolerance", tolerance, above=0.0)
@@ -380,7 +380,7 @@ class Problem:
                     progress: Reporter | None = None, **options) -> Comparison:
         """`cdoc compare`: each method's sweep and Monte-Carlo on the same draws, one folder
         each under `out` (default results/<name>/compare), compare.csv and a figure."""
-        from .runs import run_compare
+        from ._studies.runs import run_compare
 
         frame, outcomes, root = run_compare(self.spec, methods, _run_options(out, options),
                                             progress or Reporter(), self.source)
@@ -392,7 +392,7 @@ class Problem:
                      **options) -> Frontier:
         """`cdoc frontier`: the alpha sweep, then Problem 1 (`bound="sensitivity"`) or 2
         (`"cost"`) at `points` bounds spanning it; frontier.csv, sweep.csv, a figure."""
-        from .runs import run_frontier
+        from ._studies.runs import run_frontier
 
         frame, _, root = run_frontier(self.spec, bound, points, _run_options(out, options),
                                       progress or Reporter(), self.source, self.study)
@@ -418,7 +418,7 @@ class Problem:
 
 
 def _figures(problem: Problem, folder, trajectories, samples=None, summary=None) -> list[Path]:
-    from .plots import plot_study
+    from ._outputs.plots import plot_study
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -428,7 +428,7 @@ def _figures(problem: Problem, folder, trajectories, samples=None, summary=None)
 
 
 def _run_options(out, options: dict):
-    from .runs import RunOptions
+    from ._studies.runs import RunOptions
 
     unknown = set(options) - set(RUN_OPTIONS)
     if unknown:
@@ -456,7 +456,7 @@ def _run_options(out, options: dict):
 def load_batch(config: str | Path, **overrides) -> Batch:
     """A run configuration and every problem it names, resolved (nothing is run), with
     optional overrides for every problem (those of `load`) over the configuration's."""
-    from .batch import load_batch as read
+    from ._studies.batch import load_batch as read
 
     settings, specs = read(config, Overrides(**overrides))
     return Batch(Path(config), Path(settings.out), settings.jobs, settings.plots,
@@ -469,7 +469,7 @@ def run_batch(batch: Batch, out: str | Path | None = None, *,
     batch_summary.csv and report.md in `out` (default: the configuration's). Every problem
     is built, and its guess checked, before anything is written. `on_problem(run)` is
     called after each problem."""
-    from .runs import run_batch as run
+    from ._studies.runs import run_batch as run
 
     options = {"jobs": batch.jobs, "plots": batch.plots, **options}
     studies = [problem.study for problem in batch.problems]
@@ -488,8 +488,8 @@ def diff(results: str | Path, baseline: str | Path, rtol: float = 1e-6,
          atol: float = 1e-12) -> Diff:
     """Every table of two results (or batch) folders compared column by column, timing
     columns left out: what moved beyond atol + rtol |old|."""
-    from .regression import compare_folders
-    from .safefs import UnsafePath
+    from ._outputs.regression import compare_folders
+    from ._outputs.safefs import UnsafePath
 
     for name, folder in (("results", results), ("baseline", baseline)):
         if not isinstance(folder, (str, Path)):
@@ -535,7 +535,7 @@ def _require_int(name: str, value, minimum: int, maximum: int | None = None) -> 
 
 def schema() -> dict:
     """The JSON Schema of the problem file (docs/problem.schema.json)."""
-    from .spec import json_schema
+    from ._model.spec import json_schema
 
     return json_schema()
 
@@ -543,7 +543,7 @@ def schema() -> dict:
 def methods(problem: Problem | None = None) -> list[str]:
     """The desensitization methods: all of them, or those that take `problem` (a free
     final time takes costate only)."""
-    from .formulations import METHODS
+    from ._model.formulations import METHODS
 
     return [name for name, method in METHODS.items()
             if problem is None or method.free_time or not problem.free_time]
@@ -552,6 +552,6 @@ def methods(problem: Problem | None = None) -> list[str]:
 def reach_scheduler(address: str) -> str | None:
     """Why the dask.distributed scheduler at `address` cannot be used, or None when it
     answers (asked before any work, under a deadline)."""
-    from .montecarlo import reach_scheduler as reach
+    from ._studies.montecarlo import reach_scheduler as reach
 
     return reach(address)

@@ -18,8 +18,8 @@ LQR = PAPER[1:]
 @cache
 def study(name: str, segments: int | None = None, degree: int | None = None):
     """The problem's Study, optionally on another mesh (cached per session)."""
-    from cdoc_cli.spec import Overrides, load_spec, resolve
-    from cdoc_cli.study import Study
+    from cdoc_cli._model.spec import Overrides, load_spec, resolve
+    from cdoc_cli._studies.study import Study
 
     path = PROBLEMS / f"{name}.yaml"
     spec = resolve(load_spec(path), Overrides(segments=segments, degree=degree), str(path))

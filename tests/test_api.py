@@ -70,7 +70,7 @@ def test_a_dict_problem_and_bad_input():
     import yaml
 
     import cdoc_cli as cdoc
-    from cdoc_cli.yamlfile import read_yaml
+    from cdoc_cli._model.yamlfile import read_yaml
 
     data = read_yaml(ROOT / "problems" / "zermelo.yaml")
     problem = cdoc.load(data, segments=10, alpha=[0])
@@ -190,7 +190,7 @@ def test_a_run_writes_the_command_lines_folder_and_diff_sees_a_change(tmp_path):
 
 def test_check_refuses_a_method_without_costates(cli, tmp_path):
     import cdoc_cli as cdoc
-    from cdoc_cli.yamlfile import read_yaml
+    from cdoc_cli._model.yamlfile import read_yaml
 
     data = read_yaml(ROOT / "problems" / "lqr_b.yaml")
     data["desensitize"]["method"] = "sensitivity-matrix"

@@ -69,7 +69,7 @@ def test_solve_options_override_the_file(cli, tmp_path):
 def test_run_yaml_reproduces_the_run(cli, tmp_path):
     import yaml
 
-    from cdoc_cli.spec import ProblemSpec
+    from cdoc_cli._model.spec import ProblemSpec
 
     code, _, err = cli("sweep", ZERMELO, "--alpha", "0,10", "--segments", "10", "--out",
                        tmp_path / "o", "--no-plots")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cdoc_cli.collocation import (
+from cdoc_cli._numerics.collocation import (
     Mesh,
     SegmentBasis,
     differentiation_matrix,

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cdoc_cli.compiled import compiler
-from cdoc_cli.control_law import OpenLoop
-from cdoc_cli.montecarlo import draw_parameters, replay_alpha
-from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study
+from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._replay.compiled import compiler
+from cdoc_cli._replay.control_law import OpenLoop
+from cdoc_cli._studies.montecarlo import draw_parameters, replay_alpha
+from cdoc_cli._studies.study import Study
 
 needs_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 
@@ -68,7 +68,7 @@ def test_auto_and_never_leave_small_runs_interpreted(tmp_path):
 def test_auto_leaves_a_source_too_large_to_pay(tmp_path):
     import casadi as cs
 
-    from cdoc_cli.compiled import compiled
+    from cdoc_cli._replay.compiled import compiled
 
     x = cs.SX.sym("x")
     function = cs.Function("square", [x], [x**2])
@@ -82,7 +82,7 @@ def test_auto_leaves_a_source_too_large_to_pay(tmp_path):
 @needs_compiler
 def test_auto_compiles_a_replay_whose_work_pays_for_the_compile(tmp_path, monkeypatch):
     """auto weighs draws x collocation points x substeps against AUTO_WORK."""
-    import cdoc_cli.compiled as compiled_module
+    import cdoc_cli._replay.compiled as compiled_module
 
     spec, solution, draws = setup("zermelo", "auto")
     label = replay(spec, solution, draws, None)[3]  # gbs12x<substeps>, interpreted
@@ -98,7 +98,7 @@ def test_the_compiled_source_holds_each_segment_once(tmp_path):
     every segment: each further segment adds a call, not a segment's arithmetic."""
     import casadi as cs
 
-    from cdoc_cli.fastreplay import _build
+    from cdoc_cli._replay.fastreplay import _build
 
     spec, solution, _ = setup("zermelo", "always")
     study = Study(spec)

@@ -10,12 +10,12 @@ import pytest
 from conftest import PROBLEMS
 from scipy.integrate import solve_ivp
 
-from cdoc_cli.control_law import OpenLoop
-from cdoc_cli.control_signal import ControlSignal
-from cdoc_cli.montecarlo import draw_parameters, montecarlo
-from cdoc_cli.simulate import CompiledReplay, Replayer
-from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study
+from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.control_signal import ControlSignal
+from cdoc_cli._replay.control_law import OpenLoop
+from cdoc_cli._replay.simulate import CompiledReplay, Replayer
+from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
+from cdoc_cli._studies.study import Study
 
 
 class Offset(OpenLoop):

@@ -6,7 +6,7 @@ import casadi as cs
 import pytest
 from conftest import PROBLEMS
 
-from cdoc_cli.expr import ExpressionError, split_relation, to_casadi
+from cdoc_cli._model.expr import ExpressionError, split_relation, to_casadi
 
 x, y, t = cs.SX.sym("x"), cs.SX.sym("y"), cs.SX.sym("t")
 SYMBOLS = {"x": x, "y": y, "t": t, "k": 3.0}
@@ -89,8 +89,8 @@ def test_relations():
 def test_a_corner_in_a_state_or_control_gets_a_note_and_a_switch_in_t_does_not():
     import yaml
 
-    from cdoc_cli.smoothness import nonsmooth_notes
-    from cdoc_cli.spec import parse_spec
+    from cdoc_cli._model.smoothness import nonsmooth_notes
+    from cdoc_cli._model.spec import parse_spec
 
     data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
     data["cost"]["running"] = "0.1*abs(u) + step(t - 0.5)"  # a corner in u, a jump in t
@@ -107,8 +107,8 @@ def test_a_corner_in_a_state_or_control_gets_a_note_and_a_switch_in_t_does_not()
 def test_a_definition_of_a_state_or_control_counts_as_them_for_the_note():
     import yaml
 
-    from cdoc_cli.smoothness import nonsmooth_notes
-    from cdoc_cli.spec import parse_spec
+    from cdoc_cli._model.smoothness import nonsmooth_notes
+    from cdoc_cli._model.spec import parse_spec
 
     data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
     data["definitions"] = {"heading": "2*u", "window": "step(t - 0.5)"}
@@ -123,8 +123,8 @@ def test_definitions_give_the_numbers_of_the_expressions_written_out():
     # so the same solutions, wherever each definition is used.
     import yaml
 
-    from cdoc_cli.spec import parse_spec
-    from cdoc_cli.study import Study
+    from cdoc_cli._model.spec import parse_spec
+    from cdoc_cli._studies.study import Study
 
     data = yaml.safe_load((PROBLEMS / "zermelo.yaml").read_text())
     plain = Study(parse_spec(data, "z.yaml")).sweep([0.0, 10.0])

@@ -5,10 +5,10 @@ import pytest
 import yaml
 from conftest import PAPER, study, sweep
 
-from cdoc_cli.fastreplay import FastReplayer, choose_fast_replayer, probe_columns
-from cdoc_cli.montecarlo import draw_parameters, montecarlo
-from cdoc_cli.simulate import Replayer
-from cdoc_cli.study import Study
+from cdoc_cli._replay.fastreplay import FastReplayer, choose_fast_replayer, probe_columns
+from cdoc_cli._replay.simulate import Replayer
+from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
+from cdoc_cli._studies.study import Study
 
 
 @pytest.mark.parametrize("name", PAPER)
@@ -41,7 +41,7 @@ def test_the_order_of_the_fast_replay_is_twelve():
 
 
 def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
-    from cdoc_cli.spec import parse_spec
+    from cdoc_cli._model.spec import parse_spec
 
     problem = {
         "name": "stiff", "time": {"final": 1.0},

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cdoc_cli.control_law import OpenLoop
-from cdoc_cli.control_signal import ControlSignal
-from cdoc_cli.montecarlo import DRAW_NO_STOP, DRAW_OK, montecarlo, replay_alpha
-from cdoc_cli.simulate import Replayer
-from cdoc_cli.spec import Overrides, load_spec, parse_spec, resolve
-from cdoc_cli.study import Study
-from cdoc_cli.tables import montecarlo_summary
-from cdoc_cli.verify import check_costates
+from cdoc_cli._model.spec import Overrides, load_spec, parse_spec, resolve
+from cdoc_cli._numerics.control_signal import ControlSignal
+from cdoc_cli._outputs.tables import montecarlo_summary
+from cdoc_cli._replay.control_law import OpenLoop
+from cdoc_cli._replay.simulate import Replayer
+from cdoc_cli._studies.montecarlo import DRAW_NO_STOP, DRAW_OK, montecarlo, replay_alpha
+from cdoc_cli._studies.study import Study
+from cdoc_cli._studies.verify import check_costates
 
 EXAMPLES = ["rocket_min_time", "rocket_soft_target"]
 ALPHAS = [0.0, 10.0, 1000.0]
@@ -71,7 +71,7 @@ def test_the_stopping_condition_moves_the_costates():
 def test_arrival_time_spread_falls_with_alpha(sweeps):
     study, solutions = sweeps["rocket_min_time"]
     spec = study.spec
-    from cdoc_cli.montecarlo import draw_parameters
+    from cdoc_cli._studies.montecarlo import draw_parameters
 
     draws = draw_parameters(spec, 200, 0)
     result = montecarlo(study, solutions, draws)
@@ -94,7 +94,7 @@ def test_spread_of_a_narrow_range_is_the_first_order_one():
     spec = resolve(spec, Overrides(alpha=[0.0, 100.0], samples=400), str(path))
     study = Study(spec, str(path))
     solutions = study.sweep([0.0, 100.0])
-    from cdoc_cli.montecarlo import draw_parameters
+    from cdoc_cli._studies.montecarlo import draw_parameters
 
     result = montecarlo(study, solutions, draw_parameters(spec, 400, 0))
     summary = montecarlo_summary(study, solutions, result)
@@ -162,8 +162,8 @@ def test_cli_tables_carry_tf(cli, tmp_path):
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_fast_replay_stops_where_the_adaptive_one_does(sweeps, name):
-    from cdoc_cli.fastreplay import choose_fast_replayer, probe_columns
-    from cdoc_cli.montecarlo import draw_parameters
+    from cdoc_cli._replay.fastreplay import choose_fast_replayer, probe_columns
+    from cdoc_cli._studies.montecarlo import draw_parameters
 
     study, solutions = sweeps[name]
     draws = draw_parameters(study.spec, 60, 5)
@@ -216,7 +216,7 @@ def test_batch_and_frontier_take_a_free_final_time(cli, tmp_path):
 def test_a_solution_that_meets_its_stop_tangentially_is_not_solved():
     from types import SimpleNamespace
 
-    from cdoc_cli.freetime import tangential_stop
+    from cdoc_cli._model.freetime import tangential_stop
 
     study = study_of(STOP_OR_NOT)
     solution = study.sweep([0.0])[0]
@@ -237,7 +237,7 @@ def test_a_final_time_that_collapses_onto_t0_is_said_and_not_refined():
 def test_a_solved_path_that_reaches_its_stop_early_is_not_solved():
     from types import SimpleNamespace
 
-    from cdoc_cli.freetime import early_stop
+    from cdoc_cli._model.freetime import early_stop
 
     study = study_of(STOP_OR_NOT)
     solution = study.sweep([0.0])[0]

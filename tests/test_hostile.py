@@ -20,7 +20,7 @@ import pytest
 import yaml
 from conftest import PROBLEMS
 
-from cdoc_cli.compiled import compiler
+from cdoc_cli._replay.compiled import compiler
 
 ZERMELO = PROBLEMS / "zermelo.yaml"
 needs_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
@@ -74,7 +74,7 @@ def _evil_library(tmp_path: Path, marker: Path) -> bytes:
 @needs_compiler
 @pytest.mark.parametrize("plant", ["no record", "old record", "link", "truncated"])
 def test_a_planted_or_damaged_library_is_never_loaded(tmp_path, plant):
-    from cdoc_cli.compiled import compiled
+    from cdoc_cli._replay.compiled import compiled
 
     cache = tmp_path / "cache"
     function, why = compiled(_square(), cache)
@@ -102,7 +102,7 @@ def test_a_planted_or_damaged_library_is_never_loaded(tmp_path, plant):
 
 @needs_compiler
 def test_a_cache_that_is_a_link_or_shared_is_not_used(tmp_path):
-    from cdoc_cli.compiled import compiled
+    from cdoc_cli._replay.compiled import compiled
 
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -118,7 +118,7 @@ def test_a_cache_that_is_a_link_or_shared_is_not_used(tmp_path):
 
 @needs_compiler
 def test_a_compiler_that_never_finishes_is_stopped(tmp_path, monkeypatch):
-    import cdoc_cli.compiled as module
+    import cdoc_cli._replay.compiled as module
 
     hung = tmp_path / "hung-cc"
     pid_file = tmp_path / "child.pid"
@@ -219,7 +219,7 @@ def _manifest(out: Path) -> dict:
 
 def _forge(out: Path, change) -> None:
     """Edit the manifest as an attacker who knows its format would, checksum included."""
-    from cdoc_cli.store import Manifest
+    from cdoc_cli._outputs.store import Manifest
 
     record = _manifest(out)
     manifest = Manifest(record["files"], record["tokens"])
@@ -348,7 +348,7 @@ def test_a_fifo_as_a_cached_entry_is_recomputed(tmp_path):
 def test_a_forged_cache_entry_with_a_valid_checksum_is_solved_again(cli, tmp_path, forgery):
     import io
 
-    from cdoc_cli.store import CACHE_MAGIC
+    from cdoc_cli._outputs.store import CACHE_MAGIC
 
     out = tmp_path / "o"
     args = ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
@@ -426,13 +426,13 @@ def test_draws_that_never_stop_end_at_a_bounded_horizon(tmp_path):
 
 
 def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
-    import cdoc_cli.simulate as simulate
+    import cdoc_cli._replay.simulate as simulate
     from cdoc_cli.api import load
 
     monkeypatch.setattr(simulate, "EVALUATIONS_BASE", 2_000)  # the mechanism, quickly
     monkeypatch.setattr(simulate, "EVALUATIONS_PER_SEGMENT", 100)
-    from cdoc_cli.control_signal import ControlSignal
-    from cdoc_cli.simulate import Replayer
+    from cdoc_cli._numerics.control_signal import ControlSignal
+    from cdoc_cli._replay.simulate import Replayer
 
     problem = load({"name": "stiff", "time": {"final": 1.0},
                     "states": {"x": {"initial": 1.0}, "v": {"initial": 0.0}},
@@ -450,9 +450,9 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
 
 
 def test_a_replay_across_a_pole_of_the_cost_fails_fast():
+    from cdoc_cli._numerics.control_signal import ControlSignal
+    from cdoc_cli._replay.simulate import Replayer
     from cdoc_cli.api import load
-    from cdoc_cli.control_signal import ControlSignal
-    from cdoc_cli.simulate import Replayer
 
     problem = load({"name": "pole", "time": {"final": 1.0},
                     "states": {"x": {"initial": 0.0}}, "controls": {"u": {}},

@@ -6,12 +6,12 @@ import pytest
 from conftest import PROBLEMS, study
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli.collocation import Mesh
-from cdoc_cli.control_signal import ControlSignal
-from cdoc_cli.formulations import METHODS
-from cdoc_cli.simulate import Replayer
-from cdoc_cli.spec import load_spec, method_variant
-from cdoc_cli.study import Study
+from cdoc_cli._model.formulations import METHODS
+from cdoc_cli._model.spec import load_spec, method_variant
+from cdoc_cli._numerics.collocation import Mesh
+from cdoc_cli._numerics.control_signal import ControlSignal
+from cdoc_cli._replay.simulate import Replayer
+from cdoc_cli._studies.study import Study
 
 # Crowded where Zermelo's heading turns fastest, and of three different degrees.
 BREAKPOINTS = [0.0, 0.1, 0.25, 0.4, 0.47, 0.53, 0.6, 0.75, 0.9, 1.0]
@@ -147,7 +147,7 @@ class _Control:
 
 
 def test_control_gaps_mark_where_two_controls_differ_visibly():
-    from cdoc_cli.accuracy import control_gaps
+    from cdoc_cli._numerics.accuracy import control_gaps
 
     mesh = Mesh(np.linspace(0.0, 1.0, 11), [4] * 10)
     smooth = _Control(mesh, lambda t: np.sin(t))
@@ -161,7 +161,7 @@ def test_control_gaps_keep_the_largest_when_every_gap_is_below_the_floor():
     # Robbins' problem: J moves on degree + 2 although the controls agree to 1e-4 of
     # their size everywhere. Dropping every segment stopped refinement silently; the
     # segments that differ most are still where to refine.
-    from cdoc_cli.accuracy import control_gaps
+    from cdoc_cli._numerics.accuracy import control_gaps
 
     mesh = Mesh(np.linspace(0.0, 1.0, 11), [4] * 10)
     smooth = _Control(mesh, lambda t: np.sin(t))

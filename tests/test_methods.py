@@ -7,10 +7,10 @@ import pytest
 from conftest import LQR, PAPER, PROBLEMS, lqr_coefficients, riccati_cost, study, sweep
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli.frontier import bounds_from_sweep, solve_frontier
-from cdoc_cli.montecarlo import draw_parameters, montecarlo
-from cdoc_cli.spec import load_spec, method_variant
-from cdoc_cli.study import Study
+from cdoc_cli._model.spec import load_spec, method_variant
+from cdoc_cli._studies.frontier import bounds_from_sweep, solve_frontier
+from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
+from cdoc_cli._studies.study import Study
 
 METHODS = [("costate", {}), ("sensitivity-matrix", {}), ("sensitivity-function", {}),
            ("sensitivity-function", {"final_only": True})]

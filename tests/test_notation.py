@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from cdoc_cli.desensitize import desensitize
-from cdoc_cli.expr import to_casadi
-from cdoc_cli.notation import write
-from cdoc_cli.problem import build_problem
-from cdoc_cli.spec import load_spec
+from cdoc_cli._model.desensitize import desensitize
+from cdoc_cli._model.expr import to_casadi
+from cdoc_cli._model.problem import build_problem
+from cdoc_cli._model.spec import load_spec
+from cdoc_cli._outputs.notation import write
 
 PROBLEMS = sorted((ROOT / "problems").rglob("*.yaml"))
 
@@ -31,7 +31,7 @@ def expressions(path):
 def test_written_expressions_parse_back_to_the_same_function(path, monkeypatch):
     # what show prints is checked as notation: a derived co-state equation may be longer
     # than the 2000 characters a file's expression may have (the hang glider's are 3600)
-    from cdoc_cli import expr
+    from cdoc_cli._model import expr
 
     monkeypatch.setattr(expr, "MAX_LENGTH", 10**6)
     rng = np.random.default_rng(0)

@@ -14,9 +14,9 @@ from conftest import ROOT, riccati_cost
 from scipy.optimize import fsolve
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli.refinement import Refinement
-from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study
+from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.refinement import Refinement
+from cdoc_cli._studies.study import Study
 
 PUBLISHED = ROOT / "problems" / "published"
 TOLERANCE = 1e-8
@@ -184,7 +184,7 @@ def test_mu0_near_an_inactive_constraint_is_the_unconstrained_one(segments):
     # solution does not touch and solves again, so the barrier no longer biases mu.
     import yaml
 
-    from cdoc_cli.spec import parse_spec
+    from cdoc_cli._model.spec import parse_spec
 
     path = ROOT / "tests" / "problems" / "near_constraint.yaml"
     data = yaml.safe_load(path.read_text())
@@ -234,7 +234,7 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     # bounds stay, so there is nothing to polish; x^2 in a cost gives x curvature.
     import yaml
 
-    from cdoc_cli.spec import parse_spec
+    from cdoc_cli._model.spec import parse_spec
 
     path = PUBLISHED / "min_fuel.yaml"
     spec = resolve(load_spec(path), Overrides(refine=False, segments=80), str(path))

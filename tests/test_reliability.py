@@ -424,7 +424,7 @@ def test_a_free_initial_state_replays_from_the_solved_one(cli, tmp_path):
 
 
 def test_check_fails_when_a_comparison_cannot_be_made(cli, tmp_path, monkeypatch):
-    import cdoc_cli.verify as verify
+    import cdoc_cli._studies.verify as verify
 
     real = verify._replay_each
 

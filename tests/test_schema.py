@@ -7,8 +7,8 @@ import jsonschema
 import pytest
 from conftest import ROOT
 
-from cdoc_cli.spec import json_schema
-from cdoc_cli.yamlfile import read_yaml
+from cdoc_cli._model.spec import json_schema
+from cdoc_cli._model.yamlfile import read_yaml
 
 COMMITTED = ROOT / "docs" / "problem.schema.json"
 PROBLEMS = sorted((ROOT / "problems").rglob("*.yaml"))

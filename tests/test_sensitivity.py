@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import PAPER, study, sweep
 
-from cdoc_cli.simulate import Replayer
+from cdoc_cli._replay.simulate import Replayer
 
 
 @pytest.mark.parametrize("name", PAPER)

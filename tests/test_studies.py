@@ -6,7 +6,7 @@ import pytest
 from conftest import LQR, PROBLEMS, ROOT, study, sweep
 from PIL import Image
 
-from cdoc_cli.montecarlo import draw_parameters, montecarlo
+from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +122,7 @@ def test_the_cost_figure_takes_a_mean_that_rounds_past_every_draw(tmp_path):
     # When J does not depend on p (the moon lander's fuel at a fixed tf), every draw gives
     # the same J, and their mean can come out 1e-17 beyond them: a min-max bar below zero,
     # which matplotlib refused, losing the figures of a finished run.
-    from cdoc_cli.plots import _plot_cost
+    from cdoc_cli._outputs.plots import _plot_cost
 
     J = -0.0561261761870834
     summary = pd.DataFrame({"alpha": [0.0, 1.0], "J_nominal": [J, J],

@@ -10,8 +10,8 @@ import yaml
 from conftest import PROBLEMS
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli.desensitize import Desensitized
-from cdoc_cli.formulations import METHODS, Method, ShowText, register
+from cdoc_cli._model.desensitize import Desensitized
+from cdoc_cli._model.formulations import METHODS, Method, ShowText, register
 
 
 def build(model, settings):

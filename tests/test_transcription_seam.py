@@ -8,10 +8,10 @@ import pytest
 from conftest import PROBLEMS
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli.radau import RadauTranscription
-from cdoc_cli.spec import Overrides, load_spec, resolve
-from cdoc_cli.study import Study
-from cdoc_cli.transcription import TRANSCRIPTIONS, Transcription
+from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.radau import RadauTranscription
+from cdoc_cli._numerics.transcription import TRANSCRIPTIONS, Transcription
+from cdoc_cli._studies.study import Study
 
 ASKED: list[str] = []
 

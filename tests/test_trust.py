@@ -14,9 +14,9 @@ import pytest
 import yaml
 from conftest import PAPER, PROBLEMS, sweep
 
-import cdoc_cli.spec
-import cdoc_cli.study
-from cdoc_cli.formulations.costate import augment
+import cdoc_cli._model.spec
+import cdoc_cli._studies.study
+from cdoc_cli._model.formulations.costate import augment
 
 ZERMELO = PROBLEMS / "zermelo.yaml"
 
@@ -45,7 +45,7 @@ def _wrong_augment(problem, method, settings=None):
 
 
 def test_check_fails_on_a_wrong_costate(cli, tmp_path, monkeypatch):
-    monkeypatch.setattr(cdoc_cli.study, "desensitize", _wrong_augment)
+    monkeypatch.setattr(cdoc_cli._studies.study, "desensitize", _wrong_augment)
     code, out, err = cli("check", ZERMELO, "--alpha", "0,100", "--times", "3", "--out",
                          tmp_path / "o")
     assert code == 1
@@ -68,7 +68,7 @@ def test_one_failing_alpha_is_recorded_and_the_rest_go_on(cli, tmp_path, monkeyp
     # A negative weight rewards sensitivity: at alpha = 1000 the objective is unbounded
     # below and IPOPT runs out of iterations; alpha = 0 and 1 are fine. A problem file
     # may not say so (the weight check refuses it), so the check is switched off here.
-    monkeypatch.setattr(cdoc_cli.spec, "_check_weight", lambda *args: None)
+    monkeypatch.setattr(cdoc_cli._model.spec, "_check_weight", lambda *args: None)
 
     def change(problem):
         problem["desensitize"]["weights"] = {"b": -0.5}
@@ -255,7 +255,8 @@ def test_a_cost_no_parameter_reaches_gets_a_note_and_gives_mu_zero():
     # which the note says before anything is solved; u = 1.5 (1 - t), J = 1.5 (by hand).
     import copy
 
-    study = cdoc_cli.study.Study(cdoc_cli.spec.parse_spec(copy.deepcopy(TRANSFER), "t.yaml"))
+    spec = cdoc_cli._model.spec.parse_spec(copy.deepcopy(TRANSFER), "t.yaml")
+    study = cdoc_cli._studies.study.Study(spec)
     assert any(note.startswith("J reads neither the states nor the parameters")
                for note in study.notes)
     low, high = study.sweep([0.0, 10.0])
@@ -265,5 +266,5 @@ def test_a_cost_no_parameter_reaches_gets_a_note_and_gives_mu_zero():
                    {"cost": {"running": "u^2", "terminal": "k"}},
                    {"desensitize": {"method": "sensitivity-matrix", "alpha": [0]}}):
         data = {**copy.deepcopy(TRANSFER), **change}
-        other = cdoc_cli.study.Study(cdoc_cli.spec.parse_spec(data, "t.yaml"))
+        other = cdoc_cli._studies.study.Study(cdoc_cli._model.spec.parse_spec(data, "t.yaml"))
         assert not any(note.startswith("J reads neither") for note in other.notes), change

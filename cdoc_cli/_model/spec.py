@@ -35,7 +35,7 @@ from pydantic import (
     field_validator,
 )
 
-from .errors import InputError
+from ..errors import InputError
 from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
 from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option

@@ -18,8 +18,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
-from .errors import InputError
-from .spec import (
+from .._model.spec import (
     Number,
     Overrides,
     ProblemSpec,
@@ -29,8 +28,9 @@ from .spec import (
     resolve,
     yaml_path,
 )
-from .store import ARCHIVE
-from .yamlfile import read_yaml
+from .._model.yamlfile import read_yaml
+from .._outputs.store import ARCHIVE
+from ..errors import InputError
 
 
 def _path_text(value: Any) -> str:

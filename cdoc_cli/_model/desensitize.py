@@ -23,8 +23,8 @@ The collocation NLP carries z = [x, extra states] as variables and p as fixed NL
 parameters (p' = 0, p(t0) = p0 makes them constants); `state_names` lists every state of
 the method's own count.
 
-Each method is one module of `cdoc_cli.formulations` (its builder) and one entry of the registry
-`cdoc_cli.formulations.METHODS`, which the schema reads without CasADi. This module holds what
+Each method is one module of `formulations` (its builder) and one entry of the registry
+`formulations.METHODS`, which the schema reads without CasADi. This module holds what
 they build, the `Desensitized` problem, and `desensitize`, which calls a method's builder.
 """
 

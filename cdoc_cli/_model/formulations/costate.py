@@ -5,8 +5,8 @@ from __future__ import annotations
 import casadi as cs
 
 from ..desensitize import Desensitized
+from ..formulations import ShowText
 from ..problem import Problem
-from . import ShowText
 
 
 def build(model: Problem, settings: dict | None = None) -> Desensitized:

@@ -12,9 +12,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .control_signal import ControlSignal
-from .simulate import Replayer
-from .solution import Solution
+from .._numerics.control_signal import ControlSignal
+from .._numerics.solution import Solution
+from .._replay.simulate import Replayer
 
 if TYPE_CHECKING:
     from .study import Study

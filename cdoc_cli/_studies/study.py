@@ -13,19 +13,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from .collocation import Mesh
-from .desensitize import desensitize
-from .errors import InputError
-from .formulations import KEY_DEFAULTS, METHODS
-from .freetime import check_free_time
-from .nlp_policy import SolverOptions, check_ipopt_options
-from .problem import Problem, build_problem
-from .refinement import Refinement
-from .simulate import CompiledReplay, Replayer
-from .smoothness import nonsmooth_notes
-from .solution import Solution
-from .spec import ProblemSpec
-from .transcription import Transcription, transcribe
+from .._model.desensitize import desensitize
+from .._model.formulations import KEY_DEFAULTS, METHODS
+from .._model.freetime import check_free_time
+from .._model.problem import Problem, build_problem
+from .._model.smoothness import nonsmooth_notes
+from .._model.spec import ProblemSpec
+from .._numerics.collocation import Mesh
+from .._numerics.nlp_policy import SolverOptions, check_ipopt_options
+from .._numerics.refinement import Refinement
+from .._numerics.solution import Solution
+from .._numerics.transcription import Transcription, transcribe
+from .._replay.simulate import CompiledReplay, Replayer
+from ..errors import InputError
 
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 

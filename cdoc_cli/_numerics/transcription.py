@@ -13,10 +13,10 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .._model.desensitize import Desensitized
+from .._replay.control_law import ControlLaw
 from .accuracy import Accuracy
 from .collocation import Mesh
-from .control_law import ControlLaw
-from .desensitize import Desensitized
 from .nlp_policy import SolverOptions
 from .solution import Solution
 

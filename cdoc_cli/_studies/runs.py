@@ -21,12 +21,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__
-from .montecarlo import MonteCarlo, draw_parameters, montecarlo
-from .progress import Reporter
-from .solution import Solution
-from .spec import ProblemSpec, method_variant
-from .store import (
+from .. import __version__
+from .._model.spec import ProblemSpec, method_variant
+from .._numerics.solution import Solution
+from .._outputs.store import (
     REPORT_FILE,
     RUN_FILE,
     ResultsFolder,
@@ -36,6 +34,8 @@ from .store import (
     solution_key,
     write_text,
 )
+from ..progress import Reporter
+from .montecarlo import MonteCarlo, draw_parameters, montecarlo
 from .study import Study
 
 
@@ -131,7 +131,7 @@ def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, repor
 def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> list[Solution]:
     """The continuation over the file's alphas, cached in the folder; sweep.csv rewritten
     after every alpha so a killed sweep keeps its rows."""
-    from .tables import sweep_frame, write_csv
+    from .._outputs.tables import sweep_frame, write_csv
 
     spec = study.spec
     alphas = sorted(set(spec.alphas))
@@ -170,7 +170,7 @@ def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
 
 def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
     """sweep.csv and trajectory.csv; returns the trajectory table (for the figures)."""
-    from .tables import sweep_frame, trajectory_frame, write_csv
+    from .._outputs.tables import sweep_frame, trajectory_frame, write_csv
 
     study, folder = outcome.study, outcome.folder
     sweep = sweep_frame(study, outcome.solutions, refined)
@@ -185,8 +185,8 @@ def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
 def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     """Each solved control on the file's draws: montecarlo.csv and its summary. Returns
     (the samples table, the draws)."""
-    from .compiled import cache_folder
-    from .tables import montecarlo_frame, montecarlo_summary, write_csv
+    from .._outputs.tables import montecarlo_frame, montecarlo_summary, write_csv
+    from .._replay.compiled import cache_folder
 
     study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
     spec = study.spec
@@ -213,7 +213,7 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
 
 def draw_figures(outcome: Outcome, trajectory, samples, draws) -> None:
     """The study's figures (and montecarlo_trajectories.png when there were draws)."""
-    from .plots import plot_study
+    from .._outputs.plots import plot_study
 
     study, folder = outcome.study, outcome.folder
     problem = study.problem
@@ -228,8 +228,8 @@ def draw_figures(outcome: Outcome, trajectory, samples, draws) -> None:
 def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
                 folder: ResultsFolder, count: int = 25) -> Path:
     """montecarlo_trajectories.png: the first `count` draws replayed on a fine grid."""
-    from .plots import plot_montecarlo_trajectories
-    from .simulate import Replayer
+    from .._outputs.plots import plot_montecarlo_trajectories
+    from .._replay.simulate import Replayer
 
     replayer = Replayer(study.problem, rtol=1e-8, atol=1e-10)  # for the eye
     paths = {}
@@ -293,7 +293,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
                    finished: bool, solutions: list[Solution] | None = None,
                    replay: dict | None = None) -> None:
     """run.yaml: everything needed to reproduce the results beside it."""
-    from .compiled import cache_folder, compiler
+    from .._replay.compiled import cache_folder, compiler
 
     replays = {float(alpha): how for alpha, how in (replay or {}).items()}
 
@@ -369,8 +369,8 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
     and report.md in <out>."""
     import pandas as pd
 
-    from .report import batch_report
-    from .tables import write_csv
+    from .._outputs.report import batch_report
+    from .._outputs.tables import write_csv
 
     reporter = reporter or Reporter()
     specs = [study.spec for study in studies]
@@ -409,8 +409,8 @@ def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
     compare.csv and compare.png in <root>. Returns (table, outcomes, root)."""
     import pandas as pd
 
-    from .plots import plot_compare
-    from .tables import write_csv
+    from .._outputs.plots import plot_compare
+    from .._outputs.tables import write_csv
 
     variants = [method_variant(spec, method) for method in methods]
     root = options.out if options.out is not None else \
@@ -441,9 +441,9 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     spanning it; frontier.csv, sweep.csv, frontier.png. Returns (table, points, root)."""
     import pandas as pd
 
+    from .._outputs.plots import plot_frontier
+    from .._outputs.tables import sweep_frame, write_csv
     from .frontier import bounds_from_sweep, solve_frontier
-    from .plots import plot_frontier
-    from .tables import sweep_frame, write_csv
 
     study = study if study is not None else Study(spec, source)
     root = options.out if options.out is not None else \
@@ -478,7 +478,7 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
               reporter: Reporter, source: str, study: Study | None = None):
     """The sweep, then Theorem 1 at `times` times for every solved alpha; check.csv.
     Returns (table, sweep outcome)."""
-    from .tables import write_csv
+    from .._outputs.tables import write_csv
     from .verify import check_table
 
     tables = []

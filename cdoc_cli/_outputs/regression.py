@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import printable
+from ..errors import printable
 from .safefs import UnsafePath, kind, read_regular, walk_files
 
 KEY_COLUMNS = ("problem", "method", "alpha", "sample", "t", "name", "bound")

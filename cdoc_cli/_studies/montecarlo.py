@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .control_law import ControlLaw
-from .fastreplay import choose_fast_replayer, probe_columns
-from .problem import Problem, build_problem
-from .simulate import Replayer
-from .solution import Solution
-from .spec import ProblemSpec
+from .._model.problem import Problem, build_problem
+from .._model.spec import ProblemSpec
+from .._numerics.solution import Solution
+from .._replay.control_law import ControlLaw
+from .._replay.fastreplay import choose_fast_replayer, probe_columns
+from .._replay.simulate import Replayer
 
 if TYPE_CHECKING:
     from .study import Study
@@ -101,7 +101,7 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
     why = ""
     if fast is not None and compiled_in is not None:
-        from .compiled import AUTO_MAX_SOURCE, wants_compile
+        from .._replay.compiled import AUTO_MAX_SOURCE, wants_compile
 
         setting = spec.solver.compile
         if wants_compile(setting, draws.shape[1] * fast.work):

@@ -23,9 +23,9 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .collocation import Mesh, lagrange_symbolic, segment_basis
+from .._model.problem import Problem
+from .._numerics.collocation import Mesh, lagrange_symbolic, segment_basis
 from .control_law import Control, ControlLaw, OpenLoop, as_law
-from .problem import Problem
 from .simulate import Replay, Replayer
 
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .errors import printable
+from ..errors import printable
 
 SWEEP_COLUMNS = ("alpha", "status", "J", "J_s", "sensitivity", "tf", "error_estimate", "nodes")
 MONTECARLO_COLUMNS = ("alpha", "samples", "J_mean", "J_std", "J_std_linear", "J_min",
@@ -51,7 +51,7 @@ def _cell(value) -> str:
 
 def batch_report(outcomes, root: Path, title: str) -> str:
     """The Markdown text of report.md for the outcomes of one batch run in `root`."""
-    from . import __version__
+    from .. import __version__
 
     failed = sum(len(o.failed) for o in outcomes)
     lines = [f"# {text(title)}", "",

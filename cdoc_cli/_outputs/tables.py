@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from .montecarlo import MonteCarlo
-from .solution import Solution
+from .._numerics.solution import Solution
+from .._studies.montecarlo import MonteCarlo
+from .._studies.study import Study
 from .store import write_atomic
-from .study import Study
 
 FLOAT_FORMAT = "%.15g"
 

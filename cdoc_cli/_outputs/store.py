@@ -42,9 +42,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__
-from .collocation import Mesh
-from .errors import InputError
+from .. import __version__
+from .._numerics.collocation import Mesh
+from .._numerics.solution import Solution
+from ..errors import InputError
 from .safefs import (
     READ_FLAGS,
     UnsafePath,
@@ -55,7 +56,6 @@ from .safefs import (
     read_regular,
     walk_files,
 )
-from .solution import Solution
 
 CACHE = ".cache"
 ARCHIVE = "archive"

@@ -21,8 +21,8 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
+from ..errors import InputError
 from .desensitize import Desensitized
-from .errors import InputError
 
 PROBES = 5  # random points at which a rate is evaluated to see whether it is zero
 

@@ -26,10 +26,10 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from .._model.desensitize import Desensitized
+from .._replay.control_law import ControlLaw, OpenLoop
 from . import accuracy
 from .collocation import Mesh, lagrange_matrix
-from .control_law import ControlLaw, OpenLoop
-from .desensitize import Desensitized
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
 from .solution import Solution
 from .transcription import Transcription

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .solution import Solution
+from .._numerics.solution import Solution
+from .._numerics.transcription import transcribe
 from .study import Study
-from .transcription import transcribe
 
 
 @dataclass

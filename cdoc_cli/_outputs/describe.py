@@ -5,10 +5,10 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .collocation import Mesh
-from .desensitize import Desensitized
-from .errors import printable
-from .formulations import METHODS, ShowText
+from .._model.desensitize import Desensitized
+from .._model.formulations import METHODS, ShowText
+from .._numerics.collocation import Mesh
+from ..errors import printable
 from .notation import write
 
 

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collocation import lagrange_symbolic
+from .._model.problem import Problem
+from .._numerics.collocation import lagrange_symbolic
 from .control_law import Control, ControlLaw, as_law
-from .problem import Problem
 
 RTOL = 1e-11
 ATOL = 1e-12

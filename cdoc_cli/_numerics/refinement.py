@@ -15,14 +15,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._model.freetime import early_stop, tangential_stop
 from .accuracy import DegreeCheck, control_gaps
 from .collocation import Mesh
-from .freetime import early_stop, tangential_stop
 from .refine import next_mesh
 from .solution import Solution
 
 if TYPE_CHECKING:
-    from .study import Study
+    from .._studies.study import Study
 
 MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
 CHECK_SOLVER_TOLERANCES = 10  # the degree + 2 check resolves J to 10x IPOPT's tol

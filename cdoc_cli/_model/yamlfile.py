@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import InputError
+from ..errors import InputError
 
 MAX_BYTES = 1_000_000
 MAX_DIGITS = 40  # a seed has at most 20; Python refuses to read more than 4300

@@ -30,8 +30,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import legendre
 
+from .._model.desensitize import Desensitized
 from .collocation import lagrange_matrix, radau_points, segment_basis
-from .desensitize import Desensitized
 from .solution import Solution
 
 
