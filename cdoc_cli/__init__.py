@@ -8,10 +8,10 @@ first use, so `cdoc --version` does not pay for CasADi.
 
 __version__ = "0.5.0"
 
-__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "ControlLaw", "Diff",
-           "Frontier", "InputError", "MonteCarloResult", "OpenLoop", "Problem", "Reporter",
-           "Run", "SweepResult", "diff", "load", "load_batch", "methods", "reach_scheduler",
-           "run_batch", "schema"]
+__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
+           "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
+           "Problem", "Reporter", "Run", "SweepResult", "diff", "load", "load_batch",
+           "methods", "reach_scheduler", "run_batch", "schema"]
 
 
 def __getattr__(name: str):

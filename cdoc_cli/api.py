@@ -35,10 +35,10 @@ from ._replay.control_law import ControlLaw, OpenLoop
 from .errors import InputError
 from .progress import Reporter
 
-__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "Comparison", "ControlLaw", "Diff",
-           "Frontier", "InputError", "MonteCarloResult", "OpenLoop", "Problem", "Reporter",
-           "Run", "SweepResult", "diff", "load", "load_batch", "methods", "reach_scheduler",
-           "run_batch", "schema"]
+__all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
+           "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
+           "Problem", "Reporter", "Run", "SweepResult", "diff", "load", "load_batch",
+           "methods", "reach_scheduler", "run_batch", "schema"]
 
 # What Problem.run and the other runs take besides the folder, with their defaults.
 RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "scheduler": None,
@@ -48,7 +48,7 @@ RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "sched
 def load(source: str | Path | dict, **overrides) -> Problem:
     """A problem from a file path or from the dict a YAML file would give, with optional
     overrides of the file's values: alpha (a list), segments, degree, samples, seed,
-    tolerance, refine."""
+    tolerance, refine, loop (montecarlo.loop: open, closed or both)."""
     if isinstance(source, dict):
         name = "<dict>"
         spec = parse_spec(source, name)
@@ -107,6 +107,19 @@ class MonteCarloResult:
 
 
 @dataclass
+class ClosedLoopResult:
+    """Each solved control tracked by the file's feedback law on the draws: `table`
+    (closedloop.csv), `summary` (closedloop_summary.csv), `gains` (gains.csv); `draws`
+    (l, samples). docs/closed-loop.md defines every column."""
+
+    sweep: SweepResult
+    table: pd.DataFrame
+    summary: pd.DataFrame
+    gains: pd.DataFrame
+    draws: np.ndarray = field(repr=False)
+
+
+@dataclass
 class CheckResult:
     """`cdoc check`: co-states against finite differences of the replayed cost-to-go;
     `table` (check.csv), `passed` when every row is within `tolerance`."""
@@ -131,6 +144,8 @@ class Run:
     summary: pd.DataFrame = None  # montecarlo_summary.csv as a DataFrame, with Monte-Carlo
     failed_draws: dict = field(default_factory=dict)  # alpha -> {status: count}
     replay: dict = field(default_factory=dict)
+    closed_summary: pd.DataFrame = None  # closedloop_summary.csv, with a closed loop
+    closed_failed_draws: dict = field(default_factory=dict)  # as failed_draws, closed loop
 
     @property
     def failed(self) -> list:
@@ -140,7 +155,8 @@ class Run:
     @classmethod
     def of(cls, problem: Problem, outcome) -> Run:
         return cls(problem, outcome.folder.folder, list(outcome.written), outcome.solutions,
-                   outcome.summary, outcome.failed_draws, outcome.replay)
+                   outcome.summary, outcome.failed_draws, outcome.replay,
+                   outcome.closed_summary, outcome.closed_failed_draws)
 
 
 @dataclass
@@ -333,6 +349,35 @@ class Problem:
         return MonteCarloResult(sweep, montecarlo_frame(self.study, result),
                                 montecarlo_summary(self.study, sweep.solutions, result), draws,
                                 result.replay, result.notes)
+
+    def closed_loop(self, sweep: SweepResult | None = None, samples: int | None = None,
+                    seed: int | None = None, jobs: int = 1) -> ClosedLoopResult:
+        """Replay the solved controls of `sweep` (default: the file's sweep) tracked by
+        the file's `feedback` law on the draws of `samples` and `seed` (the open loop's,
+        by default the file's), on `jobs` local workers."""
+        from ._outputs.tables import closedloop_frame, closedloop_summary, gains_frame
+        from ._studies.closedloop import closed_loop
+        from ._studies.montecarlo import draw_parameters
+
+        if self.spec.feedback is None:
+            raise InputError(self.source, "feedback", "required key is missing: a closed "
+                             "loop needs its law, feedback: {law: tvlqr, Q: ..., R: ...}")
+        if samples is not None:
+            _require_int("closed_loop: samples", samples, 1, 10_000_000)
+        if seed is not None:
+            _require_int("closed_loop: seed", seed, -(2**63), 2**64 - 1)
+        _require_int("closed_loop: jobs", jobs, 1, 256)
+        if sweep is not None and not isinstance(sweep, SweepResult):
+            raise TypeError(f"closed_loop: sweep must be a SweepResult, not "
+                            f"{type(sweep).__name__}")
+        sweep = sweep if sweep is not None else self.sweep()
+        settings = self.spec.montecarlo
+        draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
+                                settings.seed if seed is None else seed)
+        result = closed_loop(self.study, sweep.solutions, draws, jobs=jobs)
+        return ClosedLoopResult(sweep, closedloop_frame(self.study, result),
+                                closedloop_summary(self.study, sweep.solutions, result),
+                                gains_frame(self.study, result), draws)
 
     def check(self, sweep: SweepResult | None = None, times: int = 5,
               tolerance: float = 1e-3) -> CheckResult:
@@ -542,11 +587,12 @@ def schema() -> dict:
 
 def methods(problem: Problem | None = None) -> list[str]:
     """The desensitization methods: all of them, or those that take `problem` (a free
-    final time takes costate only)."""
+    final time takes costate only; feedback needs the file's feedback block)."""
     from ._model.formulations import METHODS
 
     return [name for name, method in METHODS.items()
-            if problem is None or method.free_time or not problem.free_time]
+            if problem is None or ((method.free_time or not problem.free_time) and
+                                   (name != "feedback" or problem.spec.feedback is not None))]
 
 
 def reach_scheduler(address: str) -> str | None:

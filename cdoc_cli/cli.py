@@ -237,9 +237,11 @@ def _finish(run, reporter) -> None:
 
 def _finish_draws(runs) -> None:
     """Exit 1 when a Monte-Carlo draw did not replay (the others are written and counted)."""
-    listing = [f"{run.problem.name} alpha={alpha:g}: "
+    listing = [f"{run.problem.name} alpha={alpha:g}{loop}: "
                + ", ".join(f"{count} {kind}" for kind, count in kinds.items())
-               for run in runs for alpha, kinds in run.failed_draws.items()]
+               for run in runs for loop, failed in (("", run.failed_draws), (
+                   " closed loop", getattr(run, "closed_failed_draws", {})))
+               for alpha, kinds in failed.items()]
     if listing:
         _fail("some Monte-Carlo draws did not replay (status in montecarlo.csv; statistics "
               f"over the others): {'; '.join(listing)}", 1)
@@ -248,7 +250,10 @@ def _finish_draws(runs) -> None:
 def _print_run(run, console) -> None:
     """A batch problem's sweep and Monte-Carlo tables, as it finishes."""
     _print_sweep(run, console)
-    _print_montecarlo(run.summary, console)
+    if run.summary is not None:
+        _print_montecarlo(run.summary, console)
+    if getattr(run, "closed_summary", None) is not None:
+        _print_closed_loop(run.closed_summary, console)
 
 
 def _print_sweep(run, console) -> None:
@@ -278,6 +283,20 @@ def _print_montecarlo(summary, console) -> None:
     table = Table(title="Monte-Carlo", title_justify="left")
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear", "J_min",
                "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
+    for column in columns:
+        table.add_column(column, justify="right")
+    for row in summary.itertuples(index=False):
+        values = [getattr(row, c) for c in columns]
+        table.add_row(*[f"{v:.6g}" if isinstance(v, float) else str(v) for v in values])
+    console.print(table)
+
+
+def _print_closed_loop(summary, console) -> None:
+    from rich.table import Table
+
+    table = Table(title="Closed loop (feedback)", title_justify="left")
+    columns = ["alpha", "J_nominal", "J_mean", "J_std", "J_std_linear", "effort_mean",
+               "track_mean", "sat_time_mean", "draws_failed"]
     for column in columns:
         table.add_column(column, justify="right")
     for row in summary.itertuples(index=False):
@@ -371,17 +390,24 @@ def montecarlo(problem: Path = ProblemArg,
                tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
                plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
                backend: str = BackendOpt, scheduler: str = SchedulerOpt,
-               allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
+               allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
+               closed_loop: bool = typer.Option(
+                   False, "--closed-loop", help="Also replay each control tracked by the "
+                   "file's feedback law on the same draws (closedloop.csv, gains.csv).")):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed)
+                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed,
+                   loop="both" if closed_loop else None)
     reporter = _RichReporter()
     run = loaded.run(out, montecarlo=True, progress=reporter,
                      **_options(jobs, force, plots, backend, scheduler,
                                 allow_other_files=allow_other_files, reporter=reporter,
                                 oversubscribe=oversubscribe))
     _print_sweep(run, reporter.tables)
-    _print_montecarlo(run.summary, reporter.tables)
+    if run.summary is not None:
+        _print_montecarlo(run.summary, reporter.tables)
+    if run.closed_summary is not None:
+        _print_closed_loop(run.closed_summary, reporter.tables)
     _finish(run, reporter)
 
 
@@ -549,12 +575,16 @@ def compare(problem: Path = ProblemArg,
                                      "results/<name>/compare]."),
             segments: int = SegmentsOpt, degree: int = DegreeOpt,
             tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
-            allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt):
+            allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
+            closed_loop: bool = typer.Option(
+                False, "--closed-loop", help="Also replay each method's controls tracked "
+                "by the file's feedback law (closed-loop columns in compare.csv).")):
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
     from .api import methods as known_methods
 
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed)
+                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed,
+                   loop="both" if closed_loop else None)
     reporter = _RichReporter()
     every, takers = known_methods(), known_methods(loaded)
     if methods is None and len(takers) < len(every):
@@ -566,6 +596,9 @@ def compare(problem: Path = ProblemArg,
         if method not in every:
             raise InputError("command line", "--methods", f"unknown method {method!r} "
                              f"(expected {', '.join(every)})")
+        if method not in takers and method == "feedback" and loaded.spec.feedback is None:
+            raise InputError("command line", "--methods", "feedback needs the file's "
+                             "feedback block (feedback: {law: tvlqr, Q: ..., R: ...})")
         if method not in takers:
             raise InputError("command line", "--methods", f"{method} does not take a free "
                              f"final time (time.final is a mapping); use {', '.join(takers)}")
@@ -587,7 +620,8 @@ def _print_compare(frame, console) -> None:
     from rich.table import Table
 
     table = Table(title="methods compared on the same draws", title_justify="left")
-    columns = ["method", "alpha", "states", "nlp_variables", "iterations", "J", "J_std"]
+    columns = ["method", "alpha", "states", "nlp_variables", "iterations", "J", "J_std",
+               *[c for c in ("J_std_closed", "effort_mean") if c in frame.columns]]
     for column in columns:
         table.add_column(column, justify="right")
     for row in frame.itertuples(index=False):

@@ -32,6 +32,15 @@ desensitize:
   weights: {p: 1.0}
   alpha: [0, 1, 10, 100, 1000, 10000]
 
+# The tracking law of `cdoc montecarlo problems/zermelo.yaml --closed-loop` (and of
+# desensitize.method feedback): each alpha's heading corrected by time-varying LQR towards
+# its own nominal path (docs/closed-loop.md).
+feedback:
+  law: tvlqr
+  Q: {x1: 1.0, x2: 1.0}
+  R: {u: 1.0}
+  Qf: {x2: 1.0}
+
 montecarlo:
   samples: 100
   distribution: uniform

@@ -185,7 +185,10 @@ def test_a_run_writes_the_command_lines_folder_and_diff_sees_a_change(tmp_path):
     assert cdoc.diff(tmp_path / "a", tmp_path / "a").moved == []
     with pytest.raises(TypeError, match="unknown run options: plot "):
         problem.run(tmp_path / "b", plot=False)
-    assert cdoc.methods() == ["costate", "sensitivity-matrix", "sensitivity-function"]
+    assert cdoc.methods() == ["costate", "sensitivity-matrix", "sensitivity-function",
+                              "feedback"]
+    # lqr_b has no feedback block, so the feedback method does not take it
+    assert cdoc.methods(problem) == ["costate", "sensitivity-matrix", "sensitivity-function"]
 
 
 def test_check_refuses_a_method_without_costates(cli, tmp_path):

@@ -416,7 +416,8 @@ def test_draws_that_never_stop_end_at_a_bounded_horizon(tmp_path):
         dynamics={"x1": "cos(u)*(1 - x1)", "x2": "sin(u) + 0.3*sin(40*t)"},
         cost={"terminal": "0", "running": "1"},
         desensitize={"weights": {"p": 1.0}, "alpha": [0]},
-        montecarlo={"samples": 40, "distribution": "uniform", "seed": 0})
+        montecarlo={"samples": 40, "distribution": "uniform", "seed": 0},
+        feedback=None)  # a closed loop needs a fixed final time
     out = tmp_path / "o"
     code, _, err = cdoc("montecarlo", problem, "--segments", "10", "--out", out, timeout=240)
     assert code in (0, 1), err

@@ -30,7 +30,9 @@ they build, the `Desensitized` problem, and `desensitize`, which calls a method'
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as cs
 
@@ -58,6 +60,9 @@ class Desensitized:
     # parameters (mu, whose value at t0 is dJ/dp) and of the states (lambda) are, if any
     mu_rows: list[int] = field(default_factory=list)
     lambda_rows: list[int] = field(default_factory=list)
+    # the added states along a path, as a transcription's first guess: (times, path) ->
+    # (extra states, len(times)), path(t) -> (x, u); None: zero (the default)
+    guess_extra: Callable[..., Any] | None = None
 
     @property
     def z(self) -> cs.SX:

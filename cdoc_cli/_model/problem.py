@@ -45,6 +45,17 @@ class PathConstraint:
     upper: float
 
 
+@dataclass(frozen=True)
+class FeedbackWeights:
+    """The tracking weights of a feedback law (feedback:): Q (n, n) >= 0, R (m, m) > 0,
+    Qf (n, n) >= 0, and whether the law is clipped at the controls' bounds."""
+
+    Q: np.ndarray
+    R: np.ndarray
+    Qf: np.ndarray
+    saturate: bool = True
+
+
 @dataclass
 class Problem:
     """The original problem; p enters as the nominal p0 (the uncertain parameters)."""
@@ -80,6 +91,9 @@ class Problem:
     tf_upper: float = np.nan
     replay_limit: float = np.nan  # free time: where an event-stopped replay gives up
     stop: cs.SX | None = None  # s(x, p, t): a replay ends at its first zero after t0
+    feedback: FeedbackWeights | None = None  # the tracking law of closed-loop replays
+    # Var p_q of the Monte-Carlo distribution: (high - low)^2 / 12 uniform, std^2 normal
+    parameter_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def replay_end(self, tf: float) -> float:
         """Where a replay that has not reached its stop gives up (status `no_stop`): the
@@ -219,4 +233,25 @@ def build_problem(spec: ProblemSpec) -> Problem:
         terminal_constraints=terminal_constraints, path_constraints=path_constraints,
         free_time=spec.time.free, tf_lower=spec.time.final_lower,
         tf_upper=spec.time.final_upper, replay_limit=spec.time.replay_limit,
-        stop=sx(spec.time.stop) if spec.time.stop is not None else None)
+        stop=sx(spec.time.stop) if spec.time.stop is not None else None,
+        feedback=_feedback(spec, states, controls),
+        parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]))
+
+
+def _variance(spec: ProblemSpec, parameter) -> float:
+    if spec.montecarlo.distribution == "uniform":
+        low, high = parameter.range
+        return (high - low) ** 2 / 12.0
+    return float(parameter.std) ** 2
+
+
+def _feedback(spec: ProblemSpec, states: list[str], controls: list[str]
+              ) -> FeedbackWeights | None:
+    from .spec import weight_matrix
+
+    feedback = spec.feedback
+    if feedback is None:
+        return None
+    return FeedbackWeights(Q=weight_matrix(feedback.Q, states),
+                           R=weight_matrix(feedback.R, controls),
+                           Qf=weight_matrix(feedback.Qf, states), saturate=feedback.saturate)

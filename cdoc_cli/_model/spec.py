@@ -299,6 +299,27 @@ class MonteCarloSpec(_Strict):
     """uniform over each range, or normal with each std around the nominal."""
     seed: int = Field(default=0, ge=-(2**63), le=2**64 - 1)
     """Seed of the draws (any 64-bit integer): the same draws for every alpha."""
+    loop: Literal["open", "closed", "both"] = "open"
+    """Replay each solved control open loop (montecarlo.csv), tracked by the feedback law
+    (closedloop.csv, needs `feedback`), or both on the same draws (extension)."""
+
+
+Weights = dict[str, Number] | list[list[Number]]
+
+
+class FeedbackSpec(_Strict):
+    law: Literal["tvlqr"] = "tvlqr"
+    """Time-varying LQR tracking of each alpha's own solution (extension)."""
+    Q: Weights
+    """State weights >= 0: by state name (a diagonal, 0 for a state not named) or a full
+    symmetric matrix in the order of `states`."""
+    R: Weights
+    """Control weights > 0: by control name (every control) or a full symmetric positive
+    definite matrix in the order of `controls`."""
+    Qf: Weights = Field(default_factory=dict)
+    """Terminal state weights >= 0, as Q (default 0)."""
+    saturate: bool = True
+    """Clip the law's control at the controls' bounds."""
 
 
 class TranscriptionSpec(_Strict):
@@ -387,6 +408,8 @@ class ProblemSpec(_Strict):
     """The penalty alpha * integral of sum_q w_q mu_q^2, and the alpha sweep."""
     montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec)
     """The parameter draws each solved control is replayed on."""
+    feedback: FeedbackSpec | None = None
+    """The tracking law of closed-loop replays (extension)."""
     transcription: TranscriptionSpec = Field(default_factory=TranscriptionSpec)
     """The collocation mesh and its refinement."""
     solver: SolverSpec = Field(default_factory=SolverSpec)
@@ -623,9 +646,68 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
         if refused:
             fail(f"solver.ipopt.{name}", refused)
 
+    _check_feedback(spec, fail)
     _check_expressions(spec, fail)
     _check_columns(spec, fail)
     _check_sizes(spec, fail)
+
+
+def weight_matrix(weights, names: list[str]) -> np.ndarray:
+    """A feedback weight as a matrix in the order of `names`: a mapping by name is a
+    diagonal (0 for a name not given), a list of lists is the matrix itself."""
+    if isinstance(weights, dict):
+        return np.diag([float(weights.get(name, 0.0)) for name in names])
+    return np.array(weights, dtype=float).reshape(len(names), len(names))
+
+
+def _check_feedback(spec: ProblemSpec, fail) -> None:
+    """The feedback block: names declared, Q and Qf >= 0, R > 0, shapes, and a fixed tf."""
+    feedback = spec.feedback
+    if feedback is None and spec.desensitize.method == "feedback":
+        fail("feedback", "required key is missing (desensitize.method is feedback: its "
+             "penalty is the expected tracking cost of this law)")
+    if feedback is None:
+        if spec.montecarlo.loop != "open":
+            fail("feedback", f"required key is missing (montecarlo.loop is "
+                 f"{spec.montecarlo.loop}, or --closed-loop): a closed loop needs its law, "
+                 "feedback: {law: tvlqr, Q: ..., R: ...}")
+        return
+    if spec.time.free:
+        fail("feedback", "a closed loop needs a fixed final time: a time-indexed gain past "
+             "the nominal tf is undefined")
+    groups = {"Q": ("states", list(spec.states)), "Qf": ("states", list(spec.states)),
+              "R": ("controls", list(spec.controls))}
+    for key, (group, names) in groups.items():
+        weights = getattr(feedback, key)
+        path = f"feedback.{key}"
+        if isinstance(weights, dict):
+            for name, value in weights.items():
+                if name not in names:
+                    fail(f"{path}.{name}", f"'{name}' is not a declared {group[:-1]}")
+                if key == "R" and not value > 0:
+                    fail(f"{path}.{name}", "control weights must be > 0")
+                if key != "R" and not value >= 0:
+                    fail(f"{path}.{name}", "weights must be >= 0")
+            if key == "R":
+                missing = [name for name in names if name not in weights]
+                if missing:
+                    fail(path, f"needs a weight > 0 for every control (missing: "
+                         f"{', '.join(missing)})")
+            continue
+        size = len(names)
+        if len(weights) != size or any(len(row) != size for row in weights):
+            fail(path, f"a full matrix must be {size} x {size} (one row and column per "
+                 f"entry of {group}, in order)")
+        matrix = np.array(weights, dtype=float)
+        scale = max(1.0, float(np.max(np.abs(matrix))))
+        if np.max(np.abs(matrix - matrix.T)) > 1e-12 * scale:
+            fail(path, "must be symmetric")
+        lowest = float(np.min(np.linalg.eigvalsh(matrix)))
+        if key == "R" and lowest <= 1e-12 * scale:
+            fail(path, f"must be positive definite (its smallest eigenvalue is {lowest:.3g})")
+        if key != "R" and lowest < -1e-12 * scale:
+            fail(path, f"must be positive semidefinite (its smallest eigenvalue is "
+                 f"{lowest:.3g})")
 
 
 MAX_ALPHA = 1e12
@@ -861,6 +943,7 @@ class Overrides:
     seed: int | None = None
     tolerance: float | None = None
     refine: bool | None = None
+    loop: str | None = None  # montecarlo.loop: open, closed or both
 
     def changes(self) -> dict:
         return {key: value for key, value in self.__dict__.items() if value is not None}
@@ -870,7 +953,7 @@ OVERRIDE_PATHS = {
     "alpha": ("desensitize", "alpha"), "segments": ("transcription", "segments"),
     "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
     "seed": ("montecarlo", "seed"), "tolerance": ("transcription", "tolerance"),
-    "refine": ("transcription", "refine"),
+    "refine": ("transcription", "refine"), "loop": ("montecarlo", "loop"),
 }
 
 

@@ -242,6 +242,19 @@ class RadauTranscription(Transcription):
         for i, guess in enumerate(problem.control_guess):
             U[i] = np.clip(_profile(guess, fraction_u), problem.control_lower[i],
                            problem.control_upper[i])
+        extra = self.augmented.guess_extra
+        if extra is not None:  # the method's added states along the guessed path
+            nodes = mesh.node_times
+
+            def path(t):
+                share = np.array([(t - mesh.t0) / (mesh.tf - mesh.t0)])
+                x = np.array([_profile(g, share)[0] for g in problem.state_guess])
+                u = np.array([np.clip(_profile(g, share)[0], problem.control_lower[i],
+                                      problem.control_upper[i])
+                              for i, g in enumerate(problem.control_guess)])
+                return x, u
+
+            Z[problem.n:] = extra(nodes, path)
         return self._vector(Z, U, problem.tf)
 
     def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:

@@ -93,7 +93,8 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
         lines += _stop_lines(problem)
     elif residual.numel():
         lines.append(f"{own.terminal_title}:")
-        for i, name in enumerate(problem.extra_names):
+        # the residual's rows fix the first added states at tf (all of them for C-DOC)
+        for i, name in enumerate(problem.extra_names[:residual.numel()]):
             value = _text(problem.extra[i] - residual[i])
             lines.append(f"  {name}(tf) = {value}")
     if model.path_constraints:

@@ -276,3 +276,68 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
     figure.suptitle(title, fontsize="medium")
     _save(figure, path)
     return path
+
+
+def plot_closed_loop(where: Callable[[str], Path], problem, open_summary, closed_summary,
+                     gains: pd.DataFrame) -> list[Path]:
+    """closedloop.png (the spread of J per alpha, open and closed loop on the same draws),
+    effort.png (the feedback's mean effort and tracking cost against alpha) and gains.png
+    (every gain K_<control>_<state> over time, per alpha)."""
+    title = problem.title
+    closed = closed_summary[closed_summary["J_std"].notna()].sort_values("alpha")
+    alphas = closed["alpha"].to_list()
+    colours = _colours(alphas)
+    positions = np.arange(len(alphas))
+    written = []
+
+    figure, ax = plt.subplots(figsize=(6.4, 4.4))
+    width = 0.38
+    if open_summary is not None and "J_std" in open_summary:
+        opened = open_summary.set_index("alpha")["J_std"].reindex(alphas)
+        ax.bar(positions - width / 2, opened, width, color="0.7", label="open loop")
+    for position, alpha, std in zip(positions, alphas, closed["J_std"]):
+        ax.bar(position + width / 2, std, width, color=colours[alpha],
+               label=f"closed loop, {_alpha_label(alpha)}")
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+    ax.set_ylabel("standard deviation of J over the draws")
+    ax.set_title("Spread of the cost: open against closed loop (same draws)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize="small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, where("closedloop.png"))
+    written.append(where("closedloop.png"))
+
+    figure, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(positions, closed["effort_mean"], "-", color="0.6", zorder=1)
+    for position, alpha, effort in zip(positions, alphas, closed["effort_mean"]):
+        ax.scatter(position, effort, color=colours[alpha], zorder=2,
+                   label=f"{_alpha_label(alpha)}: effort")
+    ax.plot(positions, closed["track_mean"], "s--", color="0.3", label="tracking cost")
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+    ax.set_ylabel("mean over the draws")
+    ax.set_title("Feedback effort ∫ |u - u*|² dt and tracking cost per α")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    figure.suptitle(title, fontsize="medium")
+    _save(figure, where("effort.png"))
+    written.append(where("effort.png"))
+
+    names = [c for c in gains.columns if c.startswith("K_")]
+    if names and len(gains):
+        figure, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 + 1.8 * len(names)),
+                                    sharex=True, squeeze=False)
+        for ax, name in zip(axes[:, 0], names):
+            for alpha, frame in gains.groupby("alpha", sort=True):
+                ax.plot(frame["t"], frame[name], color=colours.get(float(alpha), "k"),
+                        label=_alpha_label(float(alpha)))
+            ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+        axes[0, 0].set_title("TV-LQR gains K(t) = R⁻¹ B(t)ᵀ P(t) per α")
+        axes[0, 0].legend(fontsize="small")
+        axes[-1, 0].set_xlabel("t")
+        figure.suptitle(title, fontsize="medium")
+        _save(figure, where("gains.png"))
+        written.append(where("gains.png"))
+    return written

@@ -1,6 +1,6 @@
 """`report.md` of a batch: one page to show as a CI job summary.
 
-Per problem: its sweep and Monte-Carlo tables, the alphas that failed with their
+Per problem: its sweep, Monte-Carlo and closed-loop tables, the alphas that failed with their
 messages, the draws that did not replay, and links to its figures (relative to the
 report, so the page works inside the uploaded results folder).
 
@@ -21,6 +21,8 @@ from ..errors import printable
 SWEEP_COLUMNS = ("alpha", "status", "J", "J_s", "sensitivity", "tf", "error_estimate", "nodes")
 MONTECARLO_COLUMNS = ("alpha", "samples", "J_mean", "J_std", "J_std_linear", "J_min",
                       "J_max", "tf_mean", "tf_std", "draws_failed")
+CLOSED_LOOP_COLUMNS = ("alpha", "J_mean", "J_std", "J_std_linear", "effort_mean",
+                       "track_mean", "sat_time_mean", "draws_failed")
 
 
 _ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
@@ -73,6 +75,10 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         if outcome.summary is not None:
             lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,
                                                                MONTECARLO_COLUMNS)
+        closed = getattr(outcome, "closed_summary", None)
+        if closed is not None:
+            lines += ["", "Closed loop (feedback):", ""] + markdown_table(
+                closed, CLOSED_LOOP_COLUMNS)
         if outcome.failed:
             lines += ["", "Not solved:", ""]
             lines += [f"- alpha = {s.alpha:g}: {text(s.status)}" +

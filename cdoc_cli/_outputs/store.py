@@ -76,7 +76,8 @@ OUTPUT_NAMES = frozenset({
     "montecarlo_summary.csv", "check.csv", "compare.csv", "frontier.csv",
     "batch_summary.csv", "summary.png", "trajectories.png", "mu2.png", "controls.png",
     "montecarlo.png", "cost.png", "tradeoff.png", "montecarlo_trajectories.png",
-    "compare.png", "frontier.png",
+    "compare.png", "frontier.png", "closedloop.csv", "closedloop_summary.csv", "gains.csv",
+    "closedloop.png", "effort.png", "gains.png",
 })
 _STATUS = re.compile(r"[a-z][a-z_]{0,39}")  # solved, inaccurate, max_iter, ...
 _KEY = re.compile(r"[0-9a-f]{16}")

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._numerics.solution import Solution
+from .._studies.closedloop import ClosedLoopResult
 from .._studies.montecarlo import MonteCarlo
 from .._studies.study import Study
 from .store import write_atomic
@@ -191,6 +192,92 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     if study.problem.free_time:
         columns += ["tf_mean", "tf_std"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def closedloop_frame(study: Study, result: ClosedLoopResult):
+    """One row per (alpha, sample), on the open loop's draws: alpha, sample, <parameters>,
+    J, <state>_final, effort, track, miss_<state>, sat_time, status (docs/closed-loop.md)."""
+    import pandas as pd
+
+    problem = study.problem
+    samples = result.draws.shape[1]
+    columns = ["alpha", "sample", *problem.parameters, "J",
+               *[f"{s}_final" for s in problem.states], "effort", "track",
+               *[f"miss_{s}" for s in problem.states], "sat_time", "status"]
+    frames = []
+    for alpha in result.alphas:
+        one = result.per_alpha[alpha]
+        data: dict[str, Any] = {"alpha": np.full(samples, alpha), "sample": np.arange(samples)}
+        data.update({q: result.draws[i] for i, q in enumerate(problem.parameters)})
+        data["J"] = one.J
+        data.update({f"{s}_final": one.x_final[i] for i, s in enumerate(problem.states)})
+        data.update(effort=one.effort, track=one.track)
+        data.update({f"miss_{s}": one.miss[i] for i, s in enumerate(problem.states)})
+        data.update(sat_time=one.sat_time, status=one.status)
+        frames.append(pd.DataFrame(data))
+    if not frames:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(frames, ignore_index=True)[columns]
+
+
+def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLoopResult):
+    """One row per alpha: the closed-loop spread of J and its first-order prediction from
+    the closed-loop mu(t0) (J_std_linear, as montecarlo_summary's), the mean feedback
+    effort and tracking cost, the RMS terminal miss per state, the mean time outside the
+    bounds and the draws that saturated at all, over the draws that replayed."""
+    import pandas as pd
+
+    problem = study.problem
+    variance = np.var(result.draws, axis=1, ddof=1) if result.draws.shape[1] > 1 else \
+        np.zeros(result.draws.shape[0])
+    columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear",
+               *[f"mu0_cl_{q}" for q in problem.parameters], "effort_mean", "track_mean",
+               *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
+               "draws_saturated", "draws_ok", "draws_failed", "status", "message"]
+    rows = []
+    for solution in solutions:
+        row: dict[str, Any] = {"alpha": solution.alpha, "samples": result.draws.shape[1],
+                               "status": solution.status}
+        one = result.per_alpha.get(solution.alpha)
+        if one is not None:
+            ok = one.status == "ok"
+            J = one.J[ok]
+            row.update(J_nominal=one.J_nominal, message=one.message,
+                       draws_ok=int(ok.sum()), draws_failed=int((~ok).sum()),
+                       J_std_linear=float(np.sqrt(np.sum(one.mu0**2 * variance))))
+            row.update({f"mu0_cl_{q}": float(one.mu0[i])
+                        for i, q in enumerate(problem.parameters)})
+            if J.size:
+                miss = one.miss[:, ok]
+                row.update(J_mean=float(np.mean(J)),
+                           J_std=float(np.std(J, ddof=1)) if J.size > 1 else 0.0,
+                           effort_mean=float(np.mean(one.effort[ok])),
+                           track_mean=float(np.mean(one.track[ok])),
+                           sat_time_mean=float(np.mean(one.sat_time[ok])),
+                           draws_saturated=int(np.sum(one.sat_time[ok] > 0)))
+                row.update({f"miss_rms_{s}": float(np.sqrt(np.mean(miss[i] ** 2)))
+                            for i, s in enumerate(problem.states)})
+        rows.append(row)
+    return pd.DataFrame(rows, columns=columns)
+
+
+def gains_frame(study: Study, result: ClosedLoopResult):
+    """The law's gains: alpha, t, K_<control>_<state>, GAIN_POINTS times a segment with
+    both ends, so each breakpoint has a row for either side."""
+    import pandas as pd
+
+    problem = study.problem
+    names = [f"K_{c}_{s}" for c in problem.controls for s in problem.states]
+    frames = []
+    for alpha in result.alphas:
+        one = result.per_alpha[alpha]
+        T = one.gain_times.size
+        data = np.column_stack([np.full(T, alpha), one.gain_times,
+                                one.gains.reshape(T, -1)])
+        frames.append(pd.DataFrame(data, columns=["alpha", "t", *names]))
+    if not frames:
+        return pd.DataFrame(columns=["alpha", "t", *names])
+    return pd.concat(frames, ignore_index=True)
 
 
 def write_csv(table, path: Path) -> None:

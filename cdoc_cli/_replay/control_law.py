@@ -66,6 +66,12 @@ class ControlLaw:
         on numpy arrays (a column per draw) and on CasADi symbols alike."""
         raise NotImplementedError
 
+    def on_segment(self, k: int | None):
+        """`apply` as segment k of the mesh sees it (k None: past tf). A law that jumps at
+        the breakpoints (a gain designed segment by segment) returns each segment's own,
+        so a replay never evaluates one segment's law at another's end."""
+        return self.apply
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.mesh.describe()})"
 

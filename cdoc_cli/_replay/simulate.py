@@ -188,18 +188,19 @@ class Replayer:
         ode = self.ode
         scale = STALL_FRACTION * float(control.mesh.h[-1 if k is None else k])
         checkpoint = {"t": None, "count": 0}
+        apply = control.on_segment(k)
         if k is None:
             held = control.reference(np.array([control.tf]))[:, :1]
 
             def u_at(t, x):
-                return control.apply(held, x, t)
+                return apply(held, x, t)
         else:
             values, _, start, width = control.segment(k)
             basis = control.mesh.basis(k)
 
             def u_at(t, x):
                 weights = basis.control_at(np.array([(t - start) / width]))[0]
-                return control.apply((values @ weights)[:, None], x, t)
+                return apply((values @ weights)[:, None], x, t)
 
         def rate(t, flat):
             self._budget -= 1

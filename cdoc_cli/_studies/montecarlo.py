@@ -257,11 +257,12 @@ def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | N
     return None
 
 
-def _parallel(tasks, jobs: int, scheduler: str | None):
-    """Results of replay_alpha over the tasks, in order, from joblib workers."""
+def _parallel(tasks, jobs: int, scheduler: str | None, function=None):
+    """Results of `function` (default replay_alpha) over the tasks, in order, from joblib
+    workers (local, or on the dask cluster at `scheduler`)."""
     from joblib import Parallel, delayed, parallel_config
 
-    calls = (delayed(replay_alpha)(*task) for task in tasks)
+    calls = (delayed(function or replay_alpha)(*task) for task in tasks)
     if scheduler is None:
         yield from Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator")(calls)
         return

@@ -65,6 +65,8 @@ class Outcome:
     finals: dict = field(default_factory=dict)  # alpha -> final states of the draws (n, S)
     timings: dict = field(default_factory=dict)
     failed_draws: dict = field(default_factory=dict)  # alpha -> {nan: k, diverged: k}
+    closed_summary: Any = None  # closedloop_summary.csv (a DataFrame), with a closed loop
+    closed_failed_draws: dict = field(default_factory=dict)  # as failed_draws, closed loop
 
     @property
     def failed(self) -> list[Solution]:
@@ -117,10 +119,15 @@ def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, repor
     outcome = Outcome(study=study, folder=folder, solutions=solutions, timings=timings)
     trajectory = write_sweep_tables(outcome, refined)
     samples = draws = None
-    if with_montecarlo:
+    loop = study.spec.montecarlo.loop
+    if with_montecarlo and loop in ("open", "both"):
         clock = time.perf_counter()
         samples, draws = replay_draws(outcome, options, reporter)
         timings["montecarlo_s"] = time.perf_counter() - clock
+    if with_montecarlo and loop in ("closed", "both"):
+        clock = time.perf_counter()
+        replay_closed_loop(outcome, options, reporter)
+        timings["closedloop_s"] = time.perf_counter() - clock
     if options.plots:
         clock = time.perf_counter()
         draw_figures(outcome, trajectory, samples, draws)
@@ -209,6 +216,38 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     write_csv(outcome.summary, folder.path("montecarlo_summary.csv"))
     outcome.written += [folder.path("montecarlo.csv"), folder.path("montecarlo_summary.csv")]
     return samples, draws
+
+
+def replay_closed_loop(outcome: Outcome, options: RunOptions, reporter: Reporter) -> None:
+    """Each solved control tracked by its feedback law on the file's draws (the open
+    loop's): closedloop.csv, closedloop_summary.csv, gains.csv and their figures."""
+    from .._outputs.tables import closedloop_frame, closedloop_summary, gains_frame, write_csv
+    from .closedloop import closed_loop
+
+    study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
+    spec = study.spec
+    mc = spec.montecarlo
+    draws = draw_parameters(spec, mc.samples, mc.seed)
+    solved = [s for s in solutions if s.converged]
+    with reporter.progress(f"{spec.name}: closed loop, {mc.samples} draws x "
+                           f"{len(solved)} alpha", len(solved) * (mc.samples + 1)) as advance:
+        result = closed_loop(study, solutions, draws, options.jobs, advance, options.scheduler)
+    for alpha, one in result.per_alpha.items():
+        if one.message:
+            reporter.note(f"{spec.name}: alpha={alpha:g}: no closed loop: {one.message}")
+    outcome.closed_summary = closedloop_summary(study, solutions, result)
+    outcome.closed_failed_draws = result.failed_draws()
+    tables = {"closedloop.csv": closedloop_frame(study, result),
+              "closedloop_summary.csv": outcome.closed_summary,
+              "gains.csv": gains_frame(study, result)}
+    for name, table in tables.items():
+        write_csv(table, folder.path(name))
+        outcome.written.append(folder.path(name))
+    if options.plots:
+        from .._outputs.plots import plot_closed_loop
+
+        outcome.written += plot_closed_loop(folder.path, study.problem, outcome.summary,
+                                            outcome.closed_summary, tables["gains.csv"])
 
 
 def draw_figures(outcome: Outcome, trajectory, samples, draws) -> None:
@@ -342,9 +381,11 @@ def installed(package: str) -> str:
 def compare_rows(outcome: Outcome) -> list[dict]:
     """compare.csv rows of one method's study (state count taken from the built problem)."""
     study, summary = outcome.study, outcome.summary
+    closed = outcome.closed_summary
     rows = []
     for solution in outcome.solutions:
-        spread = summary[summary["alpha"] == solution.alpha].iloc[0]
+        spread = summary[summary["alpha"] == solution.alpha].iloc[0] if summary is not None \
+            else {"J_std": float("nan"), "J_min": float("nan"), "J_max": float("nan")}
         row = {"method": study.spec.desensitize.method, "alpha": solution.alpha,
                "states": study.augmented.state_count,
                "nlp_variables": study.transcription.variable_count,
@@ -357,6 +398,10 @@ def compare_rows(outcome: Outcome) -> list[dict]:
             row[f"{state}_final_std"] = (float(np.std(values, ddof=1)) if values.size > 1
                                          else float("nan"))
         row["status"] = solution.status
+        if closed is not None:  # after the open loop's columns: the same draws tracked
+            tracked = closed[closed["alpha"] == solution.alpha].iloc[0]
+            row.update(J_std_closed=tracked["J_std"], effort_mean=tracked["effort_mean"],
+                       track_mean=tracked["track_mean"])
         rows.append(row)
     return rows
 

@@ -93,6 +93,10 @@ METHODS: dict[str, Method] = {method.name: method for method in (
     Method("sensitivity-function", "sensitivity_function", ("state_weights", "final_only"),
            lambda n, l: n * l, "n + n l",
            "trajectory sensitivities S = dx/dp: S' = f_x S + f_p", "replay"),
+    Method("feedback", "feedback", (), lambda n, l: n * (n + 1) // 2 + n * l,
+           "n + l + n(n + 1)/2 + n l",
+           "TV-LQR Riccati P and closed-loop sensitivity S: -P' = A'P + PA - P B R^-1 B'P "
+           "+ Q, S' = (A - B K) S + f_p", "replay"),
 )}
 
 

@@ -1,0 +1,125 @@
+"""Closed-loop Monte-Carlo: each solved control tracked by its feedback law (`feedback`,
+`_replay.closedloop.TVLQR`) on the same draws as the open loop, one task per alpha.
+
+A task carries the validated problem, the alpha's control signal, the draws and x(t0);
+the worker designs the law (reference and Riccati) and replays every draw, so any number
+of workers gives the same files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._model.spec import ProblemSpec
+from .._numerics.control_signal import ControlSignal
+from .._numerics.solution import Solution
+from .montecarlo import CHUNK, DRAW_DIVERGED, DRAW_OK, _end_with_parent, _parallel, _problem
+
+if TYPE_CHECKING:
+    from .study import Study
+
+DESIGN_FAILED = "design_failed"  # a draw's status where the law itself could not be made
+
+
+@dataclass
+class ClosedLoopAlpha:
+    """The closed-loop replays of one alpha over the draws, and its law's gains."""
+
+    J: np.ndarray  # (S,)
+    x_final: np.ndarray  # (n, S)
+    effort: np.ndarray
+    track: np.ndarray
+    miss: np.ndarray  # (n, S)
+    sat_time: np.ndarray
+    status: np.ndarray  # (S,) ok, diverged, nan_cost, design_failed
+    J_nominal: float  # the closed-loop replay at p0 (the reference's cost)
+    mu0: np.ndarray  # (l,) closed-loop dJ/dp at p0
+    gain_times: np.ndarray  # (T,)
+    gains: np.ndarray  # (T, m, n)
+    message: str = ""  # why the law could not be designed
+
+
+@dataclass
+class ClosedLoopResult:
+    draws: np.ndarray  # (l, S)
+    alphas: list[float]
+    per_alpha: dict[float, ClosedLoopAlpha] = field(default_factory=dict)
+
+    def failed_draws(self) -> dict[float, dict[str, int]]:
+        """alpha -> {status: count} of the draws that did not replay, where any did not."""
+        failed = {}
+        for alpha, result in self.per_alpha.items():
+            kinds, counts = np.unique(result.status[result.status != DRAW_OK],
+                                      return_counts=True)
+            if counts.size:
+                failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
+        return failed
+
+
+def closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarray,
+                      x0: np.ndarray, parent: int | None = None) -> ClosedLoopAlpha:
+    """Worker task: design the alpha's law and replay it at p0 and on every draw."""
+    from .._replay.closedloop import TVLQR
+
+    if parent is not None:
+        _end_with_parent(parent)
+    problem = _problem(spec)
+    assert problem.feedback is not None, "a closed loop needs the feedback block"
+    n, l, samples = problem.n, problem.l, draws.shape[1]
+    try:
+        law = TVLQR(signal, problem, problem.feedback, x0)
+        nominal = law.replay(problem.p0.reshape(-1, 1))
+        mu0 = law.cost_gradient()
+        times, gains = law.gain_table()
+    except (FloatingPointError, ValueError, OverflowError, np.linalg.LinAlgError) as error:
+        nan = np.full(samples, np.nan)
+        return ClosedLoopAlpha(
+            J=nan, x_final=np.full((n, samples), np.nan), effort=nan, track=nan,
+            miss=np.full((n, samples), np.nan), sat_time=nan,
+            status=np.full(samples, DESIGN_FAILED, dtype=object), J_nominal=float("nan"),
+            mu0=np.full(l, np.nan), gain_times=np.zeros(0),
+            gains=np.zeros((0, problem.m, n)), message=str(error))
+    parts = [law.replay(draws[:, start:start + CHUNK])
+             for start in range(0, samples, CHUNK)]
+
+    def joined(name):
+        return np.concatenate([getattr(part, name) for part in parts], axis=-1)
+
+    J, x_final, failed = joined("J"), joined("x_final"), joined("failed")
+    status = np.full(samples, DRAW_OK, dtype=object)
+    status[~np.isfinite(J)] = "nan_cost"
+    status[np.isinf(J) | ~np.all(np.isfinite(x_final), axis=0) | failed] = DRAW_DIVERGED
+    bad = status != DRAW_OK
+    values = {name: joined(name) for name in ("effort", "track", "sat_time")}
+    for array in (J, *values.values()):
+        array[bad] = np.nan
+    return ClosedLoopAlpha(J=J, x_final=x_final, miss=joined("miss"), status=status,
+                           J_nominal=float(nominal.J[0]), mu0=mu0, gain_times=times,
+                           gains=gains, **values)
+
+
+def closed_loop(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
+                progress: Callable[[int], None] | None = None,
+                scheduler: str | None = None) -> ClosedLoopResult:
+    """Every converged alpha's closed loop on the draws: in this process (jobs = 1), on
+    local joblib workers, or on the dask cluster at `scheduler`."""
+    import os
+
+    solved = [s for s in solutions if s.converged]
+    local_pool = scheduler is None and jobs > 1 and len(solved) > 1
+    parent = os.getpid() if local_pool else None
+    tasks = [(study.spec, s.control, draws, s.x0, parent) for s in solved]
+    if not local_pool and scheduler is None:
+        results = (closed_loop_alpha(*task) for task in tasks)
+    else:
+        results = _parallel(tasks, jobs, scheduler, closed_loop_alpha)
+    outcome = ClosedLoopResult(draws=draws, alphas=[s.alpha for s in solved])
+    for solution, result in zip(solved, results):
+        outcome.per_alpha[solution.alpha] = result
+        if progress:
+            progress(draws.shape[1] + 1)
+    return outcome
