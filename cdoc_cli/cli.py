@@ -264,7 +264,8 @@ def _print_sweep(run, console) -> None:
     parameters = problem.parameters
     free = problem.free_time
     for column in ["alpha", "status", "J", "J_s", "sensitivity", *(["tf"] if free else []),
-                   *[f"mu0_{q}" for q in parameters], "error", "nodes", "iter", "solve_s"]:
+                   *[f"mu0_{q}" for q in parameters], "error_estimate", "nodes", "iterations",
+                   "solve_s"]:
         table.add_column(column, justify="right")
     for solution in run.solutions:
         mu0 = solution.mu0
@@ -671,8 +672,9 @@ def _is_usage_error(error: Exception) -> bool:
 def main() -> None:
     """Entry point: one-line errors with exit code 2, never a traceback for bad input."""
     command = typer.main.get_command(app)
+    arguments = sys.argv[1:] or ["--help"]  # bare `cdoc`: the help, as `cdoc --help`
     try:
-        code = command.main(args=sys.argv[1:], prog_name="cdoc", standalone_mode=False)
+        code = command.main(args=arguments, prog_name="cdoc", standalone_mode=False)
     except InputError as error:
         typer.echo(f"cdoc: {error}", err=True)
         sys.exit(2)

@@ -156,3 +156,19 @@ def test_a_solve_in_a_log_imports_none_of_the_heavy_modules(tmp_path):
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_bare_cdoc_prints_the_help(cli):
+    code, out, err = cli()
+    assert code == 0 and err == ""
+    assert out.startswith("Usage: cdoc") and len(out.splitlines()) > 10
+    assert "montecarlo" in out
+
+
+def test_the_terminal_sweep_table_uses_the_csv_names(cli, tmp_path):
+    code, out, err = cli("sweep", ZERMELO, "--alpha", "0", "--out", tmp_path / "o",
+                         "--no-plots")
+    assert code == 0, err
+    header = (tmp_path / "o" / "sweep.csv").read_text().splitlines()[0].split(",")
+    for name in ("error_estimate", "iterations", "mu0_p"):
+        assert name in header and name in out

@@ -94,6 +94,9 @@ def test_batch_report_and_baseline(cli, tmp_path):
     zermelo = report.split("## zermelo:")[1].split("## stuck:")[0]
     assert "Sweep:" in zermelo and "Monte-Carlo:" in zermelo
     assert zermelo.count("| solved |") == 2
+    # the sweep's table says dJ/dp (mu0, what C-DOC is about) under the CSV's own names
+    assert "| alpha | status | J | J_s | sensitivity | mu0_p | error_estimate | nodes |" \
+        in zermelo
     assert "(zermelo/summary.png)" in zermelo  # figures linked relative to the report
     stuck = report.split("## stuck:")[1]
     assert "Not solved:" in stuck and "- alpha = 0: max\\_iter" in stuck

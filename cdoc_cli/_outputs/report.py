@@ -70,8 +70,10 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         spec = outcome.study.spec
         lines += ["", f"## {text(spec.name)}: {text(spec.display_title)}", ""]
         if outcome.sweep is not None:
-            lines += ["Sweep:", ""] + markdown_table(outcome.sweep.to_frame(),
-                                                        SWEEP_COLUMNS)
+            sweep = outcome.sweep.to_frame()
+            mu0 = tuple(c for c in sweep.columns if c.startswith("mu0_"))  # dJ/dp, per q
+            lines += ["Sweep:", ""] + markdown_table(sweep, SWEEP_COLUMNS[:6] + mu0 +
+                                                     SWEEP_COLUMNS[6:])
         if outcome.summary is not None:
             lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,
                                                                MONTECARLO_COLUMNS)
