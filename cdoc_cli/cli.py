@@ -549,18 +549,32 @@ def _report_moved(results: Path, baseline: Path, rtol: float, atol: float) -> bo
 
 
 @app.command()
-def diff(results: Path = typer.Argument(..., help="A results (or batch) folder.",
-                                        show_default=False),
-         baseline: Path = typer.Argument(..., help="The folder to compare it with.",
-                                         show_default=False),
+def diff(baseline: Path = typer.Argument(..., help="The folder to compare with (the old "
+                                         "one).", show_default=False),
+         results: Path = typer.Argument(..., help="A results (or batch) folder (the new "
+                                        "one).", show_default=False),
          rtol: float = RtolOpt, atol: float = AtolOpt):
-    """Compare every table of two results folders; exit 1 when anything moved."""
-    for name, folder in (("RESULTS", results), ("BASELINE", baseline)):
+    """Compare every table of two results folders, old first (as diff); exit 1 when
+    anything moved."""
+    for name, folder in (("BASELINE", baseline), ("RESULTS", results)):
         if not folder.is_dir():
             raise InputError("command line", name, f"no such folder: {folder}")
     _check_tolerances(rtol, atol)
+    _note_order(baseline, results)
     if _report_moved(results, baseline, rtol, atol):
         raise typer.Exit(1)
+
+
+def _note_order(baseline: Path, results: Path) -> None:
+    """Until 0.6 `cdoc diff` took RESULTS first: say so when the BASELINE looks newer."""
+    from ._outputs.safefs import kind
+
+    runs = [folder / "run.yaml" for folder in (baseline, results)]
+    if all(kind(run) == "file" for run in runs) and \
+            runs[0].lstat().st_mtime > runs[1].lstat().st_mtime:
+        typer.echo(f"cdoc: note: {baseline} was written after {results}; cdoc diff takes "
+                   "the baseline (old) first, then the results (new), since 0.6: swap "
+                   "them if that is not what you meant", err=True)
 
 
 @app.command()

@@ -205,7 +205,7 @@ def test_diff_prints_no_linked_secret(tmp_path):
     (old / "leak.csv").write_text("token\nsomething\n")
     (new / "leak.csv").symlink_to(secret)
     (new / "passwd.csv").symlink_to("/etc/passwd")
-    code, out, err = cdoc("diff", new, old)
+    code, out, err = cdoc("diff", old, new)
     assert code == 1, err
     assert "hunter2" not in out + err and "root:" not in out + err
     assert "leak.csv: not compared -> a symbolic link" in out
@@ -392,7 +392,7 @@ def test_a_fifo_as_a_table_or_baseline_does_not_block(tmp_path):
         (folder / "a.csv").write_text("alpha,J\n0,1\n")
     os.mkfifo(new / "sweep.csv")
     (old / "sweep.csv").write_text("alpha,J\n0,1\n")
-    code, out, err = cdoc("diff", new, old, timeout=60)
+    code, out, err = cdoc("diff", old, new, timeout=60)
     assert code == 1 and "sweep.csv: not compared" in out, out + err
 
 
@@ -403,7 +403,7 @@ def test_diff_of_a_million_moved_values_is_bounded(tmp_path):
         folder.mkdir()
         pd.DataFrame({"sample": np.arange(rows), "J": np.arange(rows) + offset}).to_csv(
             folder / "montecarlo.csv", index=False)
-    code, out, err = cdoc("diff", new, old, timeout=90)
+    code, out, err = cdoc("diff", old, new, timeout=90)
     assert code == 1
     assert len(out.splitlines()) <= 52 and "1,000,000 moved" in err, err[-500:]
 
@@ -514,7 +514,7 @@ def test_diff_reports_tables_it_cannot_read(tmp_path, content, expected):
         (new / "sweep.csv").mkdir()
     else:
         (new / "sweep.csv").write_bytes(content)
-    code, out, err = cdoc("diff", new, old)
+    code, out, err = cdoc("diff", old, new)
     assert code == 1 and "Traceback" not in err, err
     if expected:
         assert expected in out, out
@@ -525,12 +525,12 @@ def test_diff_compares_infinities_exactly_and_skips_only_cdocs_archive(tmp_path)
     for folder, value in ((old, "inf"), (new, "-inf")):
         (folder / "archive").mkdir(parents=True)
         (folder / "archive" / "mine.csv").write_text(f"alpha,J\n0,{value}\n")
-    code, out, _ = cdoc("diff", new, old)
+    code, out, _ = cdoc("diff", old, new)
     assert code == 1 and "archive/mine.csv row 0 (alpha=0) J: inf -> -inf" in out, out
     (new / "archive" / "mine.csv").write_text("alpha,J\n0,1e308\n")
-    assert cdoc("diff", new, old)[0] == 1
+    assert cdoc("diff", old, new)[0] == 1
     (new / "archive" / "mine.csv").write_text("alpha,J\n0,inf\n")
-    assert cdoc("diff", new, old)[0] == 0
+    assert cdoc("diff", old, new)[0] == 0
 
 
 def test_diff_of_a_deep_tree_is_one_line(tmp_path):
@@ -540,7 +540,7 @@ def test_diff_of_a_deep_tree_is_one_line(tmp_path):
     for _ in range(100):
         deep = deep / "d"
     deep.mkdir(parents=True)
-    code, _, err = cdoc("diff", new, old)
+    code, _, err = cdoc("diff", old, new)
     one_line_error(code, err)
     assert "deep" in err
 
@@ -551,7 +551,7 @@ def test_diff_of_a_deep_tree_is_one_line(tmp_path):
 def test_diff_refuses_bad_tolerances(cli, tmp_path, args, where):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
-    code, _, err = cli("diff", tmp_path / "a", tmp_path / "b", *args)
+    code, _, err = cli("diff", tmp_path / "b", tmp_path / "a", *args)
     one_line_error(code, err)
     assert where in err
 

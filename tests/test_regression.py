@@ -39,7 +39,7 @@ def change_cell(path: Path, row: int, column: str, factor: float) -> str:
 
 def test_a_rerun_does_not_move(cli, two_runs):
     a, b = two_runs
-    code, out, err = cli("diff", a, b)
+    code, out, err = cli("diff", b, a)
     assert code == 0, out + err
     assert "nothing moved" in out
     assert "4 tables compared" in out
@@ -52,7 +52,7 @@ def test_one_number_moved_by_1e_3_is_named(cli, two_runs, tmp_path):
     moved = tmp_path / "moved"
     shutil.copytree(a, moved)
     old = change_cell(moved / "sweep.csv", 1, "J", 1 + 1e-3)
-    code, out, err = cli("diff", moved, b)
+    code, out, err = cli("diff", b, moved)
     assert code == 1
     lines = [line for line in out.splitlines() if line.startswith("sweep.csv")]
     assert len(lines) == 1, out
@@ -60,9 +60,9 @@ def test_one_number_moved_by_1e_3_is_named(cli, two_runs, tmp_path):
     assert float(lines[0].split(": ")[1].split(" -> ")[0]) == float(old)
     assert "1 moved" in err
     # within a looser tolerance it is not a move; timing columns never are
-    assert cli("diff", moved, b, "--rtol", "2e-3")[0] == 0
+    assert cli("diff", b, moved, "--rtol", "2e-3")[0] == 0
     change_cell(moved / "sweep.csv", 0, "solve_s", 7.0)
-    assert cli("diff", moved, b, "--rtol", "2e-3")[0] == 0
+    assert cli("diff", b, moved, "--rtol", "2e-3")[0] == 0
 
 
 def test_a_missing_table_or_folder(cli, two_runs, tmp_path):
@@ -72,9 +72,9 @@ def test_a_missing_table_or_folder(cli, two_runs, tmp_path):
     fewer = tmp_path / "fewer"
     shutil.copytree(a, fewer)
     (fewer / "montecarlo.csv").unlink()
-    code, out, _ = cli("diff", fewer, b)
+    code, out, _ = cli("diff", b, fewer)
     assert code == 1 and "montecarlo.csv: in " in out and "-> missing" in out
-    code, _, err = cli("diff", tmp_path / "nowhere", b)
+    code, _, err = cli("diff", b, tmp_path / "nowhere")
     assert code == 2 and "RESULTS" in err and len(err.strip().splitlines()) == 1
 
 
@@ -110,3 +110,36 @@ def test_batch_report_and_baseline(cli, tmp_path):
                          "--baseline", tmp_path / "one")
     assert code == 1 and "zermelo/montecarlo_summary.csv row 0 (alpha=0) J_std" in out
     assert "moved from the baseline" in err
+
+
+def test_rows_pair_by_their_keys_not_their_position(cli, tmp_path):
+    # another --samples: the baseline has draws 0-4 of two alphas, the results 0-6; the
+    # common draws agree, so only the added rows are reported, never one draw's J
+    # against another's
+    import pandas as pd
+
+    def table(samples):
+        rows = [{"alpha": alpha, "sample": j, "p": 10 + j / 10, "J": alpha + j, "status": "ok"}
+                for alpha in (0, 100) for j in range(samples)]
+        return pd.DataFrame(rows)
+
+    for name, samples in (("old", 5), ("new", 7)):
+        (tmp_path / name).mkdir()
+        table(samples).to_csv(tmp_path / name / "montecarlo.csv", index=False)
+    code, out, err = cli("diff", tmp_path / "old", tmp_path / "new")
+    assert code == 1
+    lines = [line for line in out.splitlines() if line.startswith("montecarlo.csv")]
+    assert len(lines) == 4 and all(line.endswith(": missing -> a row") for line in lines)
+    assert "(alpha=100, sample=6)" in out and "J:" not in out
+    assert "4 moved" in err
+
+
+def test_diff_says_so_when_the_baseline_looks_newer(cli, two_runs):
+    import os
+
+    a, b = two_runs  # b written after a
+    os.utime(a / "run.yaml", (1e9, 1e9))
+    code, _, err = cli("diff", b, a)
+    assert code == 0 and "takes the baseline (old) first" in err
+    code, _, err = cli("diff", a, b)
+    assert code == 0 and "note" not in err

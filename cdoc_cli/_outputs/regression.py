@@ -4,8 +4,10 @@ Every CSV table under both folders is compared cell by cell; cdoc's own bookkeep
 `archive/` of a results folder, hidden folders such as `.cache/`) is left out, and so are
 timing columns (names ending in `_s`), which no two runs share. Numbers agree when they
 are equal (inf, -inf and NaN only with themselves; NaN and an empty cell agree) or both
-finite with |new - old| <= atol + rtol |old|; anything else when the text is the same. A
-table or a column that only one folder has counts as moved, and so does a table that
+finite with |new - old| <= atol + rtol |old|; anything else when the text is the same.
+Rows are paired by their keys (alpha, sample, name, ...; KEY_COLUMNS), not by position,
+so a row only one table has is reported as added or removed, never compared with another
+draw. A table or a column that only one folder has counts as moved, and so does a table that
 cannot be compared: a link, a FIFO or a folder under a table's name, a file that is not
 UTF-8 CSV, or one larger than MAX_TABLE_BYTES (nothing is read through a link, nothing
 blocks). At most `limit` moved values are kept; `total` counts them all.
@@ -23,7 +25,9 @@ import numpy as np
 from ..errors import printable
 from .safefs import UnsafePath, kind, read_regular, walk_files
 
-KEY_COLUMNS = ("problem", "method", "alpha", "sample", "t", "name", "bound")
+# Rows of two tables are paired by these columns (and by order among equal ones); t is
+# compared as a value, so a table on another mesh shows its times moving.
+KEY_COLUMNS = ("problem", "method", "alpha", "sample", "name", "bound")
 ARCHIVE, MANIFEST = "archive", ".cdoc-manifest.json"
 MAX_TABLE_BYTES = 256_000_000
 MAX_CELL_TEXT = 60  # characters of a value shown in a line
@@ -153,23 +157,57 @@ def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float, atol:
         moved.append(Moved(name, None, "", str(column), "a column", "missing"))
     for column in new.columns.difference(old.columns, sort=False):
         moved.append(Moved(name, None, "", str(column), "missing", "a column"))
-    if len(new) != len(old):
-        moved.append(Moved(name, None, "", "", f"{len(old)} rows", f"{len(new)} rows"))
-    found.add(moved)
-    rows = min(len(new), len(old))
-    new, old = new.iloc[:rows], old.iloc[:rows]
     keys = [c for c in KEY_COLUMNS if c in old.columns and c in new.columns]
-    for column in [c for c in old.columns if c in new.columns and not is_timing(str(c))]:
+    old_at, new_at, only_old, only_new = _pair_rows(old, new, keys)
+    for table, rows, was, now in ((old, only_old, "a row", "missing"),
+                                  (new, only_new, "missing", "a row")):
+        for row in rows:
+            moved.append(Moved(name, int(row), _keys_text(table, keys, int(row)), "", was, now))
+    found.add(moved)
+    old, new = old.iloc[old_at].reset_index(drop=True), new.iloc[new_at].reset_index(drop=True)
+    for column in [c for c in old.columns if c in new.columns and not is_timing(str(c))
+                   and c not in keys]:
         differing = _differing_rows(old[column], new[column], rtol, atol)
 
         def moved_at(i, column=column, differing=differing):
             row = int(differing[i])
-            return Moved(name, row, ", ".join(f"{k}={_text(old[k].iloc[row])}"
-                                              for k in keys if k != column),
-                         str(column), _text(old[column].iloc[row]),
-                         _text(new[column].iloc[row]))
+            return Moved(name, int(old_at[row]), _keys_text(old, keys, row), str(column),
+                         _text(old[column].iloc[row]), _text(new[column].iloc[row]))
 
         found.add_made(differing.size, moved_at)
+
+
+def _keys_text(table, keys: list[str], row: int) -> str:
+    return ", ".join(f"{k}={_text(table[k].iloc[row])}" for k in keys)
+
+
+def _pair_rows(old, new, keys: list[str]):
+    """(old rows, new rows) paired by their key columns (ROW_KEYS: the same alpha, sample,
+    name, ...) and, within equal keys, by order; and the rows of each with no partner.
+    Without key columns rows pair by position."""
+    if not keys:
+        rows = min(len(old), len(new))
+        return (np.arange(rows), np.arange(rows), np.arange(rows, len(old)),
+                np.arange(rows, len(new)))
+
+    def labelled(table):
+        labels = table[keys].astype(object).where(table[keys].notna(), "").astype(str)
+        labels["#"] = labels.groupby(keys, sort=False).cumcount()
+        return [tuple(row) for row in labels.itertuples(index=False)]
+
+    old_labels, new_labels = labelled(old), labelled(new)
+    where_new = {label: i for i, label in enumerate(new_labels)}
+    old_at, new_at, only_old = [], [], []
+    for i, label in enumerate(old_labels):
+        j = where_new.pop(label, None)
+        if j is None:
+            only_old.append(i)
+        else:
+            old_at.append(i)
+            new_at.append(j)
+    only_new = sorted(where_new.values())
+    return (np.array(old_at, dtype=int), np.array(new_at, dtype=int),
+            np.array(only_old, dtype=int), np.array(only_new, dtype=int))
 
 
 def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:
