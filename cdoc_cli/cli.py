@@ -567,10 +567,8 @@ def diff(baseline: Path = typer.Argument(..., help="The folder to compare with (
 
 def _note_order(baseline: Path, results: Path) -> None:
     """Until 0.6 `cdoc diff` took RESULTS first: say so when the BASELINE looks newer."""
-    from ._outputs.safefs import kind
-
     runs = [folder / "run.yaml" for folder in (baseline, results)]
-    if all(kind(run) == "file" for run in runs) and \
+    if all(run.is_file() and not run.is_symlink() for run in runs) and \
             runs[0].lstat().st_mtime > runs[1].lstat().st_mtime:
         typer.echo(f"cdoc: note: {baseline} was written after {results}; cdoc diff takes "
                    "the baseline (old) first, then the results (new), since 0.6: swap "

@@ -158,6 +158,15 @@ def test_cli_tables_carry_tf(cli, tmp_path):
     summary = pd.read_csv(out / "montecarlo_summary.csv")
     assert summary["draws_failed"].iloc[0] == (~ok).sum()
     assert summary["tf_mean"].iloc[0] == pytest.approx(draws.loc[ok, "tf"].mean(), rel=1e-12)
+    # the censored draws are counted, and the statistic over every draw (a censored one
+    # at +inf) is not below the one conditional on stopping
+    row = summary.iloc[0]
+    assert row["draws_no_stop"] == (~ok).sum()
+    assert row["no_stop_fraction"] == pytest.approx((~ok).mean(), rel=1e-12)
+    every = np.where(ok, draws["J"], np.inf)
+    assert row["J_p95_all"] == np.percentile(every, 95, method="inverted_cdf")
+    assert row["J_p95_all"] >= row["J_p95"] and row["J_p50_all"] >= np.median(
+        draws.loc[ok, "J"])
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

@@ -108,6 +108,13 @@ def _draw_spread(ax, samples, colours):
         jitter = rng.uniform(-0.15, 0.15, costs.size)
         ax.scatter(position + jitter, costs, s=6, color=colours[alpha],
                    label=_alpha_label(alpha))
+    if "status" in samples:  # censored draws (free time): marked above their alpha
+        for position, alpha in zip(positions, alphas):
+            count = int(((samples["alpha"] == alpha) & (samples["status"] == "no_stop")).sum())
+            if count:
+                ax.annotate(f"{count} never\nstopped", (position, 1.0),
+                            xycoords=("data", "axes fraction"), ha="center", va="top",
+                            fontsize="x-small", color="firebrick")
     ax.set_xticks(positions, [f"{a:g}" for a in alphas])
     ax.set_xlabel("α")
     ax.set_ylabel("J on the perturbed models")

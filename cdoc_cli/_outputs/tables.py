@@ -153,7 +153,10 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
     The statistics are over the draws that replayed (`draws_ok`); `draws_failed` counts
     the others (status `nan_cost`, `diverged` or `no_stop` in montecarlo.csv). With a
-    free final time, tf_mean and tf_std are the spread of the draws' stop times.
+    free final time, tf_mean and tf_std are the spread of the draws' stop times, and the
+    draws that never stopped are counted (draws_no_stop, no_stop_fraction): J_mean,
+    J_std, J_p95 are then conditional on stopping, while J_p50_all and J_p95_all count
+    every draw, a censored one at +inf.
     """
     import pandas as pd
 
@@ -173,6 +176,18 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             times = times[np.isfinite(times)]
             row.update(tf_mean=float(np.mean(times)),
                        tf_std=float(np.std(times, ddof=1)) if times.size > 1 else 0.0)
+        status = result.status.get(solution.alpha)
+        if status is not None and study.problem.free_time:
+            # draws that never stop are censored, not absent: the statistics above are
+            # conditional on stopping, these count every draw, a censored one as +inf
+            # (worse than any that stopped)
+            censored = status == "no_stop"
+            every = np.where(censored, np.inf, result.J[solution.alpha])
+            every = every[np.isfinite(every) | censored]
+            row.update(draws_no_stop=int(censored.sum()),
+                       no_stop_fraction=float(censored.mean()),
+                       # a draw's value, not an interpolation (none between +inf and +inf)
+                       J_p50_all=_rank(every, 50), J_p95_all=_rank(every, 95))
         if costs is not None and costs.size:
             row.update(J_mean=float(np.mean(costs)),
                        J_std=float(np.std(costs, ddof=1)) if costs.size > 1 else 0.0,
@@ -190,7 +205,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
                "draws_failed"]
     if study.problem.free_time:
-        columns += ["tf_mean", "tf_std"]
+        columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction", "J_p50_all",
+                    "J_p95_all"]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -278,6 +294,13 @@ def gains_frame(study: Study, result: ClosedLoopResult):
     if not frames:
         return pd.DataFrame(columns=["alpha", "t", *names])
     return pd.concat(frames, ignore_index=True)
+
+
+def _rank(values: np.ndarray, percent: float) -> float:
+    """The percentile of `values` as the draw at that rank (numpy's inverted_cdf)."""
+    if not values.size:
+        return float("nan")
+    return float(np.percentile(values, percent, method="inverted_cdf"))
 
 
 def write_csv(table, path: Path) -> None:
