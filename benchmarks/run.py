@@ -108,7 +108,7 @@ def refinement_cost(path: Path, alpha: float, repeats: int) -> tuple[float, floa
     """A solve that refines its mesh from the file's, against one solve on the final mesh
     it reaches; both built anew (NLP builds included), both estimated and checked."""
     base = cdoc.load(path, alpha=[alpha])
-    start, final = base.mesh, base.solve(alpha).solutions[0].mesh
+    start, final = base.mesh, base.solve(alpha).mesh
     t_refined, t_direct = timed_pair(lambda: base.on_mesh(start).solve(alpha),
                                      lambda: base.on_mesh(final).solve(alpha), repeats)
     return t_refined / t_direct, t_refined, t_direct, final.describe()

@@ -10,7 +10,7 @@ __version__ = "0.5.0"
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
            "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
-           "Problem", "Reporter", "Run", "SweepResult", "diff", "load", "load_batch",
+           "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load", "load_batch",
            "methods", "reach_scheduler", "run_batch", "schema"]
 
 

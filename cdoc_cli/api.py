@@ -37,7 +37,7 @@ from .progress import Reporter
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
            "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
-           "Problem", "Reporter", "Run", "SweepResult", "diff", "load", "load_batch",
+           "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load", "load_batch",
            "methods", "reach_scheduler", "run_batch", "schema"]
 
 # What Problem.run and the other runs take besides the folder, with their defaults.
@@ -58,13 +58,103 @@ def load(source: str | Path | dict, **overrides) -> Problem:
     return Problem(resolve(spec, Overrides(**overrides), name), name)
 
 
-@dataclass
+class Solved:
+    """One solved alpha, labelled: `mu0`, `x0` and `x_final` are pandas Series keyed by
+    name, `trajectory` a DataFrame with a column per state, control and added state, and
+    `control(t)` has the shape of t (a leading axis per control when there are several).
+    The internal solution is `.solution`."""
+
+    def __init__(self, problem: Problem, solution):
+        self.problem, self.solution = problem, solution
+
+    alpha = property(lambda self: self.solution.alpha)
+    status = property(lambda self: self.solution.status)
+    message = property(lambda self: self.solution.message)
+    J = property(lambda self: self.solution.J)
+    J_s = property(lambda self: self.solution.J_s)
+    sensitivity = property(lambda self: self.solution.sensitivity)
+    tf = property(lambda self: self.solution.tf)
+    error_estimate = property(lambda self: self.solution.error_estimate)
+    mesh = property(lambda self: self.solution.mesh)
+
+    @property
+    def solved(self) -> bool:
+        """Accurate to the tolerance and checked (`status` is `solved`)."""
+        return self.solution.solved
+
+    @property
+    def mu0(self) -> pd.Series:
+        """dJ/dp at p0, by parameter."""
+        import pandas as pd
+
+        return pd.Series(self.solution.mu0, index=self.problem.parameters, name="mu0")
+
+    @property
+    def x0(self) -> pd.Series:
+        import pandas as pd
+
+        return pd.Series(self.solution.x0, index=self.problem.states, name="x0")
+
+    @property
+    def x_final(self) -> pd.Series:
+        import pandas as pd
+
+        n = len(self.problem.states)
+        return pd.Series(self.solution.Z[:n, -1], index=self.problem.states, name="x_final")
+
+    @property
+    def trajectory(self) -> pd.DataFrame:
+        """trajectory.csv's rows of this alpha, without the alpha column."""
+        from ._outputs.tables import trajectory_frame
+
+        frame = trajectory_frame(self.problem.study, [self.solution]).to_frame()
+        return frame.drop(columns="alpha")
+
+    def control(self, t):
+        """u(t): the shape of t for one control, (controls, *shape of t) for several."""
+        times = np.asarray(t, dtype=float)
+        values = self.solution.control(times.ravel())
+        shaped = values.reshape((values.shape[0], *times.shape))
+        return shaped[0] if shaped.shape[0] == 1 else shaped
+
+    def __repr__(self) -> str:
+        mu0 = ", ".join(f"{q}: {v:.6g}" for q, v in self.mu0.items())
+        return (f"Solved({self.problem.name}, alpha={self.alpha:g}, {self.status}, "
+                f"J={self.J:.10g}, mu0={{{mu0}}}, {self.mesh.describe()})")
+
+    def _repr_html_(self) -> str:
+        from html import escape
+
+        rows = [("problem", self.problem.name), ("alpha", f"{self.alpha:g}"),
+                ("status", self.status), ("J", f"{self.J:.10g}"),
+                *[(f"mu0_{q}", f"{v:.6g}") for q, v in self.mu0.items()],
+                ("error estimate", f"{self.error_estimate:.2g}"),
+                ("mesh", self.mesh.describe())]
+        body = "".join(f"<tr><th>{escape(k)}</th><td>{escape(str(v))}</td></tr>"
+                       for k, v in rows)
+        return f"<table>{body}</table>"
+
+
+@dataclass(repr=False)
 class SweepResult:
     """Solved alphas: `table` (sweep.csv) and `trajectories` (trajectory.csv), each a
-    DataFrame made when first asked for."""
+    DataFrame made when first asked for; `sweep[alpha]` is that alpha's `Solved`."""
 
     problem: Problem
     solutions: list
+
+    def __getitem__(self, alpha: float) -> Solved:
+        for solution in self.solutions:
+            if solution.alpha == float(alpha):
+                return Solved(self.problem, solution)
+        raise KeyError(f"alpha {alpha:g} is not in this sweep "
+                       f"({', '.join(f'{s.alpha:g}' for s in self.solutions)})")
+
+    def __repr__(self) -> str:
+        statuses = [s.status for s in self.solutions]
+        solved = sum(status == "solved" for status in statuses)
+        return (f"SweepResult({self.problem.name}: {len(statuses)} alpha, {solved} solved; "
+                f"alpha {', '.join(f'{s.alpha:g}' for s in self.solutions)})")
 
     @cached_property
     def table(self):
@@ -88,7 +178,14 @@ class SweepResult:
         return _figures(self.problem, folder, self.trajectories)
 
 
-@dataclass
+def _short(result) -> str:
+    table = result.table
+    return (f"{type(result).__name__}({result.sweep.problem.name}: {len(table)} rows, "
+            f"{table['alpha'].nunique() if len(table) else 0} alpha, "
+            f"{result.draws.shape[1]} draws)")
+
+
+@dataclass(repr=False)
 class MonteCarloResult:
     """Each solved control replayed on the draws: `table` (montecarlo.csv) and `summary`
     (montecarlo_summary.csv); `draws` (l, samples)."""
@@ -100,13 +197,15 @@ class MonteCarloResult:
     replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
     notes: list = field(default_factory=list)  # why a replay was not compiled, if it was not
 
+    __repr__ = _short
+
     def save_figures(self, folder: str | Path) -> list[Path]:
         """The figures of a Monte-Carlo run (with the spread and the trade-off) as PNGs."""
         return _figures(self.sweep.problem, folder, self.sweep.trajectories, self.table,
                         self.summary)
 
 
-@dataclass
+@dataclass(repr=False)
 class ClosedLoopResult:
     """Each solved control tracked by the file's feedback law on the draws: `table`
     (closedloop.csv), `summary` (closedloop_summary.csv), `gains` (gains.csv); `draws`
@@ -117,6 +216,8 @@ class ClosedLoopResult:
     summary: pd.DataFrame
     gains: pd.DataFrame
     draws: np.ndarray = field(repr=False)
+
+    __repr__ = _short
 
 
 @dataclass
@@ -229,9 +330,16 @@ class Problem:
         return list(self.spec.parameters)
 
     @property
-    def nominal(self) -> np.ndarray:
-        """p0, the parameters' nominal values."""
-        return self.study.problem.p0.copy()
+    def nominal(self) -> pd.Series:
+        """p0, the parameters' nominal values, by name."""
+        import pandas as pd
+
+        return pd.Series(self.study.problem.p0.copy(), index=self.parameters, name="p0")
+
+    def __repr__(self) -> str:
+        return (f"Problem({self.name}: {len(self.states)} states, {len(self.controls)} "
+                f"controls, parameters {', '.join(self.parameters)}; method {self.method}; "
+                f"alpha {', '.join(f'{a:g}' for a in self.alphas)})")
 
     @property
     def free_time(self) -> bool:
@@ -274,7 +382,7 @@ class Problem:
 
     def only(self, alphas) -> Problem:
         """The same problem with other alphas (a new Problem, built again on first use)."""
-        return Problem(resolve(self.spec, Overrides(alpha=self._checked(alphas)),
+        return Problem(resolve(self.spec, Overrides(alpha=self._checked(alphas, "only: alphas")),
                                self.source), self.source, self._mesh)
 
     def on_mesh(self, mesh) -> Problem:
@@ -290,9 +398,11 @@ class Problem:
 
     # -- in memory ---------------------------------------------------------------------
 
-    def solve(self, alpha: float | None = None) -> SweepResult:
-        """One alpha (default: the file's first)."""
-        return self.sweep([self.spec.alphas[0] if alpha is None else alpha])
+    def solve(self, alpha: float | None = None) -> Solved:
+        """One alpha (default: the file's first), solved, refined and checked."""
+        value = self.spec.alphas[0] if alpha is None else alpha
+        sweep = self._sweep_of(self._checked([value], "solve: alpha"), warm=True)
+        return Solved(self, sweep.solutions[0])
 
     def solve_nlp(self, alpha: float):
         """One IPOPT solve on `mesh` from the file's guess, and nothing else: no error
@@ -303,7 +413,10 @@ class Problem:
     def sweep(self, alphas=None, warm: bool = True) -> SweepResult:
         """Every alpha (default: the file's) in increasing order, each started from the
         previous solution (`warm=False`: each from the file's guess)."""
-        alphas = self.spec.alphas if alphas is None else self._checked(alphas)
+        alphas = self.spec.alphas if alphas is None else self._checked(alphas, "sweep: alphas")
+        return self._sweep_of(alphas, warm)
+
+    def _sweep_of(self, alphas: list[float], warm: bool) -> SweepResult:
         study = self.study
         solutions = study.sweep(alphas) if warm else \
             [study.solve(alpha) for alpha in sorted(set(alphas))]
@@ -443,11 +556,17 @@ class Problem:
                                       progress or Reporter(), self.source, self.study)
         return Frontier(frame, root)
 
-    def _checked(self, alphas) -> list[float]:
-        values = [float(a) for a in alphas]
-        if not values or any(not np.isfinite(a) or a < 0 for a in values):
-            raise InputError(self.source, "desensitize.alpha", "give at least one alpha, each "
-                             "finite and >= 0")
+    def _checked(self, alphas, argument: str) -> list[float]:
+        """The alphas of an argument, or InputError naming the argument (not a file key)."""
+        try:
+            values = [float(a) for a in alphas]
+        except (TypeError, ValueError):
+            raise InputError("argument", argument, f"expected numbers, got {alphas!r}") \
+                from None
+        bad = [a for a in values if not np.isfinite(a) or a < 0]
+        if not values or bad:
+            raise InputError("argument", argument, "give at least one alpha, each finite "
+                             "and >= 0" + (f" (got {bad[0]:g})" if bad else ""))
         return values
 
     def _check_costates(self) -> None:

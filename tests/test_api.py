@@ -27,6 +27,22 @@ def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
     assert {p.name for p in (tmp_path / "figs").glob("*.png")} >= {"summary.png",
                                                                  "montecarlo.png"}
     assert "lambda_x2' = -p*lambda_x1" in capsys.readouterr().out
+    # labelled values (issue 26): by name, equal to the tables' columns
+    best = namespace["best"]
+    row = sweep.table[sweep.table["alpha"] == 100].iloc[0]
+    assert best.mu0["p"] == row["mu0_p"] and best.J == row["J"]
+    assert list(best.mu0.index) == ["p"] and list(best.x_final.index) == ["x1", "x2"]
+    assert best.x_final["x2"] == pytest.approx(0.0, abs=1e-9)  # back on the shore
+    assert best.control(0.3).shape == () and best.control([[0.1, 0.2]]).shape == (1, 2)
+    assert list(best.trajectory.columns[:4]) == ["t", "x1", "x2", "u"]
+    problem = namespace["problem"]
+    assert problem.nominal["p"] == 10.0 and problem.solve(100).J == pytest.approx(best.J)
+    for result in (best, sweep, spread, problem):
+        text = repr(result)
+        assert len(text) < 200 and "array(" not in text, text
+    assert "<table>" in best._repr_html_()
+    with pytest.raises(namespace["cdoc"].InputError, match="argument: solve: alpha"):
+        problem.solve(-1)
 
 
 @pytest.mark.slow
@@ -137,12 +153,12 @@ def test_a_problem_with_other_alphas_and_on_another_mesh():
     one = problem.only([100.0])
     assert one.alphas == [100.0] and problem.alphas != [100.0]
     for wrong in ([-1.0], [], [float("nan")]):
-        with pytest.raises(cdoc.InputError, match="desensitize.alpha: give at least one"):
-            problem.only(wrong)
-    with pytest.raises(cdoc.InputError, match="desensitize.alpha"):
+        with pytest.raises(cdoc.InputError, match="argument: only: alphas: give at least"):
+            problem.only(wrong)  # the argument is named, not a file key (issue 26)
+    with pytest.raises(cdoc.InputError, match="argument: sweep: alphas"):
         problem.sweep([float("inf")])
-    solved = one.solve().solutions[0]
-    again = one.on_mesh(solved.mesh).solve().solutions[0]
+    solved = one.solve().solution
+    again = one.on_mesh(solved.mesh).solve().solution
     assert again.mesh == solved.mesh
     assert again.J == pytest.approx(solved.J, abs=1e-9)
     # one IPOPT solve on the file's mesh: no refinement, IPOPT's status
