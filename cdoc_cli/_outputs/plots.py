@@ -74,9 +74,15 @@ def _draw_against_time(ax, trajectory, columns, colours):
 
 def _draw_mu2(ax, trajectory, parameters, colours):
     costate = all(f"mu_{q}" in trajectory for q in parameters)
+    peaks = []
     for alpha, frame in _by_alpha(trajectory):
         total = sum(frame[f"mu_{q}"] ** 2 for q in parameters) if costate else frame["penalty"]
         ax.plot(frame["t"], total, color=colours[alpha], label=_alpha_label(alpha))
+        peaks.append(float(np.nanmax(np.abs(total))) if len(total) else 0.0)
+    positive = [peak for peak in peaks if peak > 0]
+    if len(positive) > 1 and max(positive) > 100 * min(positive):  # alphas span decades
+        ax.set_yscale("log")  # mu(tf) = 0: the axis ends four decades below the least peak
+        ax.set_ylim(min(positive) * 1e-4, max(positive) * 3)
     ax.set_xlabel("t")
     if costate:
         label = " + ".join(f"μ_{q}²" for q in parameters) if len(parameters) < 4 else "Σ μ_q²"
@@ -121,6 +127,24 @@ def _draw_spread(ax, samples, colours):
     ax.set_title("Monte-Carlo spread of the cost")
 
 
+def _draw_spread_scale(ax, samples, colours):
+    """The standard deviation of J per alpha on a log scale: spreads that span decades,
+    flat boxes on the linear panel, stay readable."""
+    alphas = sorted(colours)
+    finite = samples[np.isfinite(samples["J"])]
+    spreads = [float(np.std(finite.loc[finite["alpha"] == a, "J"], ddof=1))
+               if (finite["alpha"] == a).sum() > 1 else np.nan for a in alphas]
+    positions = np.arange(len(alphas))
+    ax.bar(positions, spreads, color=[colours[a] for a in alphas], width=0.6)
+    if any(np.isfinite(v) and v > 0 for v in spreads):
+        ax.set_yscale("log")
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+    ax.set_ylabel("standard deviation of J")
+    ax.set_title("Spread per α (log scale)")
+    ax.grid(alpha=0.3, axis="y")
+
+
 def _legend(ax):
     handles, labels = ax.get_legend_handles_labels()
     if handles:
@@ -149,7 +173,15 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
     single("mu2.png", _draw_mu2, trajectory, parameters, colours)
     single("controls.png", _draw_controls, trajectory, controls, colours)
     if samples is not None and not samples.empty:
-        single("montecarlo.png", _draw_spread, samples, colours)
+        figure, (ax, right) = plt.subplots(1, 2, figsize=(11, 4.4),
+                                           gridspec_kw={"width_ratios": [3, 2]})
+        _draw_spread(ax, samples, colours)
+        ax.grid(alpha=0.3)
+        _legend(ax)
+        _draw_spread_scale(right, samples, colours)
+        figure.suptitle(title, fontsize="medium")
+        _save(figure, where("montecarlo.png"))
+        written.append(where("montecarlo.png"))
 
     figure, axes = plt.subplots(2, 2, figsize=(11, 8))
     _draw_states(axes[0, 0], trajectory, states, colours)
@@ -183,11 +215,12 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
     # Clipped at 0: when every draw gives the same J, the mean can round past min or max.
     below = (summary["J_mean"] - summary["J_min"]).clip(lower=0.0)
     above = (summary["J_max"] - summary["J_mean"]).clip(lower=0.0)
-    for position, alpha, mean, low, high in zip(positions, alphas, summary["J_mean"], below,
-                                                above):
+    for i, (position, alpha, mean, low, high) in enumerate(zip(positions, alphas,
+                                                               summary["J_mean"], below,
+                                                               above)):
         ax.errorbar(position, mean, yerr=[[low], [high]], fmt="o", capsize=6,
-                    color=colours.get(alpha, "k"), label=f"{_alpha_label(alpha)}: mean, "
-                    "min-max")
+                    color=colours.get(alpha, "k"),
+                    label="Monte-Carlo mean, min-max (colour: α)" if i == 0 else None)
     ax.set_xticks(positions, [f"{a:g}" for a in alphas])
     ax.set_xlabel("α")
     ax.set_ylabel("cost J")
@@ -258,29 +291,36 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
 
 def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
                                  nominal: pd.DataFrame) -> Path:
-    """State trajectories of some Monte-Carlo draws per alpha (as the paper's LQR
-    figures): thin lines, one colour per alpha, the nominal solution in black."""
+    """State trajectories of some Monte-Carlo draws (as the paper's LQR figures): a row
+    per state, a column per alpha (small multiples: alphas whose paths overlap stay
+    readable), thin lines for the draws, the nominal solution dashed in black."""
     shown = list(states)[:4]
-    figure, axes = plt.subplots(len(shown), 1, figsize=(7, 2.6 + 2.2 * len(shown)),
-                                squeeze=False)
-    colours = _colours(sorted(paths))
+    alphas = sorted(paths)
+    columns = max(1, len(alphas))
+    figure, axes = plt.subplots(len(shown), columns,
+                                figsize=(2.2 + 2.4 * columns, 1.2 + 2.2 * len(shown)),
+                                squeeze=False, sharex="col", sharey="row")
+    colours = _colours(alphas)
     for row, state in enumerate(shown):
-        ax = axes[row, 0]
-        for alpha in sorted(paths):
+        for column, alpha in enumerate(alphas):
+            ax = axes[row, column]
             t, x = paths[alpha][0], paths[alpha][1][row]  # each alpha on its own grid
             for j in range(x.shape[0]):
                 ax.plot(t, x[j], color=colours[alpha], alpha=0.35, linewidth=0.8,
-                        label=_alpha_label(alpha) if j == 0 else None)
+                        label="draws" if j == 0 and row == 0 and column == 0 else None)
             frame = nominal[nominal["alpha"] == alpha]
-            ax.plot(frame["t"], frame[state], color="k", linewidth=0.9,
-                    linestyle="--", label="nominal (p = p0)" if alpha == min(paths) else None)
-        ax.set_xlabel("t")
-        ax.set_ylabel(state)
-        ax.grid(alpha=0.3)
-        if row == 0:
-            ax.legend(fontsize="x-small")
-    axes[0, 0].set_title("Monte-Carlo simulations: the open-loop control on perturbed models")
-    figure.suptitle(title, fontsize="medium")
+            ax.plot(frame["t"], frame[state], color="k", linewidth=0.9, linestyle="--",
+                    label="nominal (p = p0)" if row == 0 and column == 0 else None)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(_alpha_label(alpha), fontsize="medium")
+            if row == len(shown) - 1:
+                ax.set_xlabel("t")
+            if column == 0:
+                ax.set_ylabel(state)
+    axes[0, 0].legend(fontsize="x-small")
+    figure.suptitle(f"{title}\nMonte-Carlo simulations: the open-loop control of each α on "
+                    "perturbed models", fontsize="medium")
     _save(figure, path)
     return path
 
