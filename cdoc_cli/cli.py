@@ -32,6 +32,10 @@ JobsOpt = typer.Option(1, "--jobs", help="Parallel workers for Monte-Carlo repla
 ForceOpt = typer.Option(False, "--force", help="Recompute instead of reusing cached solves.")
 RtolOpt = typer.Option(1e-6, "--rtol", help="Relative tolerance of a number.")
 AtolOpt = typer.Option(1e-12, "--atol", help="Absolute tolerance of a number.")
+MaxSecondsOpt = typer.Option(None, "--max-seconds", help="Wall-clock budget of one alpha "
+                             "[default: the file's, or 900].", show_default=False)
+MaxNodesOpt = typer.Option(None, "--max-nodes", help="Collocation points a refined mesh "
+                           "may reach [default: the file's, or 20000].", show_default=False)
 ToleranceOpt = typer.Option(None, "--tolerance", help="Relative accuracy the mesh is refined "
                             "to [default: the file's transcription.tolerance, 1e-6].")
 RefineOpt = typer.Option(None, "--refine/--no-refine", help="Refine the mesh until the "
@@ -331,6 +335,7 @@ def solve(problem: Path = ProblemArg,
           alpha: float = typer.Option(None, "--alpha", help="Weight [default: first in file]."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
           tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt,
           force: bool = ForceOpt,
           plots: bool = typer.Option(False, "--plots/--no-plots", help="Also write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
@@ -338,7 +343,8 @@ def solve(problem: Path = ProblemArg,
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
     loaded = _load(problem, alpha=None if alpha is None else [alpha], segments=segments,
-                   degree=degree, tolerance=_tolerance(tolerance), refine=refine)
+                   degree=degree, tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes)
     if alpha is None:
         loaded = loaded.only(loaded.alphas[:1])
     reporter = _RichReporter()
@@ -367,12 +373,14 @@ def sweep(problem: Path = ProblemArg,
                                     "0,10,100 [default: the file's]."),
           jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
           degree: int = DegreeOpt,
-          tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
+          tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt, force: bool = ForceOpt,
           plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine)
+                   tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes)
     reporter = _RichReporter()
     run = loaded.run(out, progress=reporter,
                      **_options(jobs, force, plots, mesh_check=mesh_check,
@@ -388,7 +396,8 @@ def montecarlo(problem: Path = ProblemArg,
                seed: int = typer.Option(None, "--seed", help="Seed of the draws."),
                jobs: int = JobsOpt, out: Path = OutOpt, segments: int = SegmentsOpt,
                degree: int = DegreeOpt,
-               tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
+               tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt, force: bool = ForceOpt,
                plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
                backend: str = BackendOpt, scheduler: str = SchedulerOpt,
                allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
@@ -397,7 +406,8 @@ def montecarlo(problem: Path = ProblemArg,
                    "file's feedback law on the same draws (closedloop.csv, gains.csv).")):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed,
+                   tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes, samples=samples, seed=seed,
                    loop="both" if closed_loop else None)
     reporter = _RichReporter()
     run = loaded.run(out, montecarlo=True, progress=reporter,
@@ -420,6 +430,7 @@ def check(problem: Path = ProblemArg,
           tol: float = typer.Option(1e-3, "--tol", help="Largest relative error accepted."),
           out: Path = OutOpt, segments: int = SegmentsOpt, degree: int = DegreeOpt,
           tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt,
           force: bool = ForceOpt, allow_other_files: bool = AllowOpt):
     """Verify Theorem 1: co-states against finite differences of the replayed cost-to-go."""
     if not 1 <= times <= 1000:
@@ -427,7 +438,8 @@ def check(problem: Path = ProblemArg,
     if not (math.isfinite(tol) and tol > 0):
         raise InputError("command line", "--tol", f"must be a positive number, got {tol}")
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine)
+                   tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes)
     reporter = _RichReporter()
     result, run = loaded.run_check(out, times=times, tolerance=tol, progress=reporter,
                                    **_options(force=force, plots=False,
@@ -475,6 +487,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                                     "problem."),
           segments: int = SegmentsOpt, degree: int = DegreeOpt,
           tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt,
           jobs: int = typer.Option(None, "--jobs", help="Workers [default: the config's]."),
           force: bool = ForceOpt, backend: str = BackendOpt, scheduler: str = SchedulerOpt,
           allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
@@ -488,7 +501,8 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
     from .api import load_batch, run_batch
 
     loaded = load_batch(config, alpha=_alphas(alpha), samples=samples, segments=segments,
-                        degree=degree, tolerance=_tolerance(tolerance), refine=refine)
+                        degree=degree, tolerance=_tolerance(tolerance), refine=refine,
+                        max_seconds=max_seconds, max_nodes=max_nodes)
     if baseline is not None and not baseline.is_dir():
         raise InputError("command line", "--baseline", f"no such folder: {baseline}")
     _check_tolerances(rtol, atol)
@@ -587,7 +601,8 @@ def compare(problem: Path = ProblemArg,
             out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                      "results/<name>/compare]."),
             segments: int = SegmentsOpt, degree: int = DegreeOpt,
-            tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
+            tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt, force: bool = ForceOpt,
             allow_other_files: bool = AllowOpt, oversubscribe: bool = OversubscribeOpt,
             closed_loop: bool = typer.Option(
                 False, "--closed-loop", help="Also replay each method's controls tracked "
@@ -596,7 +611,8 @@ def compare(problem: Path = ProblemArg,
     from .api import methods as known_methods
 
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine, samples=samples, seed=seed,
+                   tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes, samples=samples, seed=seed,
                    loop="both" if closed_loop else None)
     reporter = _RichReporter()
     every, takers = known_methods(), known_methods(loaded)
@@ -654,7 +670,8 @@ def frontier(problem: Path = ProblemArg,
              out: Path = typer.Option(None, "--out", help="Output folder [default: "
                                       "results/<name>/frontier]."),
              segments: int = SegmentsOpt, degree: int = DegreeOpt,
-             tolerance: float = ToleranceOpt, refine: bool = RefineOpt, force: bool = ForceOpt,
+             tolerance: float = ToleranceOpt, refine: bool = RefineOpt,
+          max_seconds: float = MaxSecondsOpt, max_nodes: int = MaxNodesOpt, force: bool = ForceOpt,
              allow_other_files: bool = AllowOpt):
     """The paper's Problems 1 and 2 as constraints, with the alpha sweep on the frontier."""
     if bound not in ("sensitivity", "cost"):
@@ -663,7 +680,8 @@ def frontier(problem: Path = ProblemArg,
     if not 2 <= points <= 500:
         raise InputError("command line", "--points", f"must be between 2 and 500, got {points}")
     loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine)
+                   tolerance=_tolerance(tolerance), refine=refine,
+                   max_seconds=max_seconds, max_nodes=max_nodes)
     reporter = _RichReporter()
     front = loaded.run_frontier(bound, points, out, progress=reporter,
                                 **_options(force=force, allow_other_files=allow_other_files))

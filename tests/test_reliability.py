@@ -458,3 +458,30 @@ def test_batch_override_errors_name_the_configuration(cli, tmp_path):
     assert code == 2 and f"{path}: problems[0].degree" in err
     code, _, err = cli("batch", path, "--degree", "0")
     assert code == 2 and "command line: --degree" in err
+
+
+def test_a_node_budget_ends_refinement_with_its_reason_and_the_sweep_goes_on(cli, tmp_path):
+    # issue 23, item 3: past transcription.max_nodes the row keeps its best numbers, says
+    # why, and the next alpha is solved
+    out = tmp_path / "nodes"
+    code, _, err = cli("sweep", ZERMELO, "--alpha", "0,100", "--tolerance", "1e-11",
+                       "--max-nodes", "90", "--out", out, "--no-plots")
+    assert code == 1, err
+    sweep = pd.read_csv(out / "sweep.csv")
+    assert list(sweep["alpha"]) == [0, 100]
+    assert set(sweep["status"]) == {"inaccurate"}
+    assert sweep["message"].str.contains("transcription.max_nodes").all()
+    assert (sweep["nodes"] <= 90).all()
+    assert sweep["J"].iloc[0] == pytest.approx(-2.7807536, rel=1e-6)  # its best numbers
+
+
+def test_a_time_budget_stops_ipopt_and_says_so(cli, tmp_path):
+    out = tmp_path / "time"
+    code, _, err = cli("sweep", ZERMELO, "--alpha", "0,100", "--max-seconds", "1e-4",
+                       "--out", out, "--no-plots")
+    assert code == 1, err
+    sweep = pd.read_csv(out / "sweep.csv")
+    assert list(sweep["alpha"]) == [0, 100] and set(sweep["status"]) == {"time_limit"}
+    assert sweep["message"].str.contains("transcription.max_seconds").all()
+    code, _, err = cli("sweep", ZERMELO, "--max-seconds", "0", "--out", tmp_path / "x")
+    assert code == 2 and "max_seconds" in err and "\n" not in err.strip()

@@ -335,6 +335,19 @@ class TranscriptionSpec(_Strict):
     """Refine the mesh until the error estimate meets the tolerance (extension)."""
     max_refinements: int = Field(default=25, ge=0, le=100)
     """At most this many refinements per alpha (extension)."""
+    max_seconds: Number = 900.0
+    """Wall-clock budget of one alpha, in seconds (extension): each IPOPT solve stops at
+    it, refinement stops once the alpha has used it, and the row ends with its best
+    numbers and the reason."""
+    max_nodes: int = Field(default=20_000, ge=1, le=10_000_000)
+    """Collocation points a refined mesh of one alpha may reach (extension)."""
+
+    @field_validator("max_seconds")
+    @classmethod
+    def _budget(cls, seconds: float) -> float:
+        if not 0 < seconds <= 1e7:
+            raise ValueError(f"max_seconds must be > 0 and at most 1e7, got {seconds}")
+        return seconds
 
     @field_validator("tolerance")
     @classmethod
@@ -944,6 +957,8 @@ class Overrides:
     tolerance: float | None = None
     refine: bool | None = None
     loop: str | None = None  # montecarlo.loop: open, closed or both
+    max_seconds: float | None = None
+    max_nodes: int | None = None
 
     def changes(self) -> dict:
         return {key: value for key, value in self.__dict__.items() if value is not None}
@@ -954,6 +969,8 @@ OVERRIDE_PATHS = {
     "degree": ("transcription", "degree"), "samples": ("montecarlo", "samples"),
     "seed": ("montecarlo", "seed"), "tolerance": ("transcription", "tolerance"),
     "refine": ("transcription", "refine"), "loop": ("montecarlo", "loop"),
+    "max_seconds": ("transcription", "max_seconds"),
+    "max_nodes": ("transcription", "max_nodes"),
 }
 
 

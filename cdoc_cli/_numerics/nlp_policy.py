@@ -73,6 +73,7 @@ class SolverOptions:
     tol: float = 1e-8
     max_iter: int = 3000
     ipopt: dict = field(default_factory=dict)
+    max_seconds: float = float("inf")  # IPOPT's max_wall_time, per solve
 
 
 @dataclass(frozen=True)
@@ -136,6 +137,8 @@ def ipopt_settings(options: SolverOptions) -> tuple[dict, dict]:
         "error_on_fail": False,
         "show_eval_warnings": False,
     }
+    if np.isfinite(options.max_seconds):
+        settings["ipopt.max_wall_time"] = float(options.max_seconds)
     user = {f"ipopt.{key}": value for key, value in options.ipopt.items()}
     settings.update(user)
     return settings, user

@@ -309,6 +309,10 @@ class RadauTranscription(Transcription):
             message = "; ".join(filter(None, [
                 f"the final time collapsed onto t0 (tf = {w[-1]:.3g}): the cost is lowest "
                 "with no time at all; give time.final.lower", message]))
+        if status == "time_limit":
+            message = "; ".join(filter(None, [
+                f"IPOPT stopped at the alpha's budget of {self.solver_options.max_seconds:g} s "
+                "(transcription.max_seconds, --max-seconds)", message]))
         if status == "acceptable":
             message = "; ".join(filter(None, [
                 "IPOPT stopped at its acceptable level, not at tol "

@@ -10,6 +10,7 @@ transcriptions and tolerance.
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -42,10 +43,12 @@ class Refinement:
         """The solution with its untouched inequalities removed (Transcription.polish)."""
         return self.study.transcription_on(self.study.nlp_mesh(solution)).polish(solution)
 
-    def refined(self, solution: Solution) -> Solution:
+    def refined(self, solution: Solution, started: float | None = None) -> Solution:
         """Refine the mesh (Transcription.estimate, refine.next_mesh) until the estimate meets
         the tolerance and J stays put on degree + 2 (`degree_check`), a limit is
-        reached, or a re-solve fails; then judge the result."""
+        reached (the alpha's budgets of time since `started`, a time.monotonic(), and of
+        nodes), or a re-solve fails; then judge the result."""
+        started = time.monotonic() if started is None else started
         solution = self._tightened(solution)
         accuracy = self._estimate(solution)
         stopped = "" if self.study.refine else "refinement is off"
@@ -67,6 +70,15 @@ class Refinement:
             if self._too_large(mesh):
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            "the size limit")
+                break
+            if mesh.collocation_count > self.study.max_nodes:
+                stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
+                           f"{self.study.max_nodes:,} nodes (transcription.max_nodes)")
+                break
+            spent = time.monotonic() - started
+            if spent > self.study.max_seconds:
+                stopped = (f"refinement stopped: the alpha used {spent:.0f} s of its "
+                           f"{self.study.max_seconds:g} s (transcription.max_seconds)")
                 break
             # a refined mesh is usually solved once: cheap to build beats fast to evaluate
             finer = self.study.transcription_on(self.study.reference(mesh), graph="MX").solve(

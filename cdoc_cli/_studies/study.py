@@ -8,6 +8,7 @@ by `refinement`; its Monte-Carlo replays are `montecarlo`'s.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import replace
 
@@ -38,7 +39,8 @@ def solver_options(spec: ProblemSpec) -> SolverOptions:
     """IPOPT's options; its tolerance at least ten times tighter than the accuracy asked of
     the mesh (transcription.tolerance), so the NLP never limits the digits."""
     return SolverOptions(tol=min(spec.solver.tol, 0.1 * spec.transcription.tolerance),
-                         max_iter=spec.solver.max_iter, ipopt=dict(spec.solver.ipopt))
+                         max_iter=spec.solver.max_iter, ipopt=dict(spec.solver.ipopt),
+                         max_seconds=spec.transcription.max_seconds)
 
 
 def file_mesh(spec: ProblemSpec) -> Mesh:
@@ -69,6 +71,8 @@ class Study:
         self.tolerance = spec.transcription.tolerance
         self.refine = spec.transcription.refine
         self.max_refinements = spec.transcription.max_refinements
+        self.max_seconds = spec.transcription.max_seconds
+        self.max_nodes = spec.transcription.max_nodes
         self.scheme = spec.transcription.method
         self.transcription = transcribe(self.scheme, self.augmented, mesh or file_mesh(spec),
                                         self.solver)
@@ -163,13 +167,14 @@ class Study:
         """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a
         failed warm start is retried cold once), refined until its error estimate meets
         the tolerance, then checked. Carries its dJ/dp and its error estimate."""
+        started = time.monotonic()  # the alpha's budget, transcription.max_seconds
         transcription = self.transcription_on(self.nlp_mesh(warm)) \
             if warm is not None else self.transcription
         solution = transcription.solve(alpha, warm=warm)
         if not solution.converged and warm is not None:
             solution = transcription.solve(alpha)  # retry cold once
         if solution.converged:
-            solution = Refinement(self).refined(solution)
+            solution = Refinement(self).refined(solution, started)
         return replace(solution, mu0=self.sensitivity_of_cost(solution))
 
     def nlp_mesh(self, solution: Solution) -> Mesh:
