@@ -485,3 +485,15 @@ def test_a_time_budget_stops_ipopt_and_says_so(cli, tmp_path):
     assert sweep["message"].str.contains("transcription.max_seconds").all()
     code, _, err = cli("sweep", ZERMELO, "--max-seconds", "0", "--out", tmp_path / "x")
     assert code == 2 and "max_seconds" in err and "\n" not in err.strip()
+
+
+def test_a_long_refinement_reports_its_passes(cli, tmp_path, monkeypatch):
+    # issue 23: "solving 1 alpha: 0/1 in 90 s" said nothing; past PROGRESS_AFTER seconds
+    # of an alpha each refinement pass is a note (here from the first second on)
+    import cdoc_cli._numerics.refinement as refinement
+
+    monkeypatch.setattr(refinement, "PROGRESS_AFTER", 0.0)
+    code, _, err = cli("solve", ZERMELO, "--alpha", "0", "--tolerance", "1e-9",
+                       "--out", tmp_path / "o")
+    assert code == 0, err
+    assert "zermelo: alpha=0: refined to " in err and "estimate" in err

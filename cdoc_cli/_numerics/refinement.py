@@ -25,6 +25,7 @@ from .solution import Solution
 if TYPE_CHECKING:
     from .._studies.study import Study
 
+PROGRESS_AFTER = 10.0  # seconds of one alpha's work after which each pass is reported
 MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
 CHECK_SOLVER_TOLERANCES = 10  # the degree + 2 check resolves J to 10x IPOPT's tol
 
@@ -92,6 +93,7 @@ class Refinement:
                             iterations=finer.iterations + solution.iterations)  # refinement
             solution, accuracy = finer, self._estimate(finer)
             check = None
+            self._report(solution, accuracy, started)
         else:  # shown only if the result is then not accurate
             if self.study.refine:
                 stopped = f"refinement stopped after {self.study.max_refinements} refinements " \
@@ -102,6 +104,16 @@ class Refinement:
         solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
         solution = replace(solution, error_estimate=accuracy.estimate)
         return self.judge(solution, accuracy, stopped, check)
+
+    def _report(self, solution: Solution, accuracy, started: float) -> None:
+        """Tell the study's listener (Study.on_refinement) about a pass, once the alpha
+        has taken PROGRESS_AFTER seconds: a long refinement is not silent."""
+        listener = getattr(self.study, "on_refinement", None)
+        spent = time.monotonic() - started
+        if listener is not None and spent >= PROGRESS_AFTER:
+            listener(f"alpha={solution.alpha:g}: refined to {solution.mesh.describe()}, "
+                     f"estimate {accuracy.estimate:.2g} (tolerance {self.study.tolerance:g}) "
+                     f"after {spent:.0f} s")
 
     def _kept(self, solution: Solution, accuracy, candidate: Solution):
         """(solution, its estimate): `candidate`, the same solution polished or tightened,

@@ -150,7 +150,11 @@ def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> lis
             if interrupted():
                 raise KeyboardInterrupt
 
-        solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
+        study.on_refinement = lambda text: reporter.note(f"{spec.name}: {text}")
+        try:
+            solutions = study.sweep(alphas, cache=folder, on_solution=solved_one)
+        finally:
+            study.on_refinement = None
     reused = [s.alpha for s in solutions if s.from_cache]
     if reused:
         reporter.note(f"{spec.name}: reused {len(reused)} cached alpha, solved "

@@ -72,6 +72,8 @@ class Study:
         self.refine = spec.transcription.refine
         self.max_refinements = spec.transcription.max_refinements
         self.max_seconds = spec.transcription.max_seconds
+        # told about each refinement pass of a long alpha (Refinement._report)
+        self.on_refinement: Callable[[str], None] | None = None
         self.max_nodes = spec.transcription.max_nodes
         self.scheme = spec.transcription.method
         self.transcription = transcribe(self.scheme, self.augmented, mesh or file_mesh(spec),
