@@ -170,3 +170,34 @@ def test_control_gaps_keep_the_largest_when_every_gap_is_below_the_floor():
     gaps = control_gaps(smooth, nudged)
     assert np.flatnonzero(gaps).tolist() == [5]
     assert gaps[5] == pytest.approx(1e-4 / (1 + np.sin(mesh.collocation_times).max()))
+
+
+def test_a_control_leaving_its_bound_at_a_segment_start_counts_in_the_estimate():
+    # issue 23, item 2: the segment's start is not a collocation point, so a control
+    # polynomial that leaves its bound there (u = -5.058 for a bound of -5 in the report)
+    # was seen by no check; the estimate now counts it. u does not enter the dynamics
+    # here, so only the bound can raise the estimate of the bent control.
+    from dataclasses import replace
+
+    import cdoc_cli as cdoc
+
+    problem = cdoc.load({
+        "name": "bent", "time": {"initial": 0.0, "final": 1.0},
+        "states": {"x": {"initial": 1.0}}, "controls": {"u": {"lower": -1.0, "upper": 1.0}},
+        "parameters": {"p": {"nominal": 1.0, "range": [0.9, 1.1]}},
+        "dynamics": {"x": "-p*x"}, "cost": {"running": "x^2 + (u - 0.5)^2"},
+        "desensitize": {"weights": {"p": 1.0}, "alpha": [0]},
+        "transcription": {"segments": 10, "degree": 4}})
+    transcription = problem.study.transcription
+    solution = transcription.solve(0.0)
+    before = transcription.estimate(solution).errors[0]
+    radau = solution.mesh.basis(0).radau  # (0, 1]: the start is not among them
+    U = solution.U.copy()
+    U[0, :4] = 1.0 - 2.0 * (radau - radau[0])  # on the bound at the first Radau point,
+    # inside it at the others, past it before them (a falling line through them)
+    start = float(np.polyval(np.polyfit(radau, U[0, :4], 3), 0.0))  # u(s = 0), by numpy
+    assert start > 1.1
+    share = solution.mesh.h[0] / (solution.mesh.tf - solution.mesh.t0)
+    excess = (start - 1.0) / 2.0 * share
+    after = transcription.estimate(replace(solution, U=U)).errors[0]
+    assert before < 1e-6 < excess and after == pytest.approx(excess, rel=1e-9)

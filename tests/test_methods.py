@@ -81,10 +81,13 @@ def test_compare_reports_state_counts_from_the_built_problems(cli, tmp_path):
                                             "solve_s", "iterations", "J", "J_std", "J_min",
                                             "J_max"]
         states = frame.groupby("method")["states"].first().to_dict()
-        assert states == {"costate": 2 * (n + l), "sensitivity-matrix": (n + l) ** 2 + n + l,
-                          "sensitivity-function": n + n * l}
+        expected = {"costate": 2 * (n + l), "sensitivity-matrix": (n + l) ** 2 + n + l,
+                    "sensitivity-function": n + n * l}
+        if name == "zermelo":  # its file has a feedback block: the feedback method too
+            expected["feedback"] = n + l + n * (n + 1) // 2 + n * l
+        assert states == expected
         assert {f"{s}_final_std" for s in study(name).problem.states} <= set(frame.columns)
-        assert len(frame) == 6 and (frame.status == "solved").all()
+        assert len(frame) == 2 * len(expected) and (frame.status == "solved").all()
         assert (tmp_path / name / "compare.png").stat().st_size > 10_000
         # alpha = 0 is the same plain optimum for every method
         at_zero = frame[frame.alpha == 0].J

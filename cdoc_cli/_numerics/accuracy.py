@@ -135,7 +135,15 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
         relative[~np.isfinite(relative)] = np.inf
         errors[segments] = np.max(relative, axis=0)
         worst[segments] = np.argmax(relative, axis=0)
-        violation = _violations(augmented.problem, z_at, u_at, t_at, p0,
+        # bounds are checked at the segment's start too: not a collocation point, so a
+        # control polynomial leaving its bound there is seen nowhere else (issue 23)
+        start = np.zeros(1)
+        z_start = np.einsum("ikj,jm->ikm", nodes, basis.state_at(start).T)
+        u_start = np.einsum("ikj,jm->ikm", U[:, point_index], basis.control_at(start).T)
+        violation = _violations(augmented.problem, np.concatenate([z_start, z_at], axis=2),
+                                np.concatenate([u_start, u_at], axis=2),
+                                np.concatenate([mesh.boundaries[segments][:, None], t_at],
+                                               axis=1), p0,
                                 h / (mesh.tf - mesh.t0))  # (K,)
         outside = violation > errors[segments]
         errors[segments] = np.maximum(errors[segments], violation)
