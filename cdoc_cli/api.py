@@ -433,24 +433,15 @@ class Problem:
         the ControlLaw each alpha's control is applied by (default: OpenLoop)."""
         from ._model.spec import MAX_TABLE_CELLS
         from ._outputs.tables import montecarlo_frame, montecarlo_summary
-        from ._studies.montecarlo import draw_parameters, montecarlo
+        from ._studies.montecarlo import montecarlo
 
         if samples is not None:
             width = len(self.alphas) * (4 + len(self.parameters) + len(self.states))
             _require_int("montecarlo: samples", samples, 1, MAX_TABLE_CELLS // width)
-        if seed is not None:
-            _require_int("montecarlo: seed", seed, -(2**63), 2**64 - 1)
-        _require_int("montecarlo: jobs", jobs, 1, 256)
         if compile_cache is not None and not isinstance(compile_cache, (str, Path)):
             raise TypeError("montecarlo: compile_cache must be a folder path, not "
                             f"{type(compile_cache).__name__}")
-        if sweep is not None and not isinstance(sweep, SweepResult):
-            raise TypeError(f"montecarlo: sweep must be a SweepResult, not "
-                            f"{type(sweep).__name__}")
-        sweep = sweep if sweep is not None else self.sweep()
-        settings = self.spec.montecarlo
-        draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
-                                settings.seed if seed is None else seed)
+        sweep, draws = self._draws("montecarlo", sweep, seed, jobs, samples)
         if control_law is not None and not callable(control_law):
             raise TypeError("montecarlo: control_law must be a callable of a solution "
                             "(a ControlLaw class such as OpenLoop, or a function)")
@@ -470,23 +461,13 @@ class Problem:
         by default the file's), on `jobs` local workers."""
         from ._outputs.tables import closedloop_frame, closedloop_summary, gains_frame
         from ._studies.closedloop import closed_loop
-        from ._studies.montecarlo import draw_parameters
 
         if self.spec.feedback is None:
             raise InputError(self.source, "feedback", "required key is missing: a closed "
                              "loop needs its law, feedback: {law: tvlqr, Q: ..., R: ...}")
         if samples is not None:
             _require_int("closed_loop: samples", samples, 1, 10_000_000)
-        if seed is not None:
-            _require_int("closed_loop: seed", seed, -(2**63), 2**64 - 1)
-        _require_int("closed_loop: jobs", jobs, 1, 256)
-        if sweep is not None and not isinstance(sweep, SweepResult):
-            raise TypeError(f"closed_loop: sweep must be a SweepResult, not "
-                            f"{type(sweep).__name__}")
-        sweep = sweep if sweep is not None else self.sweep()
-        settings = self.spec.montecarlo
-        draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
-                                settings.seed if seed is None else seed)
+        sweep, draws = self._draws("closed_loop", sweep, seed, jobs, samples)
         result = closed_loop(self.study, sweep.solutions, draws, jobs=jobs)
         return ClosedLoopResult(sweep, closedloop_frame(self.study, result),
                                 closedloop_summary(self.study, sweep.solutions, result),
@@ -555,6 +536,23 @@ class Problem:
         frame, _, root = run_frontier(self.spec, bound, points, _run_options(out, options),
                                       progress or Reporter(), self.source, self.study)
         return Frontier(frame, root)
+
+    def _draws(self, caller: str, sweep, seed, jobs: int, samples):
+        """(the sweep, default the file's; the draws of `samples` and `seed`), the
+        arguments checked, for montecarlo and closed_loop."""
+        from ._studies.montecarlo import draw_parameters
+
+        if seed is not None:
+            _require_int(f"{caller}: seed", seed, -(2**63), 2**64 - 1)
+        _require_int(f"{caller}: jobs", jobs, 1, 256)
+        if sweep is not None and not isinstance(sweep, SweepResult):
+            raise TypeError(f"{caller}: sweep must be a SweepResult, not "
+                            f"{type(sweep).__name__}")
+        sweep = sweep if sweep is not None else self.sweep()
+        settings = self.spec.montecarlo
+        draws = draw_parameters(self.spec, settings.samples if samples is None else samples,
+                                settings.seed if seed is None else seed)
+        return sweep, draws
 
     def _checked(self, alphas, argument: str) -> list[float]:
         """The alphas of an argument, or InputError naming the argument (not a file key)."""

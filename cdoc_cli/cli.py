@@ -283,25 +283,22 @@ def _print_sweep(run, console) -> None:
 
 
 def _print_montecarlo(summary, console) -> None:
-    from rich.table import Table
-
-    table = Table(title="Monte-Carlo", title_justify="left")
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear", "J_min",
                "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
-    for column in columns:
-        table.add_column(column, justify="right")
-    for row in summary.itertuples(index=False):
-        values = [getattr(row, c) for c in columns]
-        table.add_row(*[f"{v:.6g}" if isinstance(v, float) else str(v) for v in values])
-    console.print(table)
+    _print_summary(summary, columns, "Monte-Carlo", console)
 
 
 def _print_closed_loop(summary, console) -> None:
+    _print_summary(summary, ["alpha", "J_nominal", "J_mean", "J_std", "J_std_linear",
+                             "effort_mean", "track_mean", "sat_time_mean", "draws_failed"],
+                   "Closed loop (feedback)", console)
+
+
+def _print_summary(summary, columns: list[str], title: str, console) -> None:
+    """A summary frame's columns as a table, numbers to 6 digits."""
     from rich.table import Table
 
-    table = Table(title="Closed loop (feedback)", title_justify="left")
-    columns = ["alpha", "J_nominal", "J_mean", "J_std", "J_std_linear", "effort_mean",
-               "track_mean", "sat_time_mean", "draws_failed"]
+    table = Table(title=title, title_justify="left")
     for column in columns:
         table.add_column(column, justify="right")
     for row in summary.itertuples(index=False):
