@@ -497,3 +497,25 @@ def test_a_long_refinement_reports_its_passes(cli, tmp_path, monkeypatch):
                        "--out", tmp_path / "o")
     assert code == 0, err
     assert "zermelo: alpha=0: refined to " in err and "estimate" in err
+
+
+def test_a_warm_start_past_its_iteration_cap_is_retried_cold(monkeypatch):
+    # issue 23: a warm start that needs many more iterations than its neighbours would
+    # is given up (WARM_MAX_ITER) and the alpha solved cold, to the same optimum
+    import cdoc_cli._numerics.nlp_policy as policy
+    from cdoc_cli._model.spec import Overrides, load_spec, resolve
+    from cdoc_cli._studies.study import Study
+
+    def zermelo():
+        return Study(resolve(load_spec(ZERMELO), Overrides(alpha=[0.0, 100.0],
+                                                           segments=10), str(ZERMELO)))
+
+    reference = zermelo().sweep([0.0, 100.0])
+    monkeypatch.setattr(policy, "WARM_MAX_ITER", 1)
+    capped = zermelo()
+    first = capped.solve(0.0)
+    warm = capped.transcription_on(capped.nlp_mesh(first)).solve(100.0, warm=first)
+    assert warm.status == "max_iter" and warm.iterations <= 1  # the capped warm start
+    again = capped.sweep([0.0, 100.0])
+    assert [s.status for s in again] == ["solved", "solved"]
+    assert again[1].J == pytest.approx(reference[1].J, rel=1e-8)

@@ -63,6 +63,10 @@ ACTIVE_GAP = 1e-4
 # in 12 s, for a solve of 0.6 s), so 20 iterations is where a polish is given up.
 POLISH_ITERATIONS = 20
 POLISH_RUNAWAY = 1e4  # a polish whose iterate grows this much past its start has run off
+# A solve warm-started from a neighbouring alpha takes a few dozen iterations; one that
+# needs more than this has left its neighbourhood (issue 23: a warm start ran for 9.5
+# minutes where the cold one took 38 s) and is given up, so the study retries it cold.
+WARM_MAX_ITER = 500
 
 
 @dataclass(frozen=True)
@@ -154,7 +158,8 @@ class NlpPolicy:
         self.options = options
         self.constraints = cs.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         cold, user = ipopt_settings(options)
-        self._warm_options = {**cold, **WARM_START, **user}
+        self._warm_options = {**cold, **WARM_START,
+                              "ipopt.max_iter": min(options.max_iter, WARM_MAX_ITER), **user}
         self._warm_solver: Any = None  # built on the first warm-started solve
         self._polish_solver: Any = None
         self.solver = cs.nlpsol("cdoc", "ipopt", nlp, cold)
