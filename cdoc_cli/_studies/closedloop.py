@@ -17,7 +17,16 @@ import numpy as np
 from .._model.spec import ProblemSpec
 from .._numerics.control_signal import ControlSignal
 from .._numerics.solution import Solution
-from .montecarlo import CHUNK, DRAW_DIVERGED, DRAW_OK, _end_with_parent, _parallel, _problem
+from .montecarlo import (
+    CHUNK,
+    DRAW_OK,
+    _end_with_parent,
+    _problem,
+    draw_status,
+    failed_counts,
+    run_tasks,
+    worker_parent,
+)
 
 if TYPE_CHECKING:
     from .study import Study
@@ -51,13 +60,7 @@ class ClosedLoopResult:
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
-        failed = {}
-        for alpha, result in self.per_alpha.items():
-            kinds, counts = np.unique(result.status[result.status != DRAW_OK],
-                                      return_counts=True)
-            if counts.size:
-                failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
-        return failed
+        return failed_counts({alpha: one.status for alpha, one in self.per_alpha.items()})
 
 
 def closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarray,
@@ -89,10 +92,8 @@ def closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarra
     def joined(name):
         return np.concatenate([getattr(part, name) for part in parts], axis=-1)
 
-    J, x_final, failed = joined("J"), joined("x_final"), joined("failed")
-    status = np.full(samples, DRAW_OK, dtype=object)
-    status[~np.isfinite(J)] = "nan_cost"
-    status[np.isinf(J) | ~np.all(np.isfinite(x_final), axis=0) | failed] = DRAW_DIVERGED
+    J, x_final = joined("J"), joined("x_final")
+    status = draw_status(J, x_final, joined("failed"))
     bad = status != DRAW_OK
     values = {name: joined(name) for name in ("effort", "track", "sat_time")}
     for array in (J, *values.values()):
@@ -107,16 +108,10 @@ def closed_loop(study: Study, solutions: list[Solution], draws: np.ndarray, jobs
                 scheduler: str | None = None) -> ClosedLoopResult:
     """Every converged alpha's closed loop on the draws: in this process (jobs = 1), on
     local joblib workers, or on the dask cluster at `scheduler`."""
-    import os
-
     solved = [s for s in solutions if s.converged]
-    local_pool = scheduler is None and jobs > 1 and len(solved) > 1
-    parent = os.getpid() if local_pool else None
+    parent = worker_parent(jobs, scheduler, len(solved))
     tasks = [(study.spec, s.control, draws, s.x0, parent) for s in solved]
-    if not local_pool and scheduler is None:
-        results = (closed_loop_alpha(*task) for task in tasks)
-    else:
-        results = _parallel(tasks, jobs, scheduler, closed_loop_alpha)
+    results = run_tasks(closed_loop_alpha, tasks, jobs, scheduler)
     outcome = ClosedLoopResult(draws=draws, alphas=[s.alpha for s in solved])
     for solution, result in zip(solved, results):
         outcome.per_alpha[solution.alpha] = result

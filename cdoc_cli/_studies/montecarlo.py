@@ -174,12 +174,17 @@ class MonteCarlo:
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
-        failed = {}
-        for alpha, status in self.status.items():
-            kinds, counts = np.unique(status[status != DRAW_OK], return_counts=True)
-            if counts.size:
-                failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
-        return failed
+        return failed_counts(self.status)
+
+
+def failed_counts(status: dict[float, np.ndarray]) -> dict[float, dict[str, int]]:
+    """alpha -> {status: count} of the draws whose status is not `ok`, where any is not."""
+    failed = {}
+    for alpha, each in status.items():
+        kinds, counts = np.unique(each[each != DRAW_OK], return_counts=True)
+        if counts.size:
+            failed[alpha] = {str(k): int(c) for k, c in zip(kinds, counts)}
+    return failed
 
 
 def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,
@@ -194,25 +199,16 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     `compiled_in` is the folder of compiled replays (solver.compile; never on a cluster,
     whose workers do not share it).
     """
-    import os
-
     solved = [s for s in solutions if s.converged]
-    local_pool = scheduler is None and jobs > 1 and len(solved) > 1
-    parent = os.getpid() if local_pool else None
+    parent = worker_parent(jobs, scheduler, len(solved))
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
     make_law = control_law if control_law is not None else study.transcription.control_law
     tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder) for s in solved]
     results = []
-    if not local_pool and scheduler is None:
-        for task in tasks:
-            results.append(replay_alpha(*task))
-            if progress:
-                progress(draws.shape[1] + 1)
-    else:
-        for result in _parallel(tasks, jobs, scheduler):
-            results.append(result)
-            if progress:
-                progress(draws.shape[1] + 1)
+    for result in run_tasks(replay_alpha, tasks, jobs, scheduler):
+        results.append(result)
+        if progress:
+            progress(draws.shape[1] + 1)
     alphas = [s.alpha for s in solved]
     return MonteCarlo(draws=draws, alphas=alphas,
                       J={a: r[0] for a, r in zip(alphas, results)},
@@ -257,12 +253,33 @@ def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | N
     return None
 
 
-def _parallel(tasks, jobs: int, scheduler: str | None, function=None):
-    """Results of `function` (default replay_alpha) over the tasks, in order, from joblib
-    workers (local, or on the dask cluster at `scheduler`)."""
+def _local_pool(jobs: int, scheduler: str | None, count: int) -> bool:
+    return scheduler is None and jobs > 1 and count > 1
+
+
+def worker_parent(jobs: int, scheduler: str | None, count: int) -> int | None:
+    """The pid local workers watch (run_tasks starts a pool for `count` tasks), or None
+    where the tasks run in this process or on a cluster."""
+    import os
+
+    return os.getpid() if _local_pool(jobs, scheduler, count) else None
+
+
+def run_tasks(function, tasks: list, jobs: int, scheduler: str | None):
+    """function(*task) for each task, in order: in this process when one worker (or one
+    task) is enough, else on `jobs` local joblib workers or the dask cluster at
+    `scheduler`."""
+    if not _local_pool(jobs, scheduler, len(tasks)) and scheduler is None:
+        return (function(*task) for task in tasks)
+    return _parallel(function, tasks, jobs, scheduler)
+
+
+def _parallel(function, tasks, jobs: int, scheduler: str | None):
+    """Results of `function` over the tasks, in order, from joblib workers (local, or on
+    the dask cluster at `scheduler`)."""
     from joblib import Parallel, delayed, parallel_config
 
-    calls = (delayed(function or replay_alpha)(*task) for task in tasks)
+    calls = (delayed(function)(*task) for task in tasks)
     if scheduler is None:
         yield from Parallel(n_jobs=min(jobs, len(tasks)), return_as="generator")(calls)
         return
