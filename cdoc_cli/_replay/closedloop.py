@@ -105,6 +105,7 @@ class TVLQR(ControlLaw):
         self._R_inv = np.linalg.inv(weights.R)
         x, u, p, t = problem.x, problem.u, problem.p, problem.t
         self._ode = problem.ode_function()
+        self._phi = problem.terminal_function_of_time()
         self._ab = cs.Function("AB", [x, u, p, t],
                                [cs.jacobian(problem.f, x), cs.jacobian(problem.f, u)])
         self.lower = problem.control_lower[:, None]
@@ -198,10 +199,11 @@ class TVLQR(ControlLaw):
             P = (P + P.T) / 2
         return pieces
 
-    def P(self, k: int, t: float) -> np.ndarray:
+    def P(self, k: int, times: np.ndarray) -> np.ndarray:
+        """The Riccati solution at the times on segment k, symmetrised, (len(times), n, n)."""
         n = self.problem.n
-        P = np.asarray(self._riccati_pieces[k](t)).reshape(n, n)
-        return (P + P.T) / 2
+        P = np.asarray(self._riccati_pieces[k](times)).reshape(n, n, -1).transpose(2, 0, 1)
+        return (P + P.transpose(0, 2, 1)) / 2
 
     def _exact_gains(self, k: int, times: np.ndarray) -> np.ndarray:
         """K at the times on segment k from the Riccati solution, (m n, len(times)), each
@@ -212,9 +214,7 @@ class TVLQR(ControlLaw):
         _, B = self._ab.map(T)(x_ref, self.u_star(k, times),
                                np.repeat(self.problem.p0[:, None], T, axis=1), times[None, :])
         B = np.asarray(B).reshape(n, T, m).transpose(1, 0, 2)  # (T, n, m)
-        P = np.asarray(self._riccati_pieces[k](times)).reshape(n, n, T).transpose(2, 0, 1)
-        P = (P + P.transpose(0, 2, 1)) / 2
-        K = self._R_inv[None] @ B.transpose(0, 2, 1) @ P  # (T, m, n)
+        K = self._R_inv[None] @ B.transpose(0, 2, 1) @ self.P(k, times)  # (T, m, n)
         return K.reshape(T, m * n).T
 
     def gain(self, k: int, t: float) -> np.ndarray:
@@ -323,8 +323,7 @@ class TVLQR(ControlLaw):
         x_final = y[:n]
         x_ref_final = self.x_ref(self.mesh.segments - 1, self.mesh.tf)
         e = x_final - x_ref_final[:, None]
-        phi = np.asarray(problem.terminal_function_of_time()(x_final, P, self.mesh.tf)
-                         ).reshape(-1)
+        phi = np.asarray(self._phi(x_final, P, self.mesh.tf)).reshape(-1)
         track = y[n + 2] + np.sum(e * (self.weights.Qf @ e), axis=0)
         return ClosedLoop(J=phi + y[n], x_final=x_final, effort=y[n + 1], track=track,
                           miss=e, sat_time=sat_time, failed=np.zeros(samples, dtype=bool))
@@ -382,7 +381,7 @@ class TVLQR(ControlLaw):
                 S = flat[:n * l].reshape(n, l)
                 x_ref, u_ref = self.nominal(k, time)
                 A, B = self._jacobians(k, time)
-                K = self._R_inv @ B.T @ self.P(k, time)
+                K = self.gain(k, time)
                 f_p, L_x, L_u, L_p = (np.asarray(v) for v in parts(x_ref, u_ref, p0, time))
                 S_dot = (A - B @ K) @ S + f_p
                 J_dot = L_x @ S - L_u @ K @ S + L_p
@@ -396,9 +395,8 @@ class TVLQR(ControlLaw):
             y = result.y[:, -1]
         S_final = y[:n * l].reshape(n, l)
         tf = self.mesh.tf
-        phi = problem.terminal_function_of_time()
-        grad = cs.Function("phi_grad", [x, p, t], [cs.jacobian(phi(x, p, t), x),
-                                                    cs.jacobian(phi(x, p, t), p)])
+        phi = self._phi(x, p, t)
+        grad = cs.Function("phi_grad", [x, p, t], [cs.jacobian(phi, x), cs.jacobian(phi, p)])
         phi_x, phi_p = (np.asarray(v) for v in grad(self.x_ref(self.mesh.segments - 1, tf),
                                                     p0, tf))
         return (phi_x @ S_final + phi_p + y[n * l:][None, :]).ravel()
