@@ -28,6 +28,18 @@ def _alpha_label(alpha: float) -> str:
     return f"α = {alpha:g}"
 
 
+def _spans_decades(values) -> bool:
+    """Whether the positive values span more than two decades (then a log scale)."""
+    positive = [float(v) for v in values if np.isfinite(v) and v > 0]
+    return len(positive) > 1 and max(positive) > 100 * min(positive)
+
+
+def _alpha_axis(ax, positions, alphas) -> None:
+    """An x axis of one category per alpha."""
+    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
+    ax.set_xlabel("α")
+
+
 def _colours(alphas) -> dict[float, tuple]:
     cmap = plt.get_cmap("viridis")
     count = max(len(alphas) - 1, 1)
@@ -79,8 +91,8 @@ def _draw_mu2(ax, trajectory, parameters, colours):
         total = sum(frame[f"mu_{q}"] ** 2 for q in parameters) if costate else frame["penalty"]
         ax.plot(frame["t"], total, color=colours[alpha], label=_alpha_label(alpha))
         peaks.append(float(np.nanmax(np.abs(total))) if len(total) else 0.0)
-    positive = [peak for peak in peaks if peak > 0]
-    if len(positive) > 1 and max(positive) > 100 * min(positive):  # alphas span decades
+    if _spans_decades(peaks):
+        positive = [peak for peak in peaks if peak > 0]
         ax.set_yscale("log")  # mu(tf) = 0: the axis ends four decades below the least peak
         ax.set_ylim(min(positive) * 1e-4, max(positive) * 3)
     ax.set_xlabel("t")
@@ -121,8 +133,7 @@ def _draw_spread(ax, samples, colours):
                 ax.annotate(f"{count} never\nstopped", (position, 1.0),
                             xycoords=("data", "axes fraction"), ha="center", va="top",
                             fontsize="x-small", color="firebrick")
-    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
-    ax.set_xlabel("α")
+    _alpha_axis(ax, positions, alphas)
     ax.set_ylabel("J on the perturbed models")
     ax.set_title("Monte-Carlo spread of the cost")
 
@@ -138,8 +149,7 @@ def _draw_spread_scale(ax, samples, colours):
     ax.bar(positions, spreads, color=[colours[a] for a in alphas], width=0.6)
     if any(np.isfinite(v) and v > 0 for v in spreads):
         ax.set_yscale("log")
-    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
-    ax.set_xlabel("α")
+    _alpha_axis(ax, positions, alphas)
     ax.set_ylabel("standard deviation of J")
     ax.set_title("Spread per α (log scale)")
     ax.grid(alpha=0.3, axis="y")
@@ -221,8 +231,7 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
         ax.errorbar(position, mean, yerr=[[low], [high]], fmt="o", capsize=6,
                     color=colours.get(alpha, "k"),
                     label="Monte-Carlo mean, min-max (colour: α)" if i == 0 else None)
-    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
-    ax.set_xlabel("α")
+    _alpha_axis(ax, positions, alphas)
     ax.set_ylabel("cost J")
     ax.set_title("Cost per α: Monte-Carlo min-max, nominal in grey")
     ax.grid(alpha=0.3, axis="y")
@@ -342,11 +351,11 @@ def plot_closed_loop(where: Callable[[str], Path], problem, open_summary, closed
     if open_summary is not None and "J_std" in open_summary:
         opened = open_summary.set_index("alpha")["J_std"].reindex(alphas)
         ax.bar(positions - width / 2, opened, width, color="0.7", label="open loop")
-    for position, alpha, std in zip(positions, alphas, closed["J_std"]):
-        ax.bar(position + width / 2, std, width, color=colours[alpha],
-               label=f"closed loop, {_alpha_label(alpha)}")
-    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
-    ax.set_xlabel("α")
+    ax.bar(positions + width / 2, closed["J_std"], width,
+           color=[colours[alpha] for alpha in alphas], label="closed loop (colour: α)")
+    if _spans_decades(closed["J_std"]):
+        ax.set_yscale("log")
+    _alpha_axis(ax, positions, alphas)
     ax.set_ylabel("standard deviation of J over the draws")
     ax.set_title("Spread of the cost: open against closed loop (same draws)")
     ax.grid(alpha=0.3, axis="y")
@@ -357,12 +366,12 @@ def plot_closed_loop(where: Callable[[str], Path], problem, open_summary, closed
 
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(positions, closed["effort_mean"], "-", color="0.6", zorder=1)
-    for position, alpha, effort in zip(positions, alphas, closed["effort_mean"]):
-        ax.scatter(position, effort, color=colours[alpha], zorder=2,
-                   label=f"{_alpha_label(alpha)}: effort")
+    ax.scatter(positions, closed["effort_mean"], color=[colours[alpha] for alpha in alphas],
+               zorder=2, label="feedback effort (colour: α)")
     ax.plot(positions, closed["track_mean"], "s--", color="0.3", label="tracking cost")
-    ax.set_xticks(positions, [f"{a:g}" for a in alphas])
-    ax.set_xlabel("α")
+    if _spans_decades([*closed["effort_mean"], *closed["track_mean"]]):
+        ax.set_yscale("log")
+    _alpha_axis(ax, positions, alphas)
     ax.set_ylabel("mean over the draws")
     ax.set_title("Feedback effort ∫ |u - u*|² dt and tracking cost per α")
     ax.grid(alpha=0.3)
