@@ -108,7 +108,7 @@ class Refinement:
     def _report(self, solution: Solution, accuracy, started: float) -> None:
         """Tell the study's listener (Study.on_refinement) about a pass, once the alpha
         has taken PROGRESS_AFTER seconds: a long refinement is not silent."""
-        listener = getattr(self.study, "on_refinement", None)
+        listener = self.study.on_refinement
         spent = time.monotonic() - started
         if listener is not None and spent >= PROGRESS_AFTER:
             listener(f"alpha={solution.alpha:g}: refined to {solution.mesh.describe()}, "

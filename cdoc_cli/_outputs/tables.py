@@ -160,8 +160,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     """
     import pandas as pd
 
-    variance = np.var(result.draws, axis=1, ddof=1) if result.draws.shape[1] > 1 else \
-        np.zeros(result.draws.shape[0])
+    variance = _sample_variance(result.draws)
     rows = []
     for solution in solutions:
         row = {"alpha": solution.alpha, "samples": result.draws.shape[1],
@@ -244,8 +243,7 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
     import pandas as pd
 
     problem = study.problem
-    variance = np.var(result.draws, axis=1, ddof=1) if result.draws.shape[1] > 1 else \
-        np.zeros(result.draws.shape[0])
+    variance = _sample_variance(result.draws)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear",
                *[f"mu0_cl_{q}" for q in problem.parameters], "effort_mean", "track_mean",
                *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
@@ -294,6 +292,11 @@ def gains_frame(study: Study, result: ClosedLoopResult):
     if not frames:
         return pd.DataFrame(columns=["alpha", "t", *names])
     return pd.concat(frames, ignore_index=True)
+
+
+def _sample_variance(draws: np.ndarray) -> np.ndarray:
+    """Var p_q of the draws (l, S), ddof = 1 as J_std; 0 for a single draw."""
+    return np.var(draws, axis=1, ddof=1) if draws.shape[1] > 1 else np.zeros(draws.shape[0])
 
 
 def _rank(values: np.ndarray, percent: float) -> float:
