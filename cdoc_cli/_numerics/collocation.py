@@ -142,9 +142,14 @@ class Mesh:
     neighbouring segments share their boundary node. Collocation points: the Radau points,
     sum(d_k) in all. Segment k owns collocation points `points(k)` and state nodes
     `nodes(k)` (its start and its Radau points).
+
+    `free` names interior breakpoints (by index, 1..N-1) that are junctions: the NLP
+    moves each within its neighbouring segments (RadauTranscription), so a switch or a
+    bound junction of the solution lands on a breakpoint (`corners.place_junctions`).
+    Here they are where they were guessed or solved.
     """
 
-    def __init__(self, breakpoints, degrees):
+    def __init__(self, breakpoints, degrees, free=()):
         boundaries = np.asarray(breakpoints, dtype=float).ravel()
         if boundaries.size < 2 or not np.all(np.diff(boundaries) > 0):
             raise ValueError("breakpoints must be at least two increasing times")
@@ -153,6 +158,9 @@ class Mesh:
         if np.any(degrees < 1):
             raise ValueError("degrees must be >= 1")
         self.boundaries, self.degrees = boundaries, degrees
+        self.free = tuple(sorted({int(j) for j in free}))
+        if any(not 0 < j < segments for j in self.free):
+            raise ValueError("free junctions must be interior breakpoints")
         self.t0, self.tf = float(boundaries[0]), float(boundaries[-1])
         self.segments = segments
         self.h = np.diff(boundaries)
@@ -172,19 +180,23 @@ class Mesh:
 
     @classmethod
     def from_record(cls, record: dict) -> Mesh:
-        return cls(record["breakpoints"], record["degrees"])
+        return cls(record["breakpoints"], record["degrees"], record.get("free", ()))
 
     def record(self) -> dict:
-        """Breakpoints and degrees as plain lists (run.yaml, the cache, worker tasks)."""
-        return {"breakpoints": [float(b) for b in self.boundaries],
-                "degrees": [int(d) for d in self.degrees]}
+        """Breakpoints, degrees (and free junctions, where there are) as plain lists
+        (run.yaml, the cache, worker tasks)."""
+        record = {"breakpoints": [float(b) for b in self.boundaries],
+                  "degrees": [int(d) for d in self.degrees]}
+        if self.free:
+            record["free"] = list(self.free)
+        return record
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Mesh) and np.array_equal(self.boundaries, other.boundaries) \
-            and np.array_equal(self.degrees, other.degrees)
+            and np.array_equal(self.degrees, other.degrees) and self.free == other.free
 
     def __hash__(self) -> int:
-        return hash((self.boundaries.tobytes(), self.degrees.tobytes()))
+        return hash((self.boundaries.tobytes(), self.degrees.tobytes(), self.free))
 
     def rescaled(self, tf: float) -> Mesh:
         """The same mesh stretched onto [t0, tf]: each breakpoint keeps its fraction of the
@@ -195,7 +207,12 @@ class Mesh:
         fractions = (self.boundaries - self.t0) / (self.tf - self.t0)
         breakpoints = self.t0 + (tf - self.t0) * fractions
         breakpoints[0], breakpoints[-1] = self.t0, tf
-        return Mesh(breakpoints, self.degrees)
+        return Mesh(breakpoints, self.degrees, self.free)
+
+    def with_breakpoints(self, breakpoints) -> Mesh:
+        """The same segments, degrees and junctions with the breakpoints moved (a solve
+        that placed its free junctions)."""
+        return Mesh(breakpoints, self.degrees, self.free)
 
     @property
     def uniform_degree(self) -> int | None:
@@ -206,8 +223,10 @@ class Mesh:
         d = self.uniform_degree
         shape = f"degree {d}" if d is not None else \
             f"degrees {self.degrees.min()}..{self.degrees.max()}"
+        junctions = f", {len(self.free)} free junction{'s' * (len(self.free) > 1)}" \
+            if self.free else ""
         return (f"{self.segments} segments x {shape} = {self.collocation_count} collocation "
-                "points")
+                f"points{junctions}")
 
     def basis(self, k: int) -> SegmentBasis:
         return segment_basis(int(self.degrees[k]))
@@ -228,10 +247,13 @@ class Mesh:
     def node_count(self) -> int:
         return int(self.offsets[-1]) + 1
 
-    def segment_of(self, t: np.ndarray) -> np.ndarray:
-        """Index of the segment holding each time (a boundary belongs to the next one)."""
-        index = np.searchsorted(self.boundaries, t, side="right") - 1
-        return np.clip(index, 0, self.segments - 1)
+    def segment_of(self, t: np.ndarray, right_closed: bool = False) -> np.ndarray:
+        """Index of the segment holding each time: a boundary belongs to the next one, or
+        with `right_closed` to the one it ends (as a Radau point does)."""
+        if right_closed:  # within rounding of a boundary (b_k + h_k r_d) is at it
+            t = np.asarray(t, dtype=float) - 1e-13 * (self.tf - self.t0)
+        index = np.searchsorted(self.boundaries, t, side="right")
+        return np.clip(index - 1, 0, self.segments - 1)
 
     def differentiation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Block matrix D, (collocation points) x (state nodes), as (rows, cols, values):
@@ -256,15 +278,20 @@ class Mesh:
         return self._piecewise(lambda k: nodes[:, self.nodes(k)],
                                lambda k, s: self.basis(k).state_at(s), nodes.shape[0], t)
 
-    def control_values(self, values: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Evaluate the piecewise control polynomial with Radau-point values (rows, points)."""
+    def control_values(self, values: np.ndarray, t: np.ndarray,
+                       right_closed: bool = False) -> np.ndarray:
+        """Evaluate the piecewise control polynomial with Radau-point values (rows, points);
+        at a breakpoint, the next segment's polynomial, or with `right_closed` the one
+        ending there (whose last Radau point it is)."""
         return self._piecewise(lambda k: values[:, self.points(k)],
-                               lambda k, s: self.basis(k).control_at(s), values.shape[0], t)
+                               lambda k, s: self.basis(k).control_at(s), values.shape[0], t,
+                               right_closed)
 
-    def _piecewise(self, coefficients, basis, rows: int, t) -> np.ndarray:
+    def _piecewise(self, coefficients, basis, rows: int, t,
+                   right_closed: bool = False) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((rows, t.size))
-        index = self.segment_of(t)
+        index = self.segment_of(t, right_closed)
         for k in sorted(set(index.tolist())):  # not np.unique, which imports numpy.ma
             mask = index == k
             s = (t[mask] - self.boundaries[k]) / self.h[k]
@@ -279,8 +306,9 @@ class Mesh:
 
     def finer(self, extra_degree: int = 2, max_degree: int = 60) -> Mesh:
         """The mesh a mesh check compares with: every degree raised by `extra_degree`, or,
-        where that passes `max_degree`, the segment split in two at its degree."""
-        breakpoints, degrees = [self.t0], []
+        where that passes `max_degree`, the segment split in two at its degree. Free
+        junctions stay free."""
+        breakpoints, degrees, free = [self.t0], [], []
         for k in range(self.segments):
             d = int(self.degrees[k])
             if d + extra_degree <= max_degree:
@@ -289,11 +317,17 @@ class Mesh:
                 breakpoints.append(self.boundaries[k] + self.h[k] / 2)
                 degrees += [d, d]
             breakpoints.append(self.boundaries[k + 1])
-        return Mesh(breakpoints, degrees)
+            if k + 1 in self.free:
+                free.append(len(breakpoints) - 1)
+        return Mesh(breakpoints, degrees, free)
 
     def interpolate(self, Z: np.ndarray, U: np.ndarray, other: Mesh
                     ) -> tuple[np.ndarray, np.ndarray]:
         """Node values (Z on the state nodes, U on the collocation points) of this mesh's
-        piecewise polynomials at the nodes of `other`: a warm start on another mesh."""
+        piecewise polynomials at the nodes of `other`: a warm start on another mesh. A
+        collocation point on a breakpoint of this mesh takes the control of the segment
+        it ends, as its own Radau point there would: across a switch on a junction the
+        next segment's value would be the other bound."""
         return self.state_values(Z, other.node_times), \
-            self.control_values(U, np.clip(other.collocation_times, self.t0, self.tf))
+            self.control_values(U, np.clip(other.collocation_times, self.t0, self.tf),
+                                right_closed=True)

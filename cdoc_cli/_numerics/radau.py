@@ -8,6 +8,12 @@ x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
 mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
 alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
 
+Free junctions (`Mesh.free`, placed by `corners.place_junctions`) are unknowns too, after
+the controls: each is its breakpoint's time on the reference mesh, within 45 % of each
+neighbouring segment, so a switch or a bound junction of the control sits on a breakpoint
+located by the NLP itself instead of being smeared over ever smaller segments. The
+segments' lengths, their collocation times and the quadrature follow them.
+
 A free final time is one more unknown, T, last in the NLP vector. The mesh is then the
 reference mesh on [t0, tf guess], and time is scaled onto it: t = t0 + sigma (tau - t0),
 sigma = (T - t0) / (tf guess - t0), so the rates and the quadrature gain the factor sigma;
@@ -35,6 +41,7 @@ from .solution import Solution
 from .transcription import Transcription
 
 COLLAPSED = 1e-6  # a free tf this close to t0 (relative to the guessed duration) is none
+JUNCTION_REACH = 0.45  # a free junction moves at most this share into either neighbour
 
 
 class RadauTranscription(Transcription):
@@ -78,6 +85,8 @@ class RadauTranscription(Transcription):
         P = symbolic.sym("P", problem.l)
         T = symbolic.sym("T") if self.free_time else None
         self._T = T if self.free_time else problem.tf
+        junctions = symbolic.sym("junctions", len(mesh.free)) if mesh.free else None
+        self._layout(junctions)
         defects, running, penalty = self._defects(Z, U, P)
         cost, sensitivity, residual = self._objective_terms(Z, U, running, penalty, P)
         names = self.augmented_names
@@ -89,7 +98,8 @@ class RadauTranscription(Transcription):
         labels += [(f"terminal condition of {name}", problem.tf)
                    for name in (names[problem.n:] if residual.numel() else [])]
         objective, bound = self._objective(cost, sensitivity, alpha)
-        for part in [bound, self._pinned_final_control(U), *self._user_constraints(Z, U, P)]:
+        for part in [bound, self._pinned_final_control(U), self._bounded_after_junctions(U),
+                     *self._user_constraints(Z, U, P)]:
             if part is not None:
                 constraints.append(part[0])
                 lower.append(part[1])
@@ -99,10 +109,12 @@ class RadauTranscription(Transcription):
         self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
                                 + [(c, t) for t in mesh.collocation_times
                                    for c in problem.controls])
+        self.variable_labels += [(f"the free junction at breakpoint {j}", mesh.boundaries[j])
+                                 for j in mesh.free]
         if self.free_time:
             self.variable_labels.append(("the final time tf", mesh.tf))
 
-        w = cs.veccat(Z, U, T) if T is not None else cs.veccat(Z, U)
+        w = cs.veccat(Z, U, *[v for v in (junctions, T) if v is not None])
         parameters = cs.vertcat(alpha, P)
         g = cs.vertcat(*constraints)
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
@@ -112,15 +124,44 @@ class RadauTranscription(Transcription):
         self.constraint_count = self.lbg.size
         return {"x": w, "p": parameters, "f": objective, "g": g}
 
+    def _layout(self, junctions) -> None:
+        """The reference mesh's step sizes at the collocation points (a row), collocation
+        times (a row) and quadrature weights (a column): constants, or expressions of the
+        free junctions where the mesh has some."""
+        mesh = self.mesh
+        if junctions is None:
+            self._steps = cs.DM(mesh.step_sizes()).T
+            self._collocation_times = mesh.collocation_times
+            self._quadrature = cs.DM(mesh.quadrature)
+            return
+        points = mesh.collocation_count
+        breakpoints = [junctions[mesh.free.index(k)] if k in mesh.free else
+                       cs.DM(mesh.boundaries[k]) for k in range(mesh.segments + 1)]
+        breakpoints = cs.vertcat(*breakpoints)
+        lengths = breakpoints[1:] - breakpoints[:-1]  # (segments,)
+        owner = np.zeros((points, mesh.segments))  # point i lies in segment k
+        start = np.zeros((points, mesh.segments + 1))  # tau_i = b_k + r_i (b_k+1 - b_k)
+        weights = np.zeros(points)
+        for k in range(mesh.segments):
+            rows, basis = np.arange(points)[mesh.points(k)], mesh.basis(k)
+            owner[rows, k] = 1.0
+            start[rows, k] = 1.0 - basis.radau
+            start[rows, k + 1] = basis.radau
+            weights[rows] = basis.weights
+        steps = cs.mtimes(cs.DM(owner), lengths)
+        self._steps = steps.T
+        self._collocation_times = cs.mtimes(cs.DM(start), breakpoints).T
+        self._quadrature = steps * cs.DM(weights)
+
     def _defects(self, Z, U, P):
         """Collocation Z D^T - h f(Z, U) at the Radau points, and the running cost and
         penalty integrands there."""
         mesh, nz = self.mesh, self.nz
         nodes, points = mesh.node_count, mesh.collocation_count
-        times = self._times(mesh.collocation_times)
+        times = self._times(self._collocation_times)
         dynamics = self.augmented.dynamics_function().map(points)
         z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
-        h = cs.DM(mesh.step_sizes()).T * self._stretch()
+        h = self._steps * self._stretch()
         rows, cols, values = mesh.differentiation()
         D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
         return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
@@ -132,16 +173,18 @@ class RadauTranscription(Transcription):
         mesh = self.mesh
         return (self._T - mesh.t0) / (mesh.tf - mesh.t0)
 
-    def _times(self, reference: np.ndarray):
-        """The physical times of reference-mesh times, as a row."""
+    def _times(self, reference):
+        """The physical times of reference-mesh times (an array, or a row expression of
+        the free junctions), as a row."""
+        row = cs.DM(reference).T if isinstance(reference, np.ndarray) else reference
         if not self.free_time:
-            return cs.DM(reference).T
+            return row
         t0 = self.mesh.t0
-        return t0 + self._stretch() * cs.DM(reference - t0).T
+        return t0 + self._stretch() * (row - t0)
 
     def _objective_terms(self, Z, U, running, penalty, P):
         """(J, J_c, the method's terminal residual): Radau quadrature of the integrands."""
-        weights = cs.DM(self.mesh.quadrature)
+        weights = self._quadrature
         cost_running = cs.mtimes(running, weights) * self._stretch()
         sensitivity = cs.mtimes(penalty, weights) * self._stretch()
         z_final, T = Z[:, -1], self._T
@@ -165,23 +208,56 @@ class RadauTranscription(Transcription):
                              [("bound on the cost J <= J_bar", tf)])
 
     def _pinned_final_control(self, U):
-        """With a free final time, u(tf) continues the last segment's polynomial through
-        its other Radau points. Left free, the control at the last point steers only the
-        final slopes: it barely moves J (O(h^2)) but moves the co-states' terminal values
-        (through x'(tf) and the stop's rate) by O(h), so IPOPT's choice of it would decide
-        mu(t0). None on a fixed final time or a last segment of degree 1."""
-        mesh = self.mesh
-        d = int(mesh.degrees[-1])
-        if not self.free_time or d < 2:
+        """The control at the right end of a segment continues that segment's polynomial
+        through its other Radau points, on the last segment with a free final time and on
+        every segment that ends at a free junction. Left free, the control at such a point
+        steers only the end's slopes: at tf it barely moves J (O(h^2)) but moves the
+        co-states' terminal values (through x'(tf) and the stop's rate) by O(h), so
+        IPOPT's choice of it would decide mu(t0); at a junction it lets the control switch
+        inside the segment, just before the junction, so that the junction does not sit
+        on the switch and J beats the optimum. None where nothing is pinned (segments of
+        degree 1 are never pinned)."""
+        mesh, m = self.mesh, self.problem.m
+        ending = [j - 1 for j in mesh.free] + ([mesh.segments - 1] if self.free_time else [])
+        parts, labels = [], []
+        for k in ending:
+            d = int(mesh.degrees[k])
+            if d < 2:
+                continue
+            radau = mesh.basis(k).radau
+            weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
+            own = U[:, mesh.points(k)]
+            parts.append(own[:, -1] - cs.mtimes(own[:, :-1], cs.DM(weights)))
+            where = "tf" if k == mesh.segments - 1 else f"the junction at breakpoint {k + 1}"
+            labels += [(f"u({where}) on its segment's polynomial ({c})",
+                        mesh.boundaries[k + 1]) for c in self.problem.controls]
+        if not parts:
             return None
-        radau = mesh.basis(mesh.segments - 1).radau
-        weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
-        last = U[:, -d:]
-        pinned = last[:, -1] - cs.mtimes(last[:, :-1], cs.DM(weights))
-        m = self.problem.m
-        return (pinned, np.zeros(m), np.zeros(m),
-                [(f"u(tf) on the last segment's polynomial ({c})", mesh.tf)
-                 for c in self.problem.controls])
+        count = m * len(parts)
+        return cs.vertcat(*parts), np.zeros(count), np.zeros(count), labels
+
+    def _bounded_after_junctions(self, U):
+        """The control polynomial of each segment that starts at a free junction within
+        the control bounds at its start, which is no collocation point: otherwise the
+        polynomial there is free, and the NLP moves the junction before the switch and
+        lets that segment's first instants (where the state's slope follows the
+        polynomial) finish it out of bounds. (Bounds at more points of the segments
+        beside a junction were tried: minimum fuel on degree 6 then converges to a
+        junction 0.027 off its switch, J 9e-5 high.) None without free junctions."""
+        mesh, problem = self.mesh, self.problem
+        bounded = np.isfinite(problem.control_lower) | np.isfinite(problem.control_upper)
+        if not mesh.free or not bounded.any():
+            return None
+        rows = np.flatnonzero(bounded)
+        parts, labels = [], []
+        for k in mesh.free:
+            weights = mesh.basis(k).control_at(np.zeros(1))[0]  # (d,)
+            parts.append(cs.mtimes(U[rows.tolist(), mesh.points(k)], cs.DM(weights)))
+            labels += [(f"bounds of {problem.controls[i]} after the junction at breakpoint "
+                        f"{k}", mesh.boundaries[k]) for i in rows]
+        lower = np.tile(problem.control_lower[rows], len(parts))
+        upper = np.tile(problem.control_upper[rows], len(parts))
+        return cs.vertcat(*parts), lower, upper, labels
 
     def _user_constraints(self, Z, U, P):
         """The problem's terminal equalities and path inequalities, as constraint parts
@@ -197,7 +273,7 @@ class RadauTranscription(Transcription):
         if problem.stop is not None:
             parts.append((problem.stop_function()(x_final, P, self._T), np.zeros(1),
                           np.zeros(1), [("the stopping condition time.stop = 0", tf)]))
-        times = self._times(mesh.collocation_times)
+        times = self._times(self._collocation_times)
         x_nodes = Z[:problem.n, 1:]
         for constraint in problem.path_constraints:
             g = cs.Function("g", [problem.x, problem.u, problem.p, problem.t],
@@ -225,8 +301,18 @@ class RadauTranscription(Transcription):
         lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
         ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
         final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])
-        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), final[0]])
-        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F"), final[1]])
+        lower_j, upper_j = self._junction_bounds()
+        self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), lower_j,
+                                   final[0]])
+        self.ubw = np.concatenate([ubz.ravel(order="F"), ubu.ravel(order="F"), upper_j,
+                                   final[1]])
+
+    def _junction_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each free junction stays within JUNCTION_REACH of either neighbouring segment
+        (on the reference mesh): two neighbouring junctions never cross or meet."""
+        b, free = self.mesh.boundaries, list(self.mesh.free)
+        return (b[free] - JUNCTION_REACH * (b[free] - b[[j - 1 for j in free]]),
+                b[free] + JUNCTION_REACH * (b[[j + 1 for j in free]] - b[free]))
 
     # -- guesses and solving ------------------------------------------------------------
 
@@ -258,8 +344,11 @@ class RadauTranscription(Transcription):
         return self._vector(Z, U, problem.tf)
 
     def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+        """The NLP vector: Z, U, the free junctions where they start (the reference
+        mesh's breakpoints) and the final time where it is free."""
         final = [tf] if self.free_time else []
-        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F"), final])
+        junctions = self.mesh.boundaries[list(self.mesh.free)]
+        return np.concatenate([Z.ravel(order="F"), U.ravel(order="F"), junctions, final])
 
     def start_from(self, solution: Solution) -> np.ndarray:
         """A primal starting point from a solution on any mesh, interpolated onto this one
@@ -323,20 +412,30 @@ class RadauTranscription(Transcription):
                         iterations=outcome.iterations, solve_s=outcome.solve_s,
                         functions_s=outcome.functions_s, n=self.problem.n,
                         return_status=outcome.return_status, message=message,
-                        nlp_mesh=self.mesh if self.free_time else None, warm=outcome.warm)
+                        nlp_mesh=self.mesh if self.free_time or self.mesh.free else None,
+                        warm=outcome.warm)
 
     def _solved_mesh(self, w: np.ndarray) -> tuple[Mesh, bool]:
         """(the solution's own mesh, whether its horizon collapsed): a free final time
         stretches the reference mesh onto [t0, T], T held to its bounds (IPOPT may cross
         them by its bound relaxation); T within COLLAPSED of t0 leaves no horizon."""
+        mesh = self.mesh
+        if mesh.free:  # the junctions where the solve put them, held to their bounds
+            count = self.nz * mesh.node_count + self.problem.m * mesh.collocation_count
+            lower, upper = self._junction_bounds()
+            placed = w[count:count + len(mesh.free)]
+            breakpoints = mesh.boundaries.copy()
+            breakpoints[list(mesh.free)] = np.where(np.isfinite(placed),
+                                                    np.clip(placed, lower, upper), lower)
+            mesh = mesh.with_breakpoints(breakpoints)
         if not self.free_time:
-            return self.mesh, False
+            return mesh, False
         t0, reference = self.mesh.t0, self.mesh.tf
         T = float(np.clip(w[-1], self.problem.tf_lower, self.problem.tf_upper)) \
             if np.isfinite(w[-1]) else np.nan
         if not np.isfinite(T) or T - t0 <= COLLAPSED * (reference - t0):
-            return self.mesh, True
-        return self.mesh.rescaled(T), False
+            return mesh, True
+        return mesh.rescaled(T), False
 
     def polish(self, solution: Solution) -> Solution:
         """The solution again with the inequalities it does not touch removed

@@ -6,7 +6,7 @@ more collocation points (the error of a smooth solution falls like d^-P). Where 
 degree d + P stays within `max_degree` the segment keeps its interval and gets the higher
 degree; otherwise the solution is not smooth there (a corner, an active bound) and the
 segment is split into max(2, ceil((d + P) / min_degree)) equal parts of `min_degree`.
-Segments that meet the tolerance are kept as they are.
+Segments that meet the tolerance are kept as they are, and free junctions stay free.
 """
 
 from __future__ import annotations
@@ -26,10 +26,12 @@ def next_mesh(mesh: Mesh, errors: np.ndarray, tolerance: float,
     """The refined mesh, or None when every segment already meets `tolerance`."""
     if np.all(errors <= tolerance):
         return None
-    breakpoints, degrees = [mesh.t0], []
+    breakpoints, degrees, free = [mesh.t0], [], []
     for k in range(mesh.segments):
         d, e = int(mesh.degrees[k]), float(errors[k])
         start, end = float(mesh.boundaries[k]), float(mesh.boundaries[k + 1])
+        if k in mesh.free:
+            free.append(len(breakpoints) - 1)  # this segment's start, already appended
         if e <= tolerance:
             breakpoints.append(end)
             degrees.append(d)
@@ -44,4 +46,4 @@ def next_mesh(mesh: Mesh, errors: np.ndarray, tolerance: float,
             breakpoints.append(end)
             degrees.append(wanted)
     breakpoints[-1] = mesh.tf
-    return Mesh(breakpoints, degrees)
+    return Mesh(breakpoints, degrees, free)

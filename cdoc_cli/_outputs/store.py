@@ -608,7 +608,8 @@ class ResultsFolder:
                 if float(data["alpha"]) != float(alpha) or \
                         not _STATUS.fullmatch(str(data["status"])):
                     raise ValueError("its alpha or status is not one cdoc writes")
-                mesh = Mesh(data["breakpoints"], data["degrees"])
+                mesh = Mesh(data["breakpoints"], data["degrees"],
+                            data["free"] if "free" in data.files else ())
                 return Solution(
                     alpha=float(data["alpha"]), status=str(data["status"]), mesh=mesh,
                     Z=data["Z"], U=data["U"], J=float(data["J"]), J_s=float(data["J_s"]),
@@ -639,7 +640,9 @@ class ResultsFolder:
             for key in ("x", "lam_x", "lam_g")}
         np.savez(buffer, alpha=solution.alpha, status=solution.status, Z=solution.Z,
                  U=solution.U, breakpoints=solution.mesh.boundaries,
-                 degrees=solution.mesh.degrees, n=solution.n, mu0=solution.mu0,
+                 degrees=solution.mesh.degrees,
+                 free=np.asarray(solution.mesh.free, dtype=int), n=solution.n,
+                 mu0=solution.mu0,
                  error_estimate=solution.error_estimate,
                  J=solution.J, J_s=solution.J_s,
                  sensitivity=solution.sensitivity, iterations=solution.iterations,
