@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from conftest import PROBLEMS
 from scipy.integrate import solve_ivp
+from test_junctions import study_of
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.control_signal import ControlSignal
-from cdoc_cli._replay.control_law import OpenLoop
+from cdoc_cli._replay.control_law import Clipped, OpenLoop
 from cdoc_cli._replay.simulate import CompiledReplay, Replayer
 from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
 from cdoc_cli._studies.study import Study
@@ -113,3 +115,15 @@ def test_the_api_takes_a_law():
     assert not np.allclose(moved.table["J"], plain.table["J"])
     with pytest.raises(TypeError, match="control_law"):
         problem.montecarlo(sweep, samples=20, control_law="closed")
+
+
+def test_the_nominal_check_replays_the_control_held_to_its_bounds():
+    # bang_bang: x' = v, v' = b u, J = -x(2), |u| <= 1. A polynomial at u = 2 is applied as
+    # u = 1: x(2) = 2 (J = -2), where the polynomial itself would give x(2) = 4.
+    problem = study_of("bang_bang").problem
+    signal = ControlSignal(Mesh([0.0, 2.0], 2), np.array([[2.0, 2.0]]))
+    replay = CompiledReplay(problem, rtol=1e-12)
+    clipped = Clipped(signal, problem.control_lower, problem.control_upper)
+    assert replay.cost(clipped, problem.p0, np.zeros(2)) == pytest.approx(-2.0, abs=1e-10)
+    assert replay.cost(signal, problem.p0, np.zeros(2)) == pytest.approx(-4.0, abs=1e-10)
+    assert clipped.apply(np.array([[2.0], [-3.0]])[:1], None, 0.0).tolist() == [[1.0]]

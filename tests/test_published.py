@@ -100,6 +100,9 @@ REFERENCES = {
     # free final time (issue 12): yapss' brachistochrone quotes 0.312480130708665
     "brachistochrone": lambda: math.sqrt(math.pi / 32.174),  # the cycloid to its bottom
     "min_time_double_integrator": lambda: 2.0,  # bang-bang, switch at tf / 2
+    # u = +1 then -1 switching at t = 1 reaches x = 0.875, v = 0.5 at tf = 1.5 (the
+    # desensitized sweep itself is checked in tests/test_junctions.py)
+    "desensitized_min_time": lambda: 1.5,
     "min_fuel": lambda: 3.0 - math.sqrt(5.0),  # bang-off-bang, 2 tau, tau (3 - tau) = 1
     # control-toolbox/CTDirect.jl, test/problems/goddard.jl: obj = 1.01257 (r(tf), maximised)
     "goddard": lambda: -1.01257,
@@ -263,9 +266,12 @@ def test_many_active_bounds_do_not_leave_ipopts_gap_in_a_solved_j(segments):
     # Minimum fuel from a uniform start: hundreds of collocation points sit on the bounds
     # of up and un. IPOPT's barrier and its 1e-8 bound relaxation left J 1.1e-6 and 1.9e-6
     # above J* = 3 - sqrt 5 at tolerance 1e-6, and the rows said `solved`; the gap is now
-    # tightened away (Study._tightened), so `solved` means within the tolerance again.
+    # tightened away (Refinement._tightened: a gap past half the tolerance is brought to a
+    # tenth of it), so `solved` means within the tolerance again. Since the switches sit
+    # on free junctions (corners.py) far fewer points are on the bounds, and the gap left,
+    # 2.6e-7 on 40 segments, is under the half that is tightened.
     path = PUBLISHED / "min_fuel.yaml"
     spec = resolve(load_spec(path), Overrides(segments=segments, tolerance=1e-6), str(path))
     solution = Study(spec, str(path)).sweep([0.0])[0]
     assert solution.status == "solved", solution.message
-    assert abs(solution.J - REFERENCES["min_fuel"]()) <= 1e-7
+    assert abs(solution.J - REFERENCES["min_fuel"]()) <= 5e-7

@@ -14,7 +14,8 @@ The NLP holds state bounds and path constraints at the nodes only; between them 
 solution can cut a corner of an active constraint and look better than the optimum. So
 the estimate of a segment also counts how far its polynomials leave the bounds and path
 constraints at the same points, relative to 1 + the size of the bound (for a control
-bound, times the segment's share of the horizon: what its overshoot moves the states by).
+bound, times the segment's share of the horizon: what its overshoot moves the states by);
+control bounds are also checked on a dense grid of 4 d + 1 points, both ends included.
 
 None of that sees a switch of the control smeared inside a segment when the polynomials
 stay within bounds: the states then follow the smeared control exactly. Where a solution
@@ -33,6 +34,8 @@ from numpy.polynomial import legendre
 from .._model.desensitize import Desensitized
 from .collocation import lagrange_matrix, radau_points, segment_basis
 from .solution import Solution
+
+DENSE_PER_DEGREE = 4  # control bounds are checked at 4 d + 1 points of a segment
 
 
 @lru_cache(maxsize=64)
@@ -145,10 +148,43 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
                                 np.concatenate([mesh.boundaries[segments][:, None], t_at],
                                                axis=1), p0,
                                 h / (mesh.tf - mesh.t0))  # (K,)
+        # and every control polynomial on a dense grid of the segment, both ends included:
+        # between the points it can pass its bound (a bound exit just after a breakpoint)
+        dense = np.linspace(0.0, 1.0, DENSE_PER_DEGREE * int(degree) + 1)
+        u_dense = np.einsum("ikj,jm->ikm", U[:, point_index], basis.control_at(dense).T)
+        violation = np.maximum(violation, _control_excess(
+            augmented.problem, u_dense, h / (mesh.tf - mesh.t0)))
         outside = violation > errors[segments]
         errors[segments] = np.maximum(errors[segments], violation)
         worst[segments[outside]] = -1  # a bound or path constraint, not a state
     return Accuracy(errors=errors, worst_state=worst)
+
+
+def control_excess(problem, solution: Solution) -> np.ndarray:
+    """Per segment, the largest excess of the control polynomials over their bounds on
+    the dense grid (4 d + 1 points, both ends), relative to 1 + |bound|: where a control
+    applied as an actuator would (held to its bounds) is not the polynomial."""
+    mesh, excess = solution.mesh, np.zeros(solution.mesh.segments)
+    for degree in sorted(set(mesh.degrees.tolist())):
+        segments = np.flatnonzero(mesh.degrees == degree)
+        point_index = mesh.offsets[segments][:, None] + np.arange(degree)[None, :]
+        dense = np.linspace(0.0, 1.0, DENSE_PER_DEGREE * int(degree) + 1)
+        u_dense = np.einsum("ikj,jm->ikm", solution.U[:, point_index],
+                            segment_basis(int(degree)).control_at(dense).T)
+        excess[segments] = _control_excess(problem, u_dense, np.ones(segments.size))
+    return excess
+
+
+def _control_excess(problem, u_at: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Per segment, the largest excess of a control over its bounds at the points of
+    u_at (m, K, S), relative to 1 + |bound|, times the segment's share of the horizon."""
+    worst = np.zeros(u_at.shape[1])
+    for i in range(u_at.shape[0]):
+        for bound, sign in ((problem.control_upper[i], 1.0), (problem.control_lower[i], -1.0)):
+            if np.isfinite(bound):
+                excess = sign * (u_at[i] - bound) / (1.0 + abs(bound))
+                worst = np.maximum(worst, share * np.max(excess, axis=1))
+    return np.maximum(worst, 0.0)
 
 
 def _violations(problem, z_at: np.ndarray, u_at: np.ndarray, t_at: np.ndarray,

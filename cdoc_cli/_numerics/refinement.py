@@ -17,8 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._model.freetime import early_stop, tangential_stop
-from .accuracy import DegreeCheck, control_gaps
+from .._replay.control_law import Clipped
+from .accuracy import DegreeCheck, control_excess, control_gaps
 from .collocation import Mesh
+from .corners import place_junctions
 from .refine import next_mesh
 from .solution import Solution
 
@@ -28,6 +30,9 @@ if TYPE_CHECKING:
 PROGRESS_AFTER = 10.0  # seconds of one alpha's work after which each pass is reported
 MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
 CHECK_SOLVER_TOLERANCES = 10  # the degree + 2 check resolves J to 10x IPOPT's tol
+EXCESS_FLOOR = 1e-9  # a control polynomial past its bound by more (relative) is marked
+MU0_FLOOR = 1.0  # mu(t0) is judged relative to max(|mu(t0)|, this), as J to max(|J|, 1)
+JUNCTION_PASSES = 6  # passes of one alpha that may move its junctions (corners.py)
 
 
 class Refinement:
@@ -54,15 +59,25 @@ class Refinement:
         accuracy = self._estimate(solution)
         stopped = "" if self.study.refine else "refinement is off"
         check = None  # the degree + 2 check of `solution`, once made
+        junction_passes = 0
         for _ in range(self.study.max_refinements if self.study.refine else 0):
             errors = accuracy.errors
             if accuracy.estimate <= self.study.tolerance:
                 check = self.degree_check(solution)
                 if check.holds:
-                    break
-                if check.errors is not None:
+                    excess = self._applied_excess(solution)
+                    if excess is None:
+                        break
+                    errors = excess  # refine where the polynomial passes its bounds
+                elif check.errors is not None:
                     errors = check.errors  # refine where the two controls differ most
-            mesh = next_mesh(solution.mesh, errors, self.study.tolerance)
+            placed = place_junctions(self.study.problem, solution) \
+                if junction_passes < JUNCTION_PASSES else solution.mesh
+            if placed is not solution.mesh:  # switches moved onto junctions: solve there
+                junction_passes += 1
+                mesh: Mesh | None = placed
+            else:
+                mesh = next_mesh(solution.mesh, errors, self.study.tolerance)
             if mesh is None:
                 if check is not None:  # J moved, yet the two controls agree everywhere
                     stopped = "refinement stopped: the controls on degree + 2 agree " \
@@ -91,7 +106,17 @@ class Refinement:
             finer = self._tightened(finer)
             finer = replace(finer, solve_s=finer.solve_s + solution.solve_s,  # the whole
                             iterations=finer.iterations + solution.iterations)  # refinement
-            solution, accuracy = finer, self._estimate(finer)
+            finer_accuracy = self._estimate(finer)
+            if _adds_junctions(mesh, solution.mesh) and \
+                    finer_accuracy.estimate > accuracy.estimate:
+                # junctions that make the estimate worse are not where a switch is: go on
+                # without them (h-refinement from the solution before); a pass that only
+                # frees breakpoints where no switch is left always stands
+                junction_passes = JUNCTION_PASSES
+                solution = replace(solution, solve_s=finer.solve_s,
+                                   iterations=finer.iterations)
+                continue
+            solution, accuracy = finer, finer_accuracy
             check = None
             self._report(solution, accuracy, started)
         else:  # shown only if the result is then not accurate
@@ -105,6 +130,30 @@ class Refinement:
         solution = replace(solution, error_estimate=accuracy.estimate)
         return self.judge(solution, accuracy, stopped, check)
 
+    def _replayed(self, solution: Solution) -> float:
+        """J of the control replayed on the nominal model as an actuator applies it, held
+        to its bounds (`Clipped`)."""
+        problem = self.study.problem
+        applied = Clipped(solution.control, problem.control_lower, problem.control_upper)
+        return self.study.nominal_replay.cost(applied, problem.p0, solution.x0)
+
+    def _replays(self, solution: Solution, replayed: float) -> bool:
+        return abs(replayed - solution.J) <= self.study.tolerance * max(1.0, abs(solution.J))
+
+    def _applied_excess(self, solution: Solution) -> np.ndarray | None:
+        """None when the control held to its bounds replays J to the tolerance, or when
+        it does not but no control polynomial passes a bound (the judge says so); else
+        errors that mark the segments where one does (accuracy.control_excess): between
+        its points a polynomial can leave its bound by little enough for the estimate and
+        still move J, as a bound exit just after a breakpoint does."""
+        if self._replays(solution, self._replayed(solution)):
+            return None
+        excess = control_excess(self.study.problem, solution)
+        marked = excess > EXCESS_FLOOR
+        if not marked.any():
+            return None
+        return np.where(marked, 10.0 * self.study.tolerance, 0.0)
+
     def _report(self, solution: Solution, accuracy, started: float) -> None:
         """Tell the study's listener (Study.on_refinement) about a pass, once the alpha
         has taken PROGRESS_AFTER seconds: a long refinement is not silent."""
@@ -117,13 +166,19 @@ class Refinement:
 
     def _kept(self, solution: Solution, accuracy, candidate: Solution):
         """(solution, its estimate): `candidate`, the same solution polished or tightened,
-        unless it loses the tolerance the estimate met."""
+        unless it loses the tolerance the estimate met, or a replay of J that held (a
+        control pressed harder onto its bound can overshoot it between the points)."""
         if candidate is solution:
             return solution, accuracy
         after = self._estimate(candidate)
-        if after.estimate <= self.study.tolerance or accuracy.estimate > self.study.tolerance:
-            return candidate, after
-        return solution, accuracy
+        tolerance = self.study.tolerance
+        if after.estimate > tolerance >= accuracy.estimate:
+            return solution, accuracy
+        if after.estimate <= tolerance and \
+                not self._replays(candidate, self._replayed(candidate)) and \
+                self._replays(solution, self._replayed(solution)):
+            return solution, accuracy
+        return candidate, after
 
     def _tightened(self, solution: Solution) -> Solution:
         """The solution with the gap IPOPT leaves in J at its active inequalities (its
@@ -143,7 +198,8 @@ class Refinement:
         """Where the solution touches an inequality, the same alpha solved again with every
         degree raised by 2 (started from it): J and J_s must stay within the tolerance
         (relative to max(1, |J|); at least 10x IPOPT's tol and the two solutions' barrier
-        gaps, what IPOPT resolves). A switch or a junction of the control inside a
+        gaps, what IPOPT resolves), and so must mu(t0), relative to max(|mu(t0)|,
+        MU0_FLOOR). A switch or a junction of the control inside a
         segment is smeared by the polynomials without a state error the estimate sees; it
         shows here, because the other degree smears it differently."""
         transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
@@ -159,17 +215,32 @@ class Refinement:
                                errors=np.zeros(solution.mesh.segments))
         moved = max(abs(other.J - solution.J) / max(1.0, abs(solution.J)),
                     abs(other.J_s - solution.J_s) / max(1.0, abs(solution.J_s)))
+        mu_moved = self._mu0_moved(solution, other)
         # J holds no closer than IPOPT resolves it: its tolerance, and the duality gaps its
         # barrier leaves at the two interior points
         gaps = (transcription.barrier_gap(solution) +
                 self.study.transcription_on(mesh).barrier_gap(other)) / max(1.0, abs(solution.J))
         resolved = CHECK_SOLVER_TOLERANCES * self.study.solver.tol
-        if moved <= max(self.study.tolerance, resolved, gaps):
+        allowed = max(self.study.tolerance, resolved, gaps)
+        if moved <= allowed and mu_moved <= allowed:
             return DegreeCheck(holds=True)
+        what = f"J moves by {moved:.2g}" if moved > allowed else \
+            f"mu(t0) moves by {mu_moved:.2g}"
         return DegreeCheck(holds=False, errors=control_gaps(solution, other),
-                           reason=f"J moves by {moved:.2g} (relative) on degree + 2, more "
-                           "than the tolerance: the control switches or bends inside a "
-                           "segment")
+                           reason=f"{what} (relative) on degree + 2, more than the "
+                           "tolerance: the control switches or bends inside a segment")
+
+    def _mu0_moved(self, solution: Solution, other: Solution) -> float:
+        """How far mu(t0), the sensitivity dJ/dp the sweep reports, moves between the two
+        solutions, relative to max(|mu(t0)|, MU0_FLOOR) per parameter: judged like J.
+        0 for a method without co-states (its dJ/dp comes from replays)."""
+        rows = getattr(self.study.augmented, "mu_rows", None)
+        if not self.study.method.has_costates or rows is None:
+            return 0.0
+        mu, mu_other = solution.Z[rows, 0], other.Z[rows, 0]
+        if not mu.size:
+            return 0.0
+        return float(np.max(np.abs(mu_other - mu) / np.maximum(np.abs(mu), MU0_FLOOR)))
 
     def _too_large(self, mesh: Mesh) -> bool:
         nz = self.study.transcription.nz
@@ -178,8 +249,9 @@ class Refinement:
     def judge(self, solution: Solution, accuracy, stopped: str = "",
                check: DegreeCheck | None = None) -> Solution:
         """The judged solution: `solved` only when the estimate meets the tolerance, J
-        holds on degree + 2 and the replay of the control on the nominal model reproduces
-        J to it; otherwise `inaccurate`, with the estimate and where it is worst."""
+        holds on degree + 2 and the replay of the control on the nominal model, held to its
+        bounds as an actuator would (`Clipped`), reproduces J to it; otherwise
+        `inaccurate`, with the estimate and where it is worst."""
         tolerance, problem = self.study.tolerance, self.study.problem
         problems = []
         if accuracy.estimate > tolerance:
@@ -193,10 +265,10 @@ class Refinement:
             problems.append(f"IPOPT leaves J up to {gap:.2g} off the optimum of the NLP at "
                             "its active inequalities (its barrier and bound relaxation), "
                             "more than the tolerance")
-        replayed = self.study.nominal_replay.cost(solution.control, problem.p0, solution.x0)
-        if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
-            problems.append(f"the replayed control gives J = {replayed:.10g}, the solve "
-                            f"{solution.J:.10g}")
+        replayed = self._replayed(solution)
+        if not self._replays(solution, replayed):
+            problems.append(f"the replayed control (held to its bounds) gives J = "
+                            f"{replayed:.10g}, the solve {solution.J:.10g}")
         problems += [why for why in (tangential_stop(problem, solution),
                                      early_stop(problem, solution)) if why]
         if problems:
@@ -204,3 +276,8 @@ class Refinement:
                            message="; ".join(problems + ([stopped] if stopped else [])))
         return replace(solution, status="solved")
 
+
+def _adds_junctions(mesh: Mesh, before: Mesh) -> bool:
+    """Whether `mesh` has a free junction at a time where `before` has none."""
+    old = {float(before.boundaries[j]) for j in before.free}
+    return any(float(mesh.boundaries[j]) not in old for j in mesh.free)

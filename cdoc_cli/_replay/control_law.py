@@ -92,3 +92,28 @@ Control = ControlSignal | ControlLaw  # what a replay takes: a law, or a signal 
 def as_law(control: Control) -> ControlLaw:
     """A law as given, or the open-loop law of a control signal."""
     return control if isinstance(control, ControlLaw) else OpenLoop(control)
+
+
+class Clipped(OpenLoop):
+    """The solved control held to its bounds, as an actuator would apply it:
+    u = min(max(u_ref, lower), upper). Between collocation points a control polynomial can
+    pass its bound (a switch or a bound exit inside a segment); the nominal replay that
+    confirms J (Refinement.judge) uses this law, so such an excess shows as a J that does
+    not replay."""
+
+    def __init__(self, signal: ControlSignal, lower, upper):
+        import numpy as np
+
+        super().__init__(signal)
+        self.lower = np.asarray(lower, dtype=float).reshape(-1, 1)
+        self.upper = np.asarray(upper, dtype=float).reshape(-1, 1)
+        self.key: tuple = ("clipped", tuple(self.lower.ravel()), tuple(self.upper.ravel()))
+
+    def apply(self, u_ref: Any, x: Any, t: Any) -> Any:  # type: ignore[override]
+        import numpy as np
+
+        if isinstance(u_ref, np.ndarray):
+            return np.minimum(np.maximum(u_ref, self.lower), self.upper)
+        import casadi as cs
+
+        return cs.fmin(cs.fmax(u_ref, cs.DM(self.lower)), cs.DM(self.upper))
