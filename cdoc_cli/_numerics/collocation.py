@@ -45,11 +45,21 @@ def _polish_roots(coefficients: np.ndarray, roots: np.ndarray) -> np.ndarray:
     return roots
 
 
+VECTORISED_TERMS = 50_000  # below this many factors the basis is one array operation
+
+
 def lagrange_matrix(nodes: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Values of the Lagrange basis of `nodes` at the points `s`: shape (len(s), len(nodes))."""
     nodes = np.asarray(nodes, dtype=float)
     s = np.atleast_1d(np.asarray(s, dtype=float))
-    basis = np.ones((s.size, nodes.size))
+    n = nodes.size
+    if s.size * n * n <= VECTORISED_TERMS:  # one array of every factor: no Python loops
+        gaps = nodes[:, None] - nodes[None, :]
+        np.fill_diagonal(gaps, 1.0)
+        factors = (s[:, None, None] - nodes[None, None, :]) / gaps[None, :, :]
+        factors[:, np.arange(n), np.arange(n)] = 1.0
+        return np.prod(factors, axis=2)  # the loop's products, in its order: the same bits
+    basis = np.ones((s.size, n))
     for j, node_j in enumerate(nodes):
         for k, node_k in enumerate(nodes):
             if k != j:

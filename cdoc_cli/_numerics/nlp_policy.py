@@ -62,11 +62,17 @@ ACTIVE_GAP = 1e-4
 # that does not converge can cost seconds an iteration (the Goddard rocket: 60 iterations
 # in 12 s, for a solve of 0.6 s), so 20 iterations is where a polish is given up.
 POLISH_ITERATIONS = 20
+TIGHTEN_SECONDS = 10.0  # a tightening is a few iterations; past this it is given up
 POLISH_RUNAWAY = 1e4  # a polish whose iterate grows this much past its start has run off
 # A solve warm-started from a neighbouring alpha takes a few dozen iterations; one that
 # needs more than this has left its neighbourhood (issue 23: a warm start ran for 9.5
 # minutes where the cold one took 38 s) and is given up, so the study retries it cold.
 WARM_MAX_ITER = 500
+# A solve started (primal only) from a converged solution on another mesh, as refinement
+# and the degree + 2 check start theirs, takes tens of iterations; one past this is lost
+# (a control ringing on a singular arc: the bang-bang problem at alpha = 1 took 169 s on
+# 1427 points), and ends `max_iter` so that refinement stops with the reason.
+STARTED_MAX_ITER = 500
 
 
 @dataclass(frozen=True)
@@ -161,10 +167,22 @@ class NlpPolicy:
         self._warm_options = {**cold, **WARM_START,
                               "ipopt.max_iter": min(options.max_iter, WARM_MAX_ITER), **user}
         self._warm_solver: Any = None  # built on the first warm-started solve
+        self._started_solver: Any = None  # and on the first solve started from a solution
         self._polish_solver: Any = None
         self.solver = cs.nlpsol("cdoc", "ipopt", nlp, cold)
 
     # -- solvers ------------------------------------------------------------------------
+
+    @property
+    def started_solver(self):
+        """The cold solver with at most STARTED_MAX_ITER iterations, for a start from a
+        solution on another mesh (built once, when first needed)."""
+        if self._started_solver is None:
+            cold, user = ipopt_settings(self.options)
+            self._started_solver = self.another_solver(
+                "cdoc_started", {**cold, "ipopt.max_iter": min(self.options.max_iter,
+                                                               STARTED_MAX_ITER), **user})
+        return self._started_solver
 
     @property
     def warm_solver(self):
@@ -206,12 +224,13 @@ class NlpPolicy:
               using: cs.Function | None = None) -> Outcome:
         """One IPOPT run at the parameters `par`: from the primal point `start`, or from
         the primal-dual point `warm` (x, lam_x, lam_g) with the warm-start solver (the
-        short polish solver with `polish`, or the solver `using`). `bounds` (lbx, ubx,
-        lbg, ubg) replaces the NLP's. Ctrl-C inside IPOPT raises KeyboardInterrupt."""
+        short polish solver with `polish`, or the solver `using`, which a start from
+        `start` takes too). `bounds` (lbx, ubx, lbg, ubg) replaces the NLP's. Ctrl-C
+        inside IPOPT raises KeyboardInterrupt."""
         arguments: dict[str, Any] = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg,
                                          ubg=self.ubg, p=par)
         arguments.update(bounds or {})
-        solver = self.solver
+        solver = using if using is not None and warm is None else self.solver
         if warm is not None:
             arguments.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
             solver = using or (self.polish_solver(warm["x"]) if polish else self.warm_solver)
@@ -285,7 +304,12 @@ class NlpPolicy:
         optimum at tol 1e-8; tightened in 3 iterations, 5e-8). At most POLISH_ITERATIONS
         iterations: where the barrier held a control off a bound it then meets (Goddard's
         boundary arc), the tightened path is another one, dearer to find than the gap is
-        worth. `bounds` are the polish's, where it removed some."""
+        worth; and at most TIGHTEN_SECONDS of IPOPT's iterations. (A factorization is
+        not interrupted: on the bang-bang problem at alpha = 1, whose control rings on a
+        singular arc, MUMPS reallocated its memory over and over in the first one of a
+        tightening on 1427 points for 160 s; without pivoting that fails at once, but
+        Bryson-Denham's tightening then fails too.) `bounds` are the
+        polish's, where it removed some."""
         limits = bounds or {"lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg,
                             "ubg": self.ubg}
         count = max(1, _inequality_count(limits))
@@ -293,7 +317,8 @@ class NlpPolicy:
         options = {**self._warm_options, "ipopt.compl_inf_tol": each,
                    "ipopt.bound_relax_factor": 0.0, "ipopt.max_iter": POLISH_ITERATIONS,
                    "ipopt.mu_min": min(1e-11, each / 10),
-                   "ipopt.mu_init": max(self.barrier_gap(warm, par) / count, each)}
+                   "ipopt.mu_init": max(self.barrier_gap(warm, par) / count, each),
+                   "ipopt.max_wall_time": min(TIGHTEN_SECONDS, self.options.max_seconds)}
         return self.solve(par, warm=warm, bounds=bounds,
                           using=self.another_solver("cdoc_tight", options))
 

@@ -377,8 +377,9 @@ class RadauTranscription(Transcription):
         par = self._parameters(alpha, parameters)
         if warm is not None and self._warm(warm):
             outcome = self.policy.solve(par, warm=warm.warm)
-        elif warm is not None:
-            outcome = self.policy.solve(par, start=self.start_from(warm))
+        elif warm is not None:  # a solution on another mesh: a start, capped in iterations
+            outcome = self.policy.solve(par, start=self.start_from(warm),
+                                        using=self.policy.started_solver)
         else:
             outcome = self.policy.solve(par, start=self.initial_guess() if start is None
                                         else start)
