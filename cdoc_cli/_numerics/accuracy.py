@@ -150,10 +150,9 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
                                 h / (mesh.tf - mesh.t0))  # (K,)
         # and every control polynomial on a dense grid of the segment, both ends included:
         # between the points it can pass its bound (a bound exit just after a breakpoint)
-        dense = np.linspace(0.0, 1.0, DENSE_PER_DEGREE * int(degree) + 1)
-        u_dense = np.einsum("ikj,jm->ikm", U[:, point_index], basis.control_at(dense).T)
         violation = np.maximum(violation, _control_excess(
-            augmented.problem, u_dense, h / (mesh.tf - mesh.t0)))
+            augmented.problem, _dense_controls(U, point_index, int(degree)),
+            h / (mesh.tf - mesh.t0)))
         outside = violation > errors[segments]
         errors[segments] = np.maximum(errors[segments], violation)
         worst[segments[outside]] = -1  # a bound or path constraint, not a state
@@ -168,11 +167,18 @@ def control_excess(problem, solution: Solution) -> np.ndarray:
     for degree in sorted(set(mesh.degrees.tolist())):
         segments = np.flatnonzero(mesh.degrees == degree)
         point_index = mesh.offsets[segments][:, None] + np.arange(degree)[None, :]
-        dense = np.linspace(0.0, 1.0, DENSE_PER_DEGREE * int(degree) + 1)
-        u_dense = np.einsum("ikj,jm->ikm", solution.U[:, point_index],
-                            segment_basis(int(degree)).control_at(dense).T)
-        excess[segments] = _control_excess(problem, u_dense, np.ones(segments.size))
+        excess[segments] = _control_excess(
+            problem, _dense_controls(solution.U, point_index, int(degree)),
+            np.ones(segments.size))
     return excess
+
+
+def _dense_controls(U: np.ndarray, point_index: np.ndarray, degree: int) -> np.ndarray:
+    """The control polynomials of the segments whose points are `point_index` (K, d) at
+    DENSE_PER_DEGREE d + 1 equally spaced points of each, both ends: (m, K, S)."""
+    dense = np.linspace(0.0, 1.0, DENSE_PER_DEGREE * degree + 1)
+    return np.einsum("ikj,jm->ikm", U[:, point_index],
+                     segment_basis(degree).control_at(dense).T)
 
 
 def _control_excess(problem, u_at: np.ndarray, share: np.ndarray) -> np.ndarray:

@@ -154,8 +154,8 @@ class Mesh:
     `nodes(k)` (its start and its Radau points).
 
     `free` names interior breakpoints (by index, 1..N-1) that are junctions: the NLP
-    moves each within its neighbouring segments (RadauTranscription), so a switch or a
-    bound junction of the solution lands on a breakpoint (`corners.place_junctions`).
+    moves each within its neighbouring segments (RadauTranscription), so a switch of
+    the control between its bounds lands on a breakpoint (`corners.place_junctions`).
     Here they are where they were guessed or solved.
     """
 
@@ -217,7 +217,7 @@ class Mesh:
         fractions = (self.boundaries - self.t0) / (self.tf - self.t0)
         breakpoints = self.t0 + (tf - self.t0) * fractions
         breakpoints[0], breakpoints[-1] = self.t0, tf
-        return Mesh(breakpoints, self.degrees, self.free)
+        return self.with_breakpoints(breakpoints)
 
     def with_breakpoints(self, breakpoints) -> Mesh:
         """The same segments, degrees and junctions with the breakpoints moved (a solve

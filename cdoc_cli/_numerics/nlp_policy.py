@@ -230,7 +230,7 @@ class NlpPolicy:
         arguments: dict[str, Any] = dict(lbx=self.lbw, ubx=self.ubw, lbg=self.lbg,
                                          ubg=self.ubg, p=par)
         arguments.update(bounds or {})
-        solver = using if using is not None and warm is None else self.solver
+        solver = using or self.solver
         if warm is not None:
             arguments.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
             solver = using or (self.polish_solver(warm["x"]) if polish else self.warm_solver)

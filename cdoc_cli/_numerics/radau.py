@@ -10,7 +10,7 @@ alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar)
 
 Free junctions (`Mesh.free`, placed by `corners.place_junctions`) are unknowns too, after
 the controls: each is its breakpoint's time on the reference mesh, within 45 % of each
-neighbouring segment, so a switch or a bound junction of the control sits on a breakpoint
+neighbouring segment, so a switch of the control between its bounds sits on a breakpoint
 located by the NLP itself instead of being smeared over ever smaller segments. The
 segments' lengths, their collocation times and the quadrature follow them.
 

@@ -39,6 +39,7 @@ class Refinement:
 
     def __init__(self, study: Study):
         self.study = study
+        self._replays_of: dict[int, tuple[Solution, float]] = {}  # id -> (it, its replay)
 
     def _estimate(self, solution: Solution):
         """The scheme's error estimate of `solution` (Transcription.estimate)."""
@@ -131,10 +132,16 @@ class Refinement:
 
     def _replayed(self, solution: Solution) -> float:
         """J of the control replayed on the nominal model as an actuator applies it, held
-        to its bounds (`Clipped`)."""
+        to its bounds (`Clipped`); each solution replayed once (the loop, the polish and
+        tightening checks and the judgement ask again)."""
+        known = self._replays_of.get(id(solution))
+        if known is not None and known[0] is solution:
+            return known[1]
         problem = self.study.problem
         applied = Clipped(solution.control, problem.control_lower, problem.control_upper)
-        return self.study.nominal_replay.cost(applied, problem.p0, solution.x0)
+        replayed = self.study.nominal_replay.cost(applied, problem.p0, solution.x0)
+        self._replays_of[id(solution)] = (solution, replayed)
+        return replayed
 
     def _replays(self, solution: Solution, replayed: float) -> bool:
         return abs(replayed - solution.J) <= self.study.tolerance * max(1.0, abs(solution.J))
