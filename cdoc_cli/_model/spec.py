@@ -458,7 +458,7 @@ def json_schema() -> dict:
     docstrings = _field_docstrings()
     for model in [schema, *schema.get("$defs", {}).values()]:
         for name, field in model.get("properties", {}).items():
-            text = docstrings.get((model.get("title"), name))
+            text = docstrings.get((str(model.get("title", "")), name))
             if text and "description" not in field:
                 field["description"] = text
     return {"$schema": SCHEMA_URL, "title": "cdoc problem file", **tidy(schema)}
