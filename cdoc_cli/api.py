@@ -404,10 +404,16 @@ class Problem:
         sweep = self._sweep_of(self._checked([value], "solve: alpha"), warm=True)
         return Solved(self, sweep.solutions[0])
 
-    def solve_nlp(self, alpha: float):
-        """One IPOPT solve on `mesh` from the file's guess, and nothing else: no error
-        estimate, refinement or replay check (so its status is IPOPT's). What a
-        hand-written transcription does; for timing and for one's own loops."""
+    def solve_nlp(self, alpha: float, sequenced: bool = True):
+        """The NLP on `mesh` solved from the file's guess, and nothing else: no error
+        estimate, refinement or replay check (so its status is IPOPT's). On a mesh of 80
+        segments or more it starts from the solution of a mesh a quarter the size, as
+        every solve does (mesh sequencing; `sequenced=False`: IPOPT from the guess, what
+        a hand-written transcription does). For timing and for one's own loops."""
+        if sequenced:
+            from ._numerics.sequencing import first_solve
+
+            return first_solve(self.study, float(alpha))
         return self.study.transcription.solve(float(alpha))
 
     def sweep(self, alphas=None, warm: bool = True) -> SweepResult:

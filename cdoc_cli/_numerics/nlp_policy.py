@@ -73,6 +73,15 @@ WARM_MAX_ITER = 500
 # (a control ringing on a singular arc: the bang-bang problem at alpha = 1 took 169 s on
 # 1427 points), and ends `max_iter` so that refinement stops with the reason.
 STARTED_MAX_ITER = 500
+# MUMPS's fill-reducing ordering on a large NLP. Its automatic choice (7) takes AMF on
+# cdoc's KKT systems; QAMD (6) factors them faster: on the quadrotor 3.7 against 4.4 ms an
+# iteration at 25 x 4, 6.6 against 16 at 50 x 4, 25 against 35 at 100 x 4, 58 against 71
+# at 200 x 4, with J equal to 1e-14 (issue 25, benchmarks/run.py). The pivots differ, so
+# IPOPT's path differs too: from the hanging chain's guess (20 x 4, 750 variables) QAMD
+# ends at a wrong point where the automatic ordering converges. Small NLPs, where the
+# factorisation is cheap anyway, keep the automatic ordering; `solver.ipopt:
+# {mumps_pivot_order: ...}` overrides both.
+QAMD_ORDER, QAMD_VARIABLES = 6, 3000
 
 
 @dataclass(frozen=True)
@@ -136,8 +145,9 @@ def _quiet_stdout():
         os.close(saved)
 
 
-def ipopt_settings(options: SolverOptions) -> tuple[dict, dict]:
-    """CasADi/IPOPT options for the cold solver, and the user's pass-through part."""
+def ipopt_settings(options: SolverOptions, variables: int = 0) -> tuple[dict, dict]:
+    """CasADi/IPOPT options for the cold solver of an NLP of `variables` unknowns, and the
+    user's pass-through part."""
     settings = {
         "ipopt.tol": options.tol,
         "ipopt.max_iter": options.max_iter,
@@ -149,6 +159,8 @@ def ipopt_settings(options: SolverOptions) -> tuple[dict, dict]:
     }
     if np.isfinite(options.max_seconds):
         settings["ipopt.max_wall_time"] = float(options.max_seconds)
+    if variables >= QAMD_VARIABLES:
+        settings["ipopt.mumps_pivot_order"] = QAMD_ORDER
     user = {f"ipopt.{key}": value for key, value in options.ipopt.items()}
     settings.update(user)
     return settings, user
@@ -163,7 +175,8 @@ class NlpPolicy:
         self.lbw, self.ubw, self.lbg, self.ubg = lbw, ubw, lbg, ubg
         self.options = options
         self.constraints = cs.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
-        cold, user = ipopt_settings(options)
+        self.variable_count = int(nlp["x"].numel())
+        cold, user = ipopt_settings(options, self.variable_count)
         self._warm_options = {**cold, **WARM_START,
                               "ipopt.max_iter": min(options.max_iter, WARM_MAX_ITER), **user}
         self._warm_solver: Any = None  # built on the first warm-started solve
@@ -178,7 +191,7 @@ class NlpPolicy:
         """The cold solver with at most STARTED_MAX_ITER iterations, for a start from a
         solution on another mesh (built once, when first needed)."""
         if self._started_solver is None:
-            cold, user = ipopt_settings(self.options)
+            cold, user = ipopt_settings(self.options, self.variable_count)
             self._started_solver = self.another_solver(
                 "cdoc_started", {**cold, "ipopt.max_iter": min(self.options.max_iter,
                                                                STARTED_MAX_ITER), **user})

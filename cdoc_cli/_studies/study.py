@@ -23,6 +23,7 @@ from .._model.spec import ProblemSpec
 from .._numerics.collocation import Mesh
 from .._numerics.nlp_policy import SolverOptions, check_ipopt_options
 from .._numerics.refinement import Refinement
+from .._numerics.sequencing import first_solve
 from .._numerics.solution import Solution
 from .._numerics.transcription import Transcription, transcribe
 from .._replay.simulate import CompiledReplay, Replayer
@@ -166,15 +167,18 @@ class Study:
                 and np.asarray(solution.mu0).shape == (self.problem.l,))
 
     def solve(self, alpha: float, warm: Solution | None = None) -> Solution:
-        """One alpha: solved on `warm`'s mesh (or the study's), warm-started from it (a
-        failed warm start is retried cold once), refined until its error estimate meets
-        the tolerance, then checked. Carries its dJ/dp and its error estimate."""
+        """One alpha: solved on `warm`'s mesh, warm-started from it (a failed warm start is
+        retried cold once), or on the study's (sequencing.first_solve), refined until its
+        error estimate meets the tolerance, then checked. Carries its dJ/dp and its error
+        estimate."""
         started = time.monotonic()  # the alpha's budget, transcription.max_seconds
-        transcription = self.transcription_on(self.nlp_mesh(warm)) \
-            if warm is not None else self.transcription
-        solution = transcription.solve(alpha, warm=warm)
-        if not solution.converged and warm is not None:
-            solution = transcription.solve(alpha)  # retry cold once
+        if warm is None:
+            solution = first_solve(self, alpha)  # through coarser meshes where it is large
+        else:
+            transcription = self.transcription_on(self.nlp_mesh(warm))
+            solution = transcription.solve(alpha, warm=warm)
+            if not solution.converged:
+                solution = transcription.solve(alpha)  # retry cold once
         if solution.converged:
             solution = Refinement(self).refined(solution, started)
         return replace(solution, mu0=self.sensitivity_of_cost(solution))

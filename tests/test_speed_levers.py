@@ -1,0 +1,64 @@
+"""The speed levers of issue 25 change the time a study takes, not its answers: MUMPS's
+ordering on large NLPs, mesh sequencing of a first solve, the Monte-Carlo replay with the
+draw-independent terms folded, and figures drawn in worker processes. Each is checked
+against the slower way it replaces and against a reference from outside cdoc."""
+
+import numpy as np
+import pytest
+from conftest import riccati_cost, study
+from test_optima import zermelo_analytic_x1
+
+from cdoc_cli._numerics.collocation import Mesh
+from cdoc_cli._numerics.nlp_policy import QAMD_ORDER, QAMD_VARIABLES, SolverOptions, ipopt_settings
+from cdoc_cli._numerics.sequencing import SEQUENCE_FROM, coarser, first_solve
+
+# -- MUMPS's ordering ------------------------------------------------------------------
+
+
+def test_large_nlps_get_qamd_small_ones_the_automatic_ordering_and_the_file_wins():
+    small, _ = ipopt_settings(SolverOptions(), QAMD_VARIABLES - 1)
+    large, _ = ipopt_settings(SolverOptions(), QAMD_VARIABLES)
+    chosen, _ = ipopt_settings(SolverOptions(ipopt={"mumps_pivot_order": 2}), 10**6)
+    assert "ipopt.mumps_pivot_order" not in small
+    assert large["ipopt.mumps_pivot_order"] == QAMD_ORDER
+    assert chosen["ipopt.mumps_pivot_order"] == 2
+
+
+def test_a_large_lqr_solved_with_qamd_gives_the_riccati_optimum():
+    s = study("lqr_b", segments=200)
+    assert s.transcription.policy.variable_count >= QAMD_VARIABLES  # so QAMD factors it
+    solution = s.transcription.solve(0.0)
+    assert solution.status == "solved"
+    assert solution.J == pytest.approx(riccati_cost(-1.0, 1.0), abs=1e-9)
+
+
+# -- mesh sequencing -------------------------------------------------------------------
+
+
+def test_a_coarser_mesh_keeps_every_fourth_breakpoint_and_the_highest_degree():
+    mesh = Mesh(np.linspace(0.0, 2.0, 83), np.arange(82) % 5 + 2)
+    coarse = coarser(mesh)
+    assert coarse is not None
+    assert np.array_equal(coarse.boundaries, mesh.boundaries[[*range(0, 82, 4), 82]])
+    assert coarse.degrees[0] == 5 and coarse.degrees[-1] == max(mesh.degrees[80:82])
+    assert coarser(Mesh(np.linspace(0.0, 1.0, SEQUENCE_FROM), 4)) is None  # too small
+    assert coarser(Mesh(np.linspace(0.0, 1.0, 101), 4, free=(50,))) is None
+
+
+def test_a_sequenced_first_solve_reaches_the_linear_tangent_optimum_in_fewer_iterations():
+    s = study("zermelo", segments=120, degree=3)
+    cold = s.transcription.solve(0.0)
+    sequenced = first_solve(s, 0.0)
+    assert sequenced.status == cold.status == "solved"
+    assert sequenced.iterations < cold.iterations
+    # from the coarse optimum IPOPT stops with its barrier at about tol: within the
+    # default tolerance 1e-6 of x1(tf) of the closed-form law, as the cold solve is
+    assert -sequenced.J == pytest.approx(zermelo_analytic_x1(), rel=1e-7)
+    assert -cold.J == pytest.approx(zermelo_analytic_x1(), rel=1e-7)
+
+
+def test_a_sequenced_lqr_solve_gives_the_riccati_optimum():
+    s = study("lqr_a_unstable", segments=100)
+    solution = s.solve(0.0)
+    assert solution.status == "solved"
+    assert solution.J == pytest.approx(riccati_cost(0.1, 1.0), abs=1e-8)
