@@ -5,12 +5,14 @@ against the slower way it replaces and against a reference from outside cdoc."""
 
 import numpy as np
 import pytest
-from conftest import riccati_cost, study
+from conftest import riccati_cost, study, sweep
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.nlp_policy import QAMD_ORDER, QAMD_VARIABLES, SolverOptions, ipopt_settings
 from cdoc_cli._numerics.sequencing import SEQUENCE_FROM, coarser, first_solve
+from cdoc_cli._replay.fastreplay import FastReplayer
+from cdoc_cli._studies.montecarlo import draw_parameters
 
 # -- MUMPS's ordering ------------------------------------------------------------------
 
@@ -62,3 +64,41 @@ def test_a_sequenced_lqr_solve_gives_the_riccati_optimum():
     solution = s.solve(0.0)
     assert solution.status == "solved"
     assert solution.J == pytest.approx(riccati_cost(0.1, 1.0), abs=1e-8)
+
+
+# -- the folded Monte-Carlo replay -----------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["zermelo", "lqr_a_stable"])
+def test_the_folded_replay_gives_the_graphs_bits(name):
+    s = study(name)
+    solution = sweep(name)[-1]
+    draws = draw_parameters(s.spec, 200, 5)
+    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    folded = fast.run(solution.control, draws)
+    whole = fast.function.map(draws.shape[1])(solution.control.values.ravel(order="F"),
+                                              draws, s.problem.x0)
+    assert np.array_equal(folded.J, np.asarray(whole[0]).ravel())
+    assert np.array_equal(folded.x_final, np.asarray(whole[1]))
+    graph, specialised = fast.function.n_instructions(), fast._folded(
+        solution.control, s.problem.x0).n_instructions()
+    assert specialised < 0.75 * graph  # the control's terms are gone from the per-draw work
+
+
+def test_the_compiled_folded_replay_gives_the_interpreted_bits(tmp_path):
+    from cdoc_cli._replay.compiled import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    s = study("zermelo")
+    solution = sweep("zermelo")[1]
+    draws = draw_parameters(s.spec, 300, 6)
+    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    interpreted = fast.run(solution.control, draws)
+    assert fast.compile(tmp_path, None, solution.control) == ""
+    assert fast.label.endswith("compiled")
+    assert np.array_equal(fast.run(solution.control, draws).J, interpreted.J)
+    other = sweep("zermelo")[0]  # another control: not the compiled one's
+    assert np.array_equal(fast.run(other.control, draws).J,
+                          FastReplayer(s.problem, other.control.mesh, 1).run(
+                              other.control, draws).J)

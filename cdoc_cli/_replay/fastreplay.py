@@ -47,6 +47,8 @@ class FastReplayer:
         # the two graphs, each built on first use
         self._inlined: cs.Function | None = None
         self._calls: cs.Function | None = None
+        # (control key, P -> its replay, whether compiled): `_folded`
+        self._folded_for: tuple[tuple, cs.Function, bool] | None = None
         if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps, law)
 
@@ -57,6 +59,22 @@ class FastReplayer:
         if self._inlined is None:
             self._inlined = _build(self.problem, self.mesh, self.substeps, self.law)
         return self._inlined
+
+    def _folded(self, control: ControlLaw, x0: np.ndarray) -> cs.Function:
+        """P -> the inlined replay of this control from this start: the graph evaluated on
+        the control's values and x0 as constants, which CasADi folds as it builds, so what
+        no draw changes (the control polynomial, cos u and the like, states the parameters
+        do not reach) is computed once here, not once per draw. The same operations on
+        the same numbers, so the same bits (1e5 draws 4.8x faster on Zermelo, 3.7x on
+        lqr_a_stable, for a build of 5-11 ms). Kept for the last control and start."""
+        key = _control_key(control, x0)
+        if self._folded_for is None or self._folded_for[0] != key:
+            P = cs.SX.sym("P", self.problem.l)
+            J, x_final, running = self.function(cs.DM(control.values.ravel(order="F")), P,
+                                                cs.DM(np.asarray(x0, dtype=float)))
+            self._folded_for = (key, cs.Function("folded_replay", [P],
+                                                 [J, x_final, running]), False)
+        return self._folded_for[1]
 
     @property
     def calls(self) -> cs.Function:
@@ -76,28 +94,43 @@ class FastReplayer:
     @property
     def label(self) -> str:
         """How it replays, for montecarlo_summary.csv's `replay` column."""
-        return f"gbs12x{self.substeps}" + (" compiled" if self.compiled else "")
+        compiled = self.compiled or (self._folded_for is not None and self._folded_for[2])
+        return f"gbs12x{self.substeps}" + (" compiled" if compiled else "")
 
-    def compile(self, folder, max_source: int | None = None) -> str:
+    def compile(self, folder, max_source: int | None = None, control: Control | None = None,
+                x_start: np.ndarray | None = None) -> str:
         """Replace the replay's function by its compiled C (compiled.compiled), which
         gives the same numbers; "" on success, else why it stays interpreted.
 
-        What is compiled is the same replay as an MX graph of calls of the segment
-        functions, not the inlined SX graph: the C then holds each distinct segment once
-        (100 kB for the 100-segment quadrotor, against 20 MB inlined), compiles in a
-        fraction of a second and stays in the instruction cache (4x the interpreted
-        replay there, against 1.8x inlined). The operations, and so the bits, are the
-        same."""
+        With `control` (and its start), what is compiled is that control's folded replay
+        (`_folded`): only what the draws change is left in the C, which on Zermelo runs
+        1e5 draws in 0.12 s against 1.0 s interpreted, for a compile of about 0.3 s (one
+        library per control, cached like the others). Where that C is too large for
+        `max_source`, or without a control: the same replay as an MX graph of calls of
+        the segment functions, not the inlined SX graph: the C then holds each distinct
+        segment once (100 kB for the 100-segment quadrotor, against 20 MB inlined),
+        compiles in a fraction of a second and stays in the instruction cache (4x the
+        interpreted replay there, against 1.8x inlined). The operations, and so the bits,
+        are the same."""
         from .compiled import compiled
 
-        if self.problem.stop is None:
-            function, why = compiled(self.calls, folder, max_source)
-            if function is not None:
-                self._inlined = function
-        else:
+        if self.problem.stop is not None:
             function, why = compiled(self.stepped.graph(cs.MX), folder, max_source)
             if function is not None:
                 self.stepped.function = function
+            self.compiled = function is not None
+            return why
+        if control is not None:
+            law = as_law(control)
+            x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
+            function, why = compiled(self._folded(law, x0), folder, max_source)
+            if function is not None:
+                assert self._folded_for is not None
+                self._folded_for = (self._folded_for[0], function, True)
+                return ""
+        function, why = compiled(self.calls, folder, max_source)
+        if function is not None:
+            self._inlined = function
         self.compiled = function is not None
         return why
 
@@ -117,12 +150,23 @@ class FastReplayer:
         x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
         if self.problem.stop is not None:
             return self.stepped.run(control, P, x0)
-        function = self.calls if probe and not self.compiled else self.function
-        mapped = function.map(P.shape[1])
-        J, x_final, running = mapped(cs.DM(control.values.ravel(order="F")), cs.DM(P),
-                                     cs.DM(x0))
+        folded = self._folded_for
+        if not probe and folded is not None and folded[2] and \
+                folded[0] == _control_key(control, x0):
+            J, x_final, running = folded[1].map(P.shape[1])(cs.DM(P))  # compiled, folded
+        elif probe or self.compiled:
+            function = self.calls if probe and not self.compiled else self.function
+            J, x_final, running = function.map(P.shape[1])(
+                cs.DM(control.values.ravel(order="F")), cs.DM(P), cs.DM(x0))
+        else:
+            J, x_final, running = self._folded(control, x0).map(P.shape[1])(cs.DM(P))
         return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
                       J=np.asarray(J).reshape(-1))
+
+
+def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
+    """What a folded replay is specific to: the control's values and the start."""
+    return (control.values.tobytes(), np.asarray(x0, dtype=float).tobytes())
 
 
 def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:

@@ -105,7 +105,8 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
 
         setting = spec.solver.compile
         if wants_compile(setting, draws.shape[1] * fast.work):
-            why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None)
+            why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None,
+                               control, x0)
     adaptive = Replayer(problem)
 
     def replay(P):
