@@ -5,12 +5,16 @@ against the slower way it replaces and against a reference from outside cdoc."""
 
 import numpy as np
 import pytest
-from conftest import riccati_cost, study, sweep
+import yaml
+from conftest import ROOT, riccati_cost, study, sweep
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.nlp_policy import QAMD_ORDER, QAMD_VARIABLES, SolverOptions, ipopt_settings
 from cdoc_cli._numerics.sequencing import SEQUENCE_FROM, coarser, first_solve
+from cdoc_cli._outputs import figures as figure_workers
+from cdoc_cli._outputs.figures import Figures, Under
+from cdoc_cli._outputs.plots import plot_study
 from cdoc_cli._replay.fastreplay import FastReplayer
 from cdoc_cli._studies.montecarlo import draw_parameters
 
@@ -102,3 +106,68 @@ def test_the_compiled_folded_replay_gives_the_interpreted_bits(tmp_path):
     assert np.array_equal(fast.run(other.control, draws).J,
                           FastReplayer(s.problem, other.control.mesh, 1).run(
                               other.control, draws).J)
+
+
+# -- figures in worker processes -------------------------------------------------------
+
+
+def _zermelo_tables():
+    import pandas as pd
+
+    from cdoc_cli._outputs.tables import trajectory_frame
+
+    s = study("zermelo")
+    frame = trajectory_frame(s, list(sweep("zermelo"))).to_frame()
+    assert isinstance(frame, pd.DataFrame)
+    return s.problem, frame
+
+
+def test_figures_drawn_in_workers_are_the_bytes_drawn_here(tmp_path):
+    problem, frame = _zermelo_tables()
+    args = (problem.title, problem.states, problem.controls, problem.parameters, frame)
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir()
+    there.mkdir()
+    serial = Figures(parallel=False)
+    serial.draw(plot_study, Under(here), *args)
+    parallel = Figures(parallel=True)
+    parallel.draw(plot_study, Under(there), *args)
+    written = parallel.wait()
+    assert [p.name for p in written] == [p.name for p in serial.wait()]
+    assert {p.name for p in written} >= {"trajectories.png", "mu2.png", "summary.png"}
+    for path in written:
+        assert path.parent == there
+        assert path.read_bytes() == (here / path.name).read_bytes()
+
+
+def test_a_broken_figure_pool_draws_the_figures_here(tmp_path, monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    class Broken:
+        def shutdown(self, wait, cancel_futures):
+            assert cancel_futures
+
+    class Failed:
+        def result(self):
+            raise BrokenProcessPool("a worker died")
+
+    problem, frame = _zermelo_tables()
+    figures = Figures(parallel=False)
+    figures._pending.append((Failed(), plot_study, (Under(tmp_path), problem.title,
+                                                     problem.states, problem.controls,
+                                                     problem.parameters, frame)))
+    monkeypatch.setattr(figure_workers, "_pool", Broken())
+    written = figures.wait()
+    assert (tmp_path / "mu2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert tmp_path / "mu2.png" in written
+    assert figure_workers._pool is None  # dropped: the next study starts a new one
+
+
+def test_run_yaml_records_the_speed_levers(cli, tmp_path):
+    code, _, err = cli("sweep", ROOT / "problems" / "zermelo.yaml", "--alpha", "0",
+                       "--no-plots", "--out", tmp_path / "o")
+    assert code == 0, err
+    levers = yaml.safe_load((tmp_path / "o" / "run.yaml").read_text())["levers"]
+    assert levers["mumps_pivot_order"] == {"from_variables": QAMD_VARIABLES,
+                                           "order": QAMD_ORDER, "below": "automatic"}
+    assert levers["mesh_sequencing"]["from_segments"] == SEQUENCE_FROM

@@ -3,6 +3,7 @@ per alpha, titled with the problem's title, axes labelled."""
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable
 from pathlib import Path
 
@@ -46,12 +47,34 @@ def _colours(alphas) -> dict[float, tuple]:
     return {alpha: cmap(0.9 * i / count) for i, alpha in enumerate(alphas)}
 
 
+# Where _save puts a figure's PNG: None writes the file; a dict keeps the bytes by path
+# instead (a figure worker process, which draws and leaves the writing to the study's
+# process, the only one that may write into its claimed results folder).
+_rendered: dict[Path, bytes] | None = None
+
+
 def _save(figure, path: Path) -> None:
     for text in figure.texts + [ax.title for ax in figure.axes]:
         text.set_text(_literal(text.get_text()))  # free text: a `$` is a dollar sign
     figure.tight_layout()
-    write_atomic(path, lambda p: figure.savefig(p, dpi=DPI, format="png"))
+    if _rendered is not None:
+        buffer = io.BytesIO()
+        figure.savefig(buffer, dpi=DPI, format="png")
+        _rendered[Path(path)] = buffer.getvalue()
+    else:
+        write_atomic(path, lambda p: figure.savefig(p, dpi=DPI, format="png"))
     plt.close(figure)
+
+
+def rendered(draw: Callable, *args) -> tuple[object, dict[Path, bytes]]:
+    """`draw(*args)` (a plot_ function) with its figures kept as PNG bytes by path, not
+    written: (what it returned, {path: bytes})."""
+    global _rendered
+    _rendered = {}
+    try:
+        return draw(*args), _rendered
+    finally:
+        _rendered = None
 
 
 def _by_alpha(trajectory: pd.DataFrame):
@@ -334,12 +357,11 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
     return path
 
 
-def plot_closed_loop(where: Callable[[str], Path], problem, open_summary, closed_summary,
+def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, closed_summary,
                      gains: pd.DataFrame) -> list[Path]:
     """closedloop.png (the spread of J per alpha, open and closed loop on the same draws),
     effort.png (the feedback's mean effort and tracking cost against alpha) and gains.png
     (every gain K_<control>_<state> over time, per alpha)."""
-    title = problem.title
     closed = closed_summary[closed_summary["J_std"].notna()].sort_values("alpha")
     alphas = closed["alpha"].to_list()
     colours = _colours(alphas)

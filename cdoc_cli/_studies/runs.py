@@ -11,7 +11,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from functools import cache
@@ -24,6 +24,7 @@ import yaml
 from .. import __version__
 from .._model.spec import ProblemSpec, method_variant
 from .._numerics.solution import Solution
+from .._outputs.figures import Figures, Under
 from .._outputs.store import (
     REPORT_FILE,
     RUN_FILE,
@@ -76,11 +77,16 @@ class Outcome:
 def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None = None,
               command: str = "sweep", with_montecarlo: bool = False,
               source: str | None = None, study: Study | None = None,
-              then: Callable[[Outcome], None] | None = None) -> Outcome:
+              then: Callable[[Outcome], None] | None = None,
+              finish_later: ExitStack | None = None) -> Outcome:
     """Solve every alpha of the resolved problem (and replay it when asked); write all.
 
     The results folder is locked for the whole run; `then(outcome)` runs inside it, before
-    the final run.yaml (cdoc check writes its table there)."""
+    the final run.yaml (cdoc check writes its table there). The figures are drawn in
+    worker processes meanwhile (outputs.figures) and written before that run.yaml. With
+    `finish_later` (a batch's) the run returns before that: the stack's close writes its
+    figures and its run.yaml and unlocks its folder, so its figures are drawn while the
+    next problem is solved."""
     reporter = reporter or Reporter()
     started = datetime.now(timezone.utc)
     timings = {}
@@ -90,14 +96,25 @@ def run_sweep(spec: ProblemSpec, options: RunOptions, reporter: Reporter | None 
     for note in study.notes:
         reporter.note(f"{spec.name}: {note}")
     out = options.out if options.out is not None else options.results_root / spec.name
-    with _claim(out, folder_key(spec), options, reporter, solution_key(spec)) as folder:
+    with ExitStack() as own:
+        stack = own if finish_later is None else finish_later
+        folder = stack.enter_context(_claim(out, folder_key(spec), options, reporter,
+                                            solution_key(spec)))
+        figures = Figures(parallel=options.plots)
         outcome = _sweep_steps(folder, study, options, reporter, command, with_montecarlo,
-                               started, timings)
+                               started, timings, figures)
         if then is not None:
             then(outcome)
-        write_run_file(folder, spec, command, options, started, timings, finished=True,
-                       solutions=outcome.solutions, replay=outcome.replay)
-        outcome.written.append(folder.path(RUN_FILE))
+
+        def finish() -> None:  # once the figures are written, the run is complete
+            clock = time.perf_counter()
+            outcome.written += figures.wait()
+            timings["plots_s"] = timings.get("plots_s", 0.0) + time.perf_counter() - clock
+            write_run_file(folder, spec, command, options, started, timings, finished=True,
+                           solutions=outcome.solutions, replay=outcome.replay)
+            outcome.written.append(folder.path(RUN_FILE))
+
+        stack.callback(finish)
     return outcome
 
 
@@ -109,7 +126,7 @@ def _claim(root: Path, key: str, options: RunOptions, reporter: Reporter,
 
 def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, reporter: Reporter,
                  command: str, with_montecarlo: bool, started: datetime,
-                 timings: dict) -> Outcome:
+                 timings: dict, figures: Figures) -> Outcome:
     """The body of run_sweep, in a claimed folder: its steps in order."""
     write_run_file(folder, study.spec, command, options, started, timings, finished=False)
     clock = time.perf_counter()
@@ -126,12 +143,12 @@ def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, repor
         timings["montecarlo_s"] = time.perf_counter() - clock
     if with_montecarlo and loop in ("closed", "both"):
         clock = time.perf_counter()
-        replay_closed_loop(outcome, options, reporter)
+        replay_closed_loop(outcome, options, reporter, figures)
         timings["closedloop_s"] = time.perf_counter() - clock
     if options.plots:
         clock = time.perf_counter()
-        draw_figures(outcome, trajectory, samples, draws)
-        timings["plots_s"] = time.perf_counter() - clock
+        draw_figures(outcome, trajectory, samples, draws, figures)
+        timings["plots_s"] = time.perf_counter() - clock  # and the wait, when finished
     return outcome
 
 
@@ -222,7 +239,8 @@ def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     return samples, draws
 
 
-def replay_closed_loop(outcome: Outcome, options: RunOptions, reporter: Reporter) -> None:
+def replay_closed_loop(outcome: Outcome, options: RunOptions, reporter: Reporter,
+                       figures: Figures) -> None:
     """Each solved control tracked by its feedback law on the file's draws (the open
     loop's): closedloop.csv, closedloop_summary.csv, gains.csv and their figures."""
     from .._outputs.tables import closedloop_frame, closedloop_summary, gains_frame, write_csv
@@ -250,26 +268,26 @@ def replay_closed_loop(outcome: Outcome, options: RunOptions, reporter: Reporter
     if options.plots:
         from .._outputs.plots import plot_closed_loop
 
-        outcome.written += plot_closed_loop(folder.path, study.problem, outcome.summary,
-                                            outcome.closed_summary, tables["gains.csv"])
+        figures.draw(plot_closed_loop, Under(folder.folder), study.problem.title,
+                     outcome.summary, outcome.closed_summary, tables["gains.csv"])
 
 
-def draw_figures(outcome: Outcome, trajectory, samples, draws) -> None:
-    """The study's figures (and montecarlo_trajectories.png when there were draws)."""
+def draw_figures(outcome: Outcome, trajectory, samples, draws, figures: Figures) -> None:
+    """The study's figures (and montecarlo_trajectories.png when there were draws), handed
+    to `figures`."""
     from .._outputs.plots import plot_study
 
     study, folder = outcome.study, outcome.folder
     problem = study.problem
     frame = trajectory.to_frame()
-    outcome.written += plot_study(folder.path, problem.title, problem.states,
-                                  problem.controls, problem.parameters, frame, samples,
-                                  outcome.summary)
+    figures.draw(plot_study, Under(folder.folder), problem.title, problem.states,
+                 problem.controls, problem.parameters, frame, samples, outcome.summary)
     if draws is not None and outcome.finals:
-        outcome.written.append(_plot_draws(study, outcome.solutions, draws, frame, folder))
+        _plot_draws(study, outcome.solutions, draws, frame, folder, figures)
 
 
 def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
-                folder: ResultsFolder, count: int = 25) -> Path:
+                folder: ResultsFolder, figures: Figures, count: int = 25) -> None:
     """montecarlo_trajectories.png: the first `count` draws replayed on a fine grid."""
     from .._outputs.plots import plot_montecarlo_trajectories
     from .._replay.simulate import Replayer
@@ -284,9 +302,8 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
             except FloatingPointError:  # a draw that blows up: drawn one by one, or left out
                 t, x = _trajectories_each(replayer, solution, draws[:, :count])
             paths[solution.alpha] = (t, x)
-    return plot_montecarlo_trajectories(folder.path("montecarlo_trajectories.png"),
-                                        study.problem.title, study.problem.states, paths,
-                                        trajectory)
+    figures.draw(plot_montecarlo_trajectories, folder.path("montecarlo_trajectories.png"),
+                 study.problem.title, study.problem.states, paths, trajectory)
 
 
 def _trajectories_each(replayer, solution: Solution, draws):
@@ -354,6 +371,7 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "meshes": {float(s.alpha): s.mesh.record() for s in solutions or []},
+        "levers": speed_levers(spec),
         "compile": {"setting": spec.solver.compile, "compiler": compiler(),
                     "cache": str(cache_folder()), "replays": replays},
         "versions": {"cdoc": __version__, "python": platform.python_version(),
@@ -362,6 +380,18 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "problem": spec.model_dump(mode="json"),
     }
     write_text(folder.path(RUN_FILE), _dump(record))
+
+
+def speed_levers(spec: ProblemSpec) -> dict:
+    """The speed settings a solve chose (issue 25): MUMPS's ordering by NLP size (unless
+    solver.ipopt names one) and the mesh sequencing of a first solve."""
+    from .._numerics.nlp_policy import QAMD_ORDER, QAMD_VARIABLES
+    from .._numerics.sequencing import SEQUENCE_FACTOR, SEQUENCE_FROM
+
+    order = spec.solver.ipopt.get("mumps_pivot_order")
+    return {"mumps_pivot_order": {"solver.ipopt": order} if order is not None else
+            {"from_variables": QAMD_VARIABLES, "order": QAMD_ORDER, "below": "automatic"},
+            "mesh_sequencing": {"from_segments": SEQUENCE_FROM, "coarser_by": SEQUENCE_FACTOR}}
 
 
 def _dump(record: dict) -> str:
@@ -428,16 +458,18 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
     started = datetime.now(timezone.utc)
     outcomes = []
     with _claim(root, key, options, reporter) as folder:
-        for spec, study in zip(specs, studies):
-            problem_options = RunOptions(out=root / spec.name, jobs=options.jobs,
-                                         force=options.force, plots=options.plots,
-                                         scheduler=options.scheduler,
-                                         allow_other_files=options.allow_other_files)
-            outcome = run_sweep(spec, problem_options, reporter, command="batch",
-                                with_montecarlo=True, source=study.source, study=study)
-            if on_problem is not None:
-                on_problem(outcome)
-            outcomes.append(outcome)
+        with ExitStack() as finishing:  # each problem's figures drawn during the next
+            for spec, study in zip(specs, studies):
+                problem_options = RunOptions(out=root / spec.name, jobs=options.jobs,
+                                             force=options.force, plots=options.plots,
+                                             scheduler=options.scheduler,
+                                             allow_other_files=options.allow_other_files)
+                outcome = run_sweep(spec, problem_options, reporter, command="batch",
+                                    with_montecarlo=True, source=study.source, study=study,
+                                    finish_later=finishing)
+                if on_problem is not None:
+                    on_problem(outcome)
+                outcomes.append(outcome)
         frames = []
         for outcome in outcomes:
             frame = outcome.summary.copy()
