@@ -57,6 +57,10 @@ def _save(figure, path: Path) -> None:
     for text in figure.texts + [ax.title for ax in figure.axes]:
         text.set_text(_literal(text.get_text()))  # free text: a `$` is a dollar sign
     figure.tight_layout()
+    # tight_layout leaves a placeholder layout engine behind, for which savefig draws
+    # the whole figure once more before drawing it (a third of a figure's time); the
+    # layout is done, so the figure gets none
+    figure.set_layout_engine(None)
     if _rendered is not None:
         buffer = io.BytesIO()
         figure.savefig(buffer, dpi=DPI, format="png")
