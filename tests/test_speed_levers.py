@@ -15,7 +15,7 @@ from cdoc_cli._numerics.sequencing import SEQUENCE_FROM, coarser, first_solve
 from cdoc_cli._outputs import figures as figure_workers
 from cdoc_cli._outputs.figures import Figures, Under
 from cdoc_cli._outputs.plots import plot_study
-from cdoc_cli._replay.fastreplay import FastReplayer
+from cdoc_cli._replay.fastreplay import FOLD_FROM, FastReplayer
 from cdoc_cli._studies.montecarlo import draw_parameters
 
 # -- MUMPS's ordering ------------------------------------------------------------------
@@ -77,7 +77,7 @@ def test_a_sequenced_lqr_solve_gives_the_riccati_optimum():
 def test_the_folded_replay_gives_the_graphs_bits(name):
     s = study(name)
     solution = sweep(name)[-1]
-    draws = draw_parameters(s.spec, 200, 5)
+    draws = draw_parameters(s.spec, FOLD_FROM, 5)
     fast = FastReplayer(s.problem, solution.control.mesh, 1)
     folded = fast.run(solution.control, draws)
     whole = fast.function.map(draws.shape[1])(solution.control.values.ravel(order="F"),

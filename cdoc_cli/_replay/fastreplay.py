@@ -33,6 +33,10 @@ TOLERANCE = 1e-10  # on J, relative to max(1, |J|)
 MAX_SUBSTEPS = 64
 EXTENSION = 0.5  # with a stop: the fast replay covers tf + EXTENSION (tf - t0)
 NEWTON_STEPS = 12
+# A replay of at least this many draws in one call folds the control into its graph
+# (FastReplayer._folded): the fold costs 5-50 ms of building, and saves about 40-60 us a
+# draw on Zermelo and lqr_a_stable, so it pays from a few hundred draws.
+FOLD_FROM = 500
 
 
 class FastReplayer:
@@ -154,7 +158,7 @@ class FastReplayer:
         if not probe and folded is not None and folded[2] and \
                 folded[0] == _control_key(control, x0):
             J, x_final, running = folded[1].map(P.shape[1])(cs.DM(P))  # compiled, folded
-        elif probe or self.compiled:
+        elif probe or self.compiled or P.shape[1] < FOLD_FROM:
             function = self.calls if probe and not self.compiled else self.function
             J, x_final, running = function.map(P.shape[1])(
                 cs.DM(control.values.ravel(order="F")), cs.DM(P), cs.DM(x0))
