@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 WORKERS = 2  # figure processes at most, and never more than the cores
+NICENESS = 10  # how much lower the figure workers' priority is than the study's
 
 _pool: ProcessPoolExecutor | None = None  # one per process, started when first needed
 
@@ -37,6 +38,10 @@ class Under:
 
 def _start_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the study's process's
+    try:  # the study's own work comes first: figures take the cycles it leaves
+        os.nice(NICENESS)
+    except OSError:
+        pass
     from . import plots  # noqa: F401 - matplotlib imported before the first figure
 
 

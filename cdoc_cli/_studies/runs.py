@@ -288,36 +288,45 @@ def draw_figures(outcome: Outcome, trajectory, samples, draws, figures: Figures)
 
 def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
                 folder: ResultsFolder, figures: Figures, count: int = 25) -> None:
-    """montecarlo_trajectories.png: the first `count` draws replayed on a fine grid."""
+    """montecarlo_trajectories.png: the first `count` draws replayed on a fine grid, the
+    replays made in the figure worker too (draw_paths)."""
+    runs = [(s.alpha, s.control, s.x0) for s in solutions if s.converged]
+    figures.draw(draw_paths, study.spec, runs, draws[:, :count],
+                 folder.path("montecarlo_trajectories.png"), trajectory)
+
+
+def draw_paths(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,
+               trajectory) -> Path:
+    """Replay each (alpha, control, x0) of `runs` on `draws` at the eye's accuracy and draw
+    the paths (plots.plot_montecarlo_trajectories); a figure worker's task, so the problem
+    is built from its spec, once per worker."""
     from .._outputs.plots import plot_montecarlo_trajectories
     from .._replay.simulate import Replayer
+    from .montecarlo import _problem
 
-    replayer = Replayer(study.problem, rtol=1e-8, atol=1e-10)  # for the eye
+    problem = _problem(spec)
+    replayer = Replayer(problem, rtol=1e-8, atol=1e-10)  # for the eye
     paths = {}
-    for solution in solutions:
-        if solution.converged:
-            try:
-                t, x = replayer.trajectories(solution.control, draws[:, :count],
-                                             x_start=solution.x0)
-            except FloatingPointError:  # a draw that blows up: drawn one by one, or left out
-                t, x = _trajectories_each(replayer, solution, draws[:, :count])
-            paths[solution.alpha] = (t, x)
-    figures.draw(plot_montecarlo_trajectories, folder.path("montecarlo_trajectories.png"),
-                 study.problem.title, study.problem.states, paths, trajectory)
+    for alpha, control, x0 in runs:
+        try:
+            paths[alpha] = replayer.trajectories(control, draws, x_start=x0)
+        except FloatingPointError:  # a draw that blows up: drawn one by one, or left out
+            paths[alpha] = _trajectories_each(replayer, control, x0, draws)
+    return plot_montecarlo_trajectories(path, problem.title, problem.states, paths,
+                                        trajectory)
 
 
-def _trajectories_each(replayer, solution: Solution, draws):
+def _trajectories_each(replayer, control, x0, draws):
     """Replayed paths of the draws that replay; the others are left out of the figure."""
-    kept, t = [], replayer.grid(solution.control)
+    kept, t = [], replayer.grid(control)
     for j in range(draws.shape[1]):
         try:
-            t_j, x = replayer.trajectories(solution.control, draws[:, j:j + 1],
-                                           x_start=solution.x0)
+            t_j, x = replayer.trajectories(control, draws[:, j:j + 1], x_start=x0)
             kept.append(x)
             t = t_j if t_j.size > t.size else t  # past tf, each draw runs to its own stop
         except FloatingPointError:
             pass
-    n = len(solution.x0)
+    n = len(x0)
     padded = [np.concatenate([x, np.full((n, 1, t.size - x.shape[2]), np.nan)], axis=2)
               for x in kept]
     return t, np.concatenate(padded, axis=1) if padded else np.zeros((n, 0, t.size))
