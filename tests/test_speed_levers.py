@@ -171,3 +171,26 @@ def test_run_yaml_records_the_speed_levers(cli, tmp_path):
     assert levers["mumps_pivot_order"] == {"from_variables": QAMD_VARIABLES,
                                            "order": QAMD_ORDER, "below": "automatic"}
     assert levers["mesh_sequencing"]["from_segments"] == SEQUENCE_FROM
+
+
+# -- Monte-Carlo workers only for work that pays for them ------------------------------
+
+
+def test_a_small_monte_carlo_runs_here_whatever_jobs_says(monkeypatch):
+    from cdoc_cli._studies import montecarlo as mc
+
+    s = study("lqr_a_stable")
+    solutions = list(sweep("lqr_a_stable"))
+    draws = draw_parameters(s.spec, mc.POOL_FROM_DRAWS // len(solutions) - 1, 9)
+    here = mc.montecarlo(s, solutions, draws, jobs=1)
+
+    def no_pool(*args):
+        raise AssertionError("workers started for a small Monte-Carlo")
+
+    monkeypatch.setattr(mc, "_parallel", no_pool)
+    two = mc.montecarlo(s, solutions, draws, jobs=2)
+    for alpha in here.alphas:
+        assert np.array_equal(two.J[alpha], here.J[alpha])
+    big = draw_parameters(s.spec, mc.POOL_FROM_DRAWS // len(solutions) + 1, 9)
+    with pytest.raises(AssertionError, match="workers started"):
+        mc.montecarlo(s, solutions, big, jobs=2)

@@ -25,6 +25,10 @@ from .._replay.simulate import Replayer
 if TYPE_CHECKING:
     from .study import Study
 
+# Local workers for fewer replays (draws x alphas) than this cost more than they save: a
+# worker's start (CasADi imported, the problem built) takes about a second, the paper's
+# 100 draws an alpha a tenth of that; they would also take the cores the figures use.
+POOL_FROM_DRAWS = 2000
 CHUNK = 2000  # draws replayed at once inside a task (bounds the memory of one call)
 SCHEDULER_TIMEOUT = 10.0  # seconds to reach a dask scheduler
 
@@ -195,12 +199,15 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     """Replay each solved control on every draw (and once at p0), one task per alpha,
     applied by `control_law(solution)` (default: the transcription's open-loop law).
 
-    Tasks run in this process (jobs = 1), on `jobs` local joblib workers, or, with a
+    Tasks run in this process (jobs = 1, or fewer than POOL_FROM_DRAWS replays in all),
+    on `jobs` local joblib workers, or, with a
     dask.distributed `scheduler` address, on that cluster through joblib's Dask backend.
     `compiled_in` is the folder of compiled replays (solver.compile; never on a cluster,
     whose workers do not share it).
     """
     solved = [s for s in solutions if s.converged]
+    if scheduler is None and draws.shape[1] * len(solved) < POOL_FROM_DRAWS:
+        jobs = 1  # less than a worker's start costs: replayed here
     parent = worker_parent(jobs, scheduler, len(solved))
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
     make_law = control_law if control_law is not None else study.transcription.control_law
