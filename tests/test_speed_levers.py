@@ -108,6 +108,23 @@ def test_the_compiled_folded_replay_gives_the_interpreted_bits(tmp_path):
                               other.control, draws).J)
 
 
+def test_a_folded_c_too_large_gives_way_to_the_per_segment_c(tmp_path, monkeypatch):
+    from cdoc_cli._replay import fastreplay
+    from cdoc_cli._replay.compiled import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setattr(fastreplay, "FOLDED_MAX_SOURCE", 1000)  # even with `always`
+    s = study("zermelo")
+    solution = sweep("zermelo")[1]
+    draws = draw_parameters(s.spec, 300, 6)
+    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    interpreted = fast.run(solution.control, draws)
+    assert fast.compile(tmp_path, None, solution.control) == ""
+    assert fast.compiled  # the per-segment C, the one a large problem compiles
+    assert np.array_equal(fast.run(solution.control, draws).J, interpreted.J)
+
+
 # -- figures in worker processes -------------------------------------------------------
 
 

@@ -37,6 +37,10 @@ NEWTON_STEPS = 12
 # (FastReplayer._folded): the fold costs 5-50 ms of building, and saves about 40-60 us a
 # draw on Zermelo and lqr_a_stable, so it pays from a few hundred draws.
 FOLD_FROM = 500
+# The folded replay inlines every segment into its C: Zermelo's is about 0.2 MB (0.3 s of
+# gcc), the 100-segment quadrotor's 5.4 MB (minutes). A folded C larger than this, even
+# with solver.compile: always, gives way to the per-segment C, which compiles at once.
+FOLDED_MAX_SOURCE = 500_000
 
 
 class FastReplayer:
@@ -109,13 +113,13 @@ class FastReplayer:
         With `control` (and its start), what is compiled is that control's folded replay
         (`_folded`): only what the draws change is left in the C, which on Zermelo runs
         1e5 draws in 0.12 s against 1.0 s interpreted, for a compile of about 0.3 s (one
-        library per control, cached like the others). Where that C is too large for
-        `max_source`, or without a control: the same replay as an MX graph of calls of
-        the segment functions, not the inlined SX graph: the C then holds each distinct
-        segment once (100 kB for the 100-segment quadrotor, against 20 MB inlined),
-        compiles in a fraction of a second and stays in the instruction cache (4x the
-        interpreted replay there, against 1.8x inlined). The operations, and so the bits,
-        are the same."""
+        library per control, cached like the others). Where that C is larger than
+        FOLDED_MAX_SOURCE (or `max_source`), or without a control: the same replay as an
+        MX graph of calls of the segment functions, not the inlined SX graph: the C then
+        holds each distinct segment once (100 kB for the 100-segment quadrotor, against
+        20 MB inlined), compiles in a fraction of a second and stays in the instruction
+        cache (4x the interpreted replay there, against 1.8x inlined). The operations,
+        and so the bits, are the same."""
         from .compiled import compiled
 
         if self.problem.stop is not None:
@@ -127,7 +131,9 @@ class FastReplayer:
         if control is not None:
             law = as_law(control)
             x0 = self.problem.x0 if x_start is None else np.asarray(x_start, dtype=float)
-            function, why = compiled(self._folded(law, x0), folder, max_source)
+            limit = FOLDED_MAX_SOURCE if max_source is None else \
+                min(max_source, FOLDED_MAX_SOURCE)
+            function, why = compiled(self._folded(law, x0), folder, limit)
             if function is not None:
                 assert self._folded_for is not None
                 self._folded_for = (self._folded_for[0], function, True)
