@@ -56,6 +56,9 @@ _rendered: dict[Path, bytes] | None = None
 def _save(figure, path: Path) -> None:
     for text in figure.texts + [ax.title for ax in figure.axes]:
         text.set_text(_literal(text.get_text()))  # free text: a `$` is a dollar sign
+    # laid out at the resolution it is saved at: the text's measurements, which are most
+    # of tight_layout's time, are then cached for the drawing (10 % of a figure's time)
+    figure.set_dpi(DPI)
     figure.tight_layout()
     # tight_layout leaves a placeholder layout engine behind, for which savefig draws
     # the whole figure once more before drawing it (a third of a figure's time); the
