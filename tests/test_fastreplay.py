@@ -40,6 +40,32 @@ def test_the_order_of_the_fast_replay_is_twelve():
     assert 2**10 < errors[0] / errors[1] < 2**14
 
 
+def test_every_alpha_on_one_mesh_replays_with_one_graph():
+    # The replay graph takes the control as an input: built once per problem, mesh, step
+    # count and law, and shared by every alpha's replayer, with the numbers of a graph
+    # built afresh.
+    import casadi as cs
+
+    from cdoc_cli._replay.control_law import Clipped, as_law
+    from cdoc_cli._replay.fastreplay import _build
+
+    s = study("zermelo")
+    first, second = sweep("zermelo")[:2]
+    graphs = [FastReplayer(s.problem, s.mesh, 1, as_law(solution.control)).function
+              for solution in (first, second)]
+    assert graphs[0] is graphs[1]
+    assert FastReplayer(s.problem, s.mesh, 2).function is not graphs[0]
+    assert FastReplayer(s.problem, s.mesh, 1).calls is not graphs[0]  # MX, not SX
+    clipped = Clipped(second.control, [-1.0], [1.0])
+    assert FastReplayer(s.problem, s.mesh, 1, clipped).function is not graphs[0]
+    P = s.problem.p0.reshape(-1, 1) * np.array([[0.9, 1.1]])
+    U = cs.DM(second.control.values.ravel(order="F"))
+    x0 = cs.DM(s.problem.x0)
+    fresh = _build(s.problem, s.mesh, 1, as_law(second.control))
+    for shared, built in zip(graphs[1].map(2)(U, P, x0), fresh.map(2)(U, P, x0)):
+        assert np.array_equal(np.asarray(shared), np.asarray(built))
+
+
 def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     from cdoc_cli._model.spec import parse_spec
 

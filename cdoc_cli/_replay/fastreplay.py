@@ -20,6 +20,8 @@ end of the extension are handed to the adaptive replay, which goes on to the lim
 
 from __future__ import annotations
 
+import weakref
+
 import casadi as cs
 import numpy as np
 
@@ -65,7 +67,7 @@ class FastReplayer:
         """The replay for many draws: the SX graph with every segment inlined (the
         fastest interpreted), or its compiled C."""
         if self._inlined is None:
-            self._inlined = _build(self.problem, self.mesh, self.substeps, self.law)
+            self._inlined = _graph(self.problem, self.mesh, self.substeps, self.law)
         return self._inlined
 
     def _folded(self, control: ControlLaw, x0: np.ndarray) -> cs.Function:
@@ -90,7 +92,7 @@ class FastReplayer:
         the inlined graph's build time, about 10 % slower to evaluate; for the probes of
         the step choice, and what is compiled."""
         if self._calls is None:
-            self._calls = _build(self.problem, self.mesh, self.substeps, self.law, cs.MX)
+            self._calls = _graph(self.problem, self.mesh, self.substeps, self.law, cs.MX)
         return self._calls
 
     @property
@@ -177,6 +179,26 @@ class FastReplayer:
 def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
     """What a folded replay is specific to: the control's values and the start."""
     return (control.values.tobytes(), np.asarray(x0, dtype=float).tobytes())
+
+
+# Replay graphs by problem (its id, dropped with it), then by mesh, step count, law and
+# symbol kind. The graph takes the control's values as an input, so every alpha solved
+# on one mesh replays with the same graph: built once, not once per alpha.
+_GRAPHS: dict[int, dict[tuple, cs.Function]] = {}
+
+
+def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
+    """`_build`, remembered for the problem's lifetime (the same function, so the same
+    numbers, for every control on that mesh under that law)."""
+    graphs = _GRAPHS.get(id(problem))
+    if graphs is None:
+        graphs = _GRAPHS[id(problem)] = {}
+        weakref.finalize(problem, _GRAPHS.pop, id(problem), None)
+    key = (mesh.boundaries.tobytes(), mesh.degrees.tobytes(), substeps, law.key,
+           symbolic.__name__)
+    if key not in graphs:
+        graphs[key] = _build(problem, mesh, substeps, law, symbolic)
+    return graphs[key]
 
 
 def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
