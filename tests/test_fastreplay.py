@@ -66,6 +66,13 @@ def test_every_alpha_on_one_mesh_replays_with_one_graph():
         assert np.array_equal(np.asarray(shared), np.asarray(built))
 
 
+def test_a_stopped_replay_shares_its_graph_too():
+    # With a stop (free final time) the stepped graph is the shared one as well.
+    s = study("rocket_min_time")
+    graphs = [FastReplayer(s.problem, s.mesh, k).stepped.function for k in (1, 1, 2)]
+    assert graphs[0] is graphs[1] and graphs[2] is not graphs[0]
+
+
 def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     from cdoc_cli._model.spec import parse_spec
 

@@ -190,14 +190,19 @@ _GRAPHS: dict[int, dict[tuple, cs.Function]] = {}
 def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
     """`_build`, remembered for the problem's lifetime (the same function, so the same
     numbers, for every control on that mesh under that law)."""
+    key = (mesh.boundaries.tobytes(), mesh.degrees.tobytes(), substeps, law.key,
+           symbolic.__name__)
+    return _remembered(problem, key, lambda: _build(problem, mesh, substeps, law, symbolic))
+
+
+def _remembered(problem: Problem, key: tuple, build) -> cs.Function:
+    """The problem's graph under `key`, built by `build()` the first time."""
     graphs = _GRAPHS.get(id(problem))
     if graphs is None:
         graphs = _GRAPHS[id(problem)] = {}
         weakref.finalize(problem, _GRAPHS.pop, id(problem), None)
-    key = (mesh.boundaries.tobytes(), mesh.degrees.tobytes(), substeps, law.key,
-           symbolic.__name__)
     if key not in graphs:
-        graphs[key] = _build(problem, mesh, substeps, law, symbolic)
+        graphs[key] = build()
     return graphs[key]
 
 
@@ -251,7 +256,9 @@ class _SteppedReplay:
         fractions = np.arange(substeps) / substeps
         self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
                                                     for _, start, w, _ in self.pieces])
-        self.function = self.graph(cs.SX)
+        self.function = _remembered(problem, ("stepped", mesh.boundaries.tobytes(),
+                                              mesh.degrees.tobytes(), substeps, law.key),
+                                    lambda: self.graph(cs.SX))
         self.stop = problem.stop_function()
         self.phi = problem.terminal_function_of_time()
         self._partials: dict[int, cs.Function] = {}
