@@ -73,6 +73,21 @@ def test_a_stopped_replay_shares_its_graph_too():
     assert graphs[0] is graphs[1] and graphs[2] is not graphs[0]
 
 
+def test_a_problem_keeps_a_bounded_number_of_replay_graphs():
+    # Alphas refined to meshes of their own must not pile up graphs: the least recently
+    # used go first, and a graph in use stays.
+    from cdoc_cli._numerics.collocation import Mesh
+    from cdoc_cli._replay.fastreplay import _GRAPHS, GRAPHS_KEPT
+
+    s = study("lqr_a_stable")
+    kept = FastReplayer(s.problem, s.mesh, 1).function
+    for segments in range(2, GRAPHS_KEPT + 4):
+        other = FastReplayer(s.problem, Mesh.uniform(s.mesh.t0, s.mesh.tf, segments, 3), 1)
+        assert other.function is not kept
+        assert FastReplayer(s.problem, s.mesh, 1).function is kept
+        assert len(_GRAPHS[id(s.problem)]) <= GRAPHS_KEPT
+
+
 def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     from cdoc_cli._model.spec import parse_spec
 

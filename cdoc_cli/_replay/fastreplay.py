@@ -183,8 +183,12 @@ def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
 
 # Replay graphs by problem (its id, dropped with it), then by mesh, step count, law and
 # symbol kind. The graph takes the control's values as an input, so every alpha solved
-# on one mesh replays with the same graph: built once, not once per alpha.
+# on one mesh replays with the same graph: built once, not once per alpha. At most
+# GRAPHS_KEPT a problem, the least recently used dropped first: alphas refined to meshes
+# of their own would otherwise keep every mesh's graphs (megabytes each on a large
+# problem) for as long as the problem lives.
 _GRAPHS: dict[int, dict[tuple, cs.Function]] = {}
+GRAPHS_KEPT = 8
 
 
 def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
@@ -201,9 +205,13 @@ def _remembered(problem: Problem, key: tuple, build) -> cs.Function:
     if graphs is None:
         graphs = _GRAPHS[id(problem)] = {}
         weakref.finalize(problem, _GRAPHS.pop, id(problem), None)
-    if key not in graphs:
-        graphs[key] = build()
-    return graphs[key]
+    graph = graphs.pop(key, None)
+    if graph is None:
+        graph = build()
+        while len(graphs) >= GRAPHS_KEPT:
+            graphs.pop(next(iter(graphs)))
+    graphs[key] = graph  # the most recently used last
+    return graph
 
 
 def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
