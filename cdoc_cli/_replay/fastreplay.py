@@ -20,6 +20,7 @@ end of the extension are handed to the adaptive replay, which goes on to the lim
 
 from __future__ import annotations
 
+import threading
 import weakref
 
 import casadi as cs
@@ -188,6 +189,7 @@ def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
 # of their own would otherwise keep every mesh's graphs (megabytes each on a large
 # problem) for as long as the problem lives.
 _GRAPHS: dict[int, dict[tuple, cs.Function]] = {}
+_GRAPHS_LOCK = threading.Lock()
 GRAPHS_KEPT = 8
 
 
@@ -200,17 +202,20 @@ def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> 
 
 
 def _remembered(problem: Problem, key: tuple, build) -> cs.Function:
-    """The problem's graph under `key`, built by `build()` the first time."""
-    graphs = _GRAPHS.get(id(problem))
-    if graphs is None:
-        graphs = _GRAPHS[id(problem)] = {}
-        weakref.finalize(problem, _GRAPHS.pop, id(problem), None)
-    graph = graphs.pop(key, None)
+    """The problem's graph under `key`, built by `build()` the first time. Thread-safe (a
+    Dask worker runs tasks in threads); two threads may both build a missing graph."""
+    with _GRAPHS_LOCK:
+        graphs = _GRAPHS.get(id(problem))
+        if graphs is None:
+            graphs = _GRAPHS[id(problem)] = {}
+            weakref.finalize(problem, _GRAPHS.pop, id(problem), None)
+        graph = graphs.pop(key, None)
     if graph is None:
         graph = build()
+    with _GRAPHS_LOCK:
         while len(graphs) >= GRAPHS_KEPT:
             graphs.pop(next(iter(graphs)))
-    graphs[key] = graph  # the most recently used last
+        graphs[key] = graph  # the most recently used last
     return graph
 
 
