@@ -196,9 +196,8 @@ GRAPHS_KEPT = 8
 def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
     """`_build`, remembered for the problem's lifetime (the same function, so the same
     numbers, for every control on that mesh under that law)."""
-    key = (mesh.boundaries.tobytes(), mesh.degrees.tobytes(), substeps, law.key,
-           symbolic.__name__)
-    return _remembered(problem, key, lambda: _build(problem, mesh, substeps, law, symbolic))
+    return _remembered(problem, (mesh, substeps, law.key, symbolic.__name__),
+                       lambda: _build(problem, mesh, substeps, law, symbolic))
 
 
 def _remembered(problem: Problem, key: tuple, build) -> cs.Function:
@@ -269,8 +268,7 @@ class _SteppedReplay:
         fractions = np.arange(substeps) / substeps
         self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
                                                     for _, start, w, _ in self.pieces])
-        self.function = _remembered(problem, ("stepped", mesh.boundaries.tobytes(),
-                                              mesh.degrees.tobytes(), substeps, law.key),
+        self.function = _remembered(problem, ("stepped", mesh, substeps, law.key),
                                     lambda: self.graph(cs.SX))
         self.stop = problem.stop_function()
         self.phi = problem.terminal_function_of_time()
