@@ -89,16 +89,22 @@ def test_the_folded_replay_gives_the_graphs_bits(name):
     assert specialised < 0.75 * graph  # the control's terms are gone from the per-draw work
 
 
+def _zermelo_replay_to_compile():
+    """A Zermelo control's fast replay on 300 draws, before compiling: (study, solution,
+    draws, the replayer, its interpreted replay)."""
+    s = study("zermelo")
+    solution = sweep("zermelo")[1]
+    draws = draw_parameters(s.spec, 300, 6)
+    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    return s, solution, draws, fast, fast.run(solution.control, draws)
+
+
 def test_the_compiled_folded_replay_gives_the_interpreted_bits(tmp_path):
     from cdoc_cli._replay.compiled import compiler
 
     if compiler() is None:
         pytest.skip("no C compiler")
-    s = study("zermelo")
-    solution = sweep("zermelo")[1]
-    draws = draw_parameters(s.spec, 300, 6)
-    fast = FastReplayer(s.problem, solution.control.mesh, 1)
-    interpreted = fast.run(solution.control, draws)
+    s, solution, draws, fast, interpreted = _zermelo_replay_to_compile()
     assert fast.compile(tmp_path, None, solution.control) == ""
     assert fast.label.endswith("compiled")
     assert np.array_equal(fast.run(solution.control, draws).J, interpreted.J)
@@ -115,11 +121,7 @@ def test_a_folded_c_too_large_gives_way_to_the_per_segment_c(tmp_path, monkeypat
     if compiler() is None:
         pytest.skip("no C compiler")
     monkeypatch.setattr(fastreplay, "FOLDED_MAX_SOURCE", 1000)  # even with `always`
-    s = study("zermelo")
-    solution = sweep("zermelo")[1]
-    draws = draw_parameters(s.spec, 300, 6)
-    fast = FastReplayer(s.problem, solution.control.mesh, 1)
-    interpreted = fast.run(solution.control, draws)
+    _, solution, draws, fast, interpreted = _zermelo_replay_to_compile()
     assert fast.compile(tmp_path, None, solution.control) == ""
     assert fast.compiled  # the per-segment C, the one a large problem compiles
     assert np.array_equal(fast.run(solution.control, draws).J, interpreted.J)
