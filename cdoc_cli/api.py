@@ -636,7 +636,9 @@ def run_batch(batch: Batch, out: str | Path | None = None, *,
     """`cdoc batch`: every problem's sweep, Monte-Carlo and figures in <out>/<name>/, then
     batch_summary.csv and report.md in `out` (default: the configuration's). Every problem
     is built, and its guess checked, before anything is written. `on_problem(run)` is
-    called after each problem."""
+    called as each problem's numbers are written; its figures and final run.yaml follow
+    (drawn while the next problem is solved), so that run's `written` does not list them
+    yet; the returned runs do."""
     from ._studies.runs import run_batch as run
 
     options = {"jobs": batch.jobs, "plots": batch.plots, **options}
