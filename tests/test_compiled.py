@@ -39,12 +39,15 @@ def test_compiled_replay_gives_the_interpreted_numbers(name, tmp_path):
     assert compiled[6] == ""
     assert np.allclose(compiled[0], interpreted[0], rtol=1e-12, atol=0)
     assert np.allclose(compiled[1], interpreted[1], rtol=1e-12, atol=1e-300)
-    # cached: a second replay loads the library instead of compiling again
+    # cached: a second replay loads the library instead of compiling again (a build
+    # would replace the file, a new inode), and the load counts as a use (its mtime)
     libraries = list(tmp_path.glob("*.so"))
     assert len(libraries) == 1
-    stamp = libraries[0].stat().st_mtime_ns
+    built = libraries[0].stat()
     again = replay(spec, solution, draws, tmp_path)
-    assert libraries[0].stat().st_mtime_ns == stamp and again[3].endswith("compiled")
+    loaded = libraries[0].stat()
+    assert loaded.st_ino == built.st_ino and again[3].endswith("compiled")
+    assert loaded.st_mtime_ns >= built.st_mtime_ns
     assert np.array_equal(again[0], compiled[0])
 
 

@@ -116,6 +116,46 @@ def test_a_cache_that_is_a_link_or_shared_is_not_used(tmp_path):
     assert function is None and "others may write" in why and not list(shared.iterdir())
 
 
+def _power(n):
+    x = cs.SX.sym("x")
+    return cs.Function("square", [x], [x ** n])
+
+
+@needs_compiler
+def test_the_cache_keeps_its_most_recently_used_libraries_within_its_bound(tmp_path,
+                                                                           monkeypatch):
+    import cdoc_cli._replay.compiled as module
+
+    cache = tmp_path / "cache"
+    libraries = []
+    for n in (2, 3):
+        function, why = module.compiled(_power(n), cache)
+        assert why == "" and float(function(2.0)) == 2.0 ** n
+        libraries.append(next(p for p in cache.glob("*.so") if p not in libraries))
+    squared, cubed = libraries
+    os.utime(squared, (1e9, 1e9))  # squared was built first, cubed later...
+    os.utime(cubed, (1.5e9, 1.5e9))
+    assert module.compiled(_power(2), cache)[1] == ""  # ...and squared used since
+    stale = cache / f".{'a' * 24}.so.123.0badf00d.part"
+    fresh = cache / f".{'b' * 24}.so.{'c' * 16}.sha256.part"
+    for part, age in ((stale, 2 * module.STALE_PART_SECONDS), (fresh, 1.0)):
+        part.write_bytes(b"partial")
+        os.utime(part, (time.time() - age,) * 2)
+    other = cache / "notes.txt"
+    other.write_text("not cdoc's")
+    (cache / f"{'d' * 24}.so").symlink_to(other)
+    monkeypatch.setattr(module, "MAX_CACHE_BYTES", int(2.5 * squared.stat().st_size))
+    function, why = module.compiled(_power(4), cache)
+    assert why == "" and float(function(2.0)) == 16.0
+    assert not cubed.exists() and not Path(f"{cubed}.sha256").exists()
+    assert squared.exists() and Path(f"{squared}.sha256").exists()
+    assert len(list(cache.glob("*.so.sha256"))) == 2
+    assert not stale.exists() and fresh.exists() and other.exists()
+    assert (cache / f"{'d' * 24}.so").is_symlink()  # not a library cdoc built: left alone
+    again, why = module.compiled(_power(3), cache)  # what was pruned is built again
+    assert why == "" and float(again(2.0)) == 8.0
+
+
 @needs_compiler
 def test_a_compiler_that_never_finishes_is_stopped(tmp_path, monkeypatch):
     import cdoc_cli._replay.compiled as module

@@ -9,7 +9,9 @@ user's own and writable by nobody else; beside each `<hash>.so` cdoc writes
 `<hash>.so.sha256`, the sha256 of the library it built. A library is loaded only when it is
 a regular file (no link) whose bytes match that record, and it is loaded from a private
 copy of the verified bytes, so nothing can swap it between the check and the load; a
-library that does not verify is built again. The compiler runs in its own process group
+library that does not verify is built again. The cache is kept under MAX_CACHE_BYTES of
+libraries: after each build the least recently used ones go (a load counts as a use), and
+so do the partial files of builds that died. The compiler runs in its own process group
 under COMPILE_TIMEOUT. A missing compiler, a failed or hung compile or an unsafe cache
 gives None, and the caller goes on with the interpreted function (with a note).
 """
@@ -19,11 +21,13 @@ from __future__ import annotations
 import atexit
 import hashlib
 import os
+import re
 import shutil
 import signal
 import stat
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as cs
@@ -37,6 +41,8 @@ MAX_LIBRARY_BYTES = 256_000_000
 # points x substeps. The compile of the per-segment C takes 0.1-0.4 s and saves about
 # 0.4-1.2 us a draw-point (Zermelo, the quadrotor), so it pays from about 750,000.
 AUTO_WORK = 1_000_000
+MAX_CACHE_BYTES = 200_000_000  # the libraries kept in the cache: 400-4000 replays' worth
+STALE_PART_SECONDS = 3600.0  # a build's partial file this old belongs to a dead build
 AUTO_MAX_SOURCE = 2_000_000  # ...and whose C is at most this many bytes (gcc -O1 takes
 # about 3.4 s a megabyte; the replays of problems/ are 30-110 kB)
 
@@ -89,6 +95,10 @@ def _verified(library: Path) -> bytes | None:
     return data if hashlib.sha256(data).hexdigest() == record else None
 
 
+_LIBRARY = re.compile(r"[0-9a-f]{24}\.so")
+_PART = re.compile(r"\.[0-9a-f]{24}\.so\.[0-9a-f.]+?(\.sha256)?\.part")
+
+
 def _build(cc: str, source: Path, library: Path, work: Path) -> str:
     """Compile `source` into `library` with its sha256 beside it; "" or why it failed."""
     partial = library.parent / f".{library.name}.{os.getpid()}.{os.urandom(4).hex()}.part"
@@ -118,6 +128,41 @@ def _build(cc: str, source: Path, library: Path, work: Path) -> str:
     finally:  # neither temporary outlives the build, whatever happened
         partial.unlink(missing_ok=True)
         record.unlink(missing_ok=True)
+
+
+def _used(library: Path) -> None:
+    """Mark a cached library as just used (its mtime), which `_prune` goes by."""
+    try:
+        os.utime(library, follow_symlinks=False)
+    except OSError:
+        pass  # a library in use is kept longer; nothing is lost when it is not
+
+
+def _prune(folder: Path, keep: Path, limit: int) -> None:
+    """Remove the least recently used libraries (with their records) until those left
+    total at most `limit` bytes, and the partial files of builds older than
+    STALE_PART_SECONDS. Only cdoc's own names, regular files, never `keep`; best effort
+    (a library removed under a parallel run is read already or built again)."""
+    libraries, now = [], time.time()
+    try:
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                if not entry.is_file(follow_symlinks=False):
+                    continue
+                info = entry.stat(follow_symlinks=False)
+                if _LIBRARY.fullmatch(entry.name) and entry.name != keep.name:
+                    libraries.append((info.st_mtime, info.st_size, entry.name))
+                elif _PART.fullmatch(entry.name) and now - info.st_mtime > STALE_PART_SECONDS:
+                    (folder / entry.name).unlink(missing_ok=True)
+        total = sum(size for _, size, _ in libraries) + keep.stat().st_size
+        for _, size, name in sorted(libraries):
+            if total <= limit:
+                break
+            (folder / f"{name}.sha256").unlink(missing_ok=True)
+            (folder / name).unlink(missing_ok=True)
+            total -= size
+    except OSError:
+        pass
 
 
 def compiler() -> str | None:
@@ -172,6 +217,9 @@ def compiled(function: cs.Function, folder: str | Path | None = None,
             data = _verified(library)
             if data is None:
                 return None, f"the library built in {folder} did not verify"
+            _prune(folder, library, MAX_CACHE_BYTES)
+        else:
+            _used(library)
     copy = _private_copy(data)
     try:
         return cs.external(function.name(), str(copy)), ""
