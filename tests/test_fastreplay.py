@@ -66,6 +66,25 @@ def test_every_alpha_on_one_mesh_replays_with_one_graph():
         assert np.array_equal(np.asarray(shared), np.asarray(built))
 
 
+def test_chunks_of_one_size_replay_with_one_map():
+    # A Monte-Carlo call replays equal chunks: the folded replay's map over a chunk is
+    # built once, and a new control or chunk size gets its own, with the same numbers.
+    from cdoc_cli._replay.fastreplay import FOLD_FROM
+
+    s = study("zermelo")
+    first, second = sweep("zermelo")[:2]
+    fast = FastReplayer(s.problem, s.mesh, 2)
+    draws = draw_parameters(s.spec, 2 * FOLD_FROM, 5)
+    chunks = [draws[:, :FOLD_FROM], draws[:, FOLD_FROM:]]
+    J = np.concatenate([fast.run(first.control, chunk).J for chunk in chunks])
+    (folded, mapped), = fast._maps.values()
+    assert fast.run(first.control, chunks[1]).J == pytest.approx(J[FOLD_FROM:], rel=0, abs=0)
+    assert fast._maps[FOLD_FROM][1] is mapped
+    fast.run(second.control, chunks[0])
+    assert fast._maps[FOLD_FROM][1] is not mapped  # another control: another map
+    assert np.array_equal(FastReplayer(s.problem, s.mesh, 2).run(first.control, draws).J, J)
+
+
 def test_a_stopped_replay_shares_its_graph_too():
     # With a stop (free final time) the stepped graph is the shared one as well.
     s = study("rocket_min_time")

@@ -60,6 +60,8 @@ class FastReplayer:
         self._calls: cs.Function | None = None
         # (control key, P -> its replay, whether compiled): `_folded`
         self._folded_for: tuple[tuple, cs.Function, bool] | None = None
+        # columns -> (function, its map over that many columns): `_mapped`
+        self._maps: dict[int, tuple[cs.Function, cs.Function]] = {}
         if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps, law)
 
@@ -166,15 +168,27 @@ class FastReplayer:
         folded = self._folded_for
         if not probe and folded is not None and folded[2] and \
                 folded[0] == _control_key(control, x0):
-            J, x_final, running = folded[1].map(P.shape[1])(cs.DM(P))  # compiled, folded
+            J, x_final, running = self._mapped(folded[1], P.shape[1])(cs.DM(P))
         elif probe or self.compiled or P.shape[1] < FOLD_FROM:
             function = self.calls if probe and not self.compiled else self.function
-            J, x_final, running = function.map(P.shape[1])(
+            J, x_final, running = self._mapped(function, P.shape[1])(
                 cs.DM(control.values.ravel(order="F")), cs.DM(P), cs.DM(x0))
         else:
-            J, x_final, running = self._folded(control, x0).map(P.shape[1])(cs.DM(P))
+            folded_replay = self._folded(control, x0)
+            J, x_final, running = self._mapped(folded_replay, P.shape[1])(cs.DM(P))
         return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
                       J=np.asarray(J).reshape(-1))
+
+    def _mapped(self, function: cs.Function, columns: int) -> cs.Function:
+        """`function` mapped over `columns` draws, kept for the last function of each
+        column count: a Monte-Carlo call replays chunks of one size, and building the map
+        of the folded replay costs about 0.5 ms a chunk (8 % of 1e5 Zermelo draws)."""
+        kept = self._maps.get(columns)
+        if kept is None or kept[0] is not function:
+            if len(self._maps) >= 4:
+                self._maps.clear()
+            kept = self._maps[columns] = (function, function.map(columns))
+        return kept[1]
 
 
 def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
