@@ -107,6 +107,34 @@ def test_a_problem_keeps_a_bounded_number_of_replay_graphs():
         assert len(_GRAPHS[id(s.problem)]) <= GRAPHS_KEPT
 
 
+@pytest.mark.parametrize("sparse", [False, True])
+def test_the_adaptive_replay_evaluates_the_dynamics_with_the_bits_of_a_call(sparse):
+    # Its dynamics go through a FunctionBuffer on arrays of its own (column-major): the
+    # numbers of calling the ode function on the same arrays, a structurally sparse
+    # right-hand side included (its zeros written as zeros), and a one-column u broadcast.
+    import dataclasses
+
+    import casadi as cs
+
+    problem = study("zermelo").problem
+    if sparse:  # x1' = 0 as a structural zero, as a Jacobian can leave
+        f = cs.SX(problem.n, 1)
+        f[1] = problem.f[1]
+        problem = dataclasses.replace(problem, f=f)
+        assert problem.ode_function().sparsity_out(0).nnz() == 1
+    rng = np.random.default_rng(3)
+    P = problem.p0[:, None] * rng.uniform(0.5, 1.5, (problem.l, 5))
+    x, u = rng.normal(size=(problem.n, 5)), rng.normal(size=(problem.m, 5))
+    ode = Replayer(problem)._ode_on(P)
+    called = problem.ode_function()
+    for u_in, t in ((u, 0.3), (u[:, :1], 0.7)):
+        xdot, L = (value.copy() for value in ode(x, u_in, t))
+        want = called(x, u_in, P, t)
+        assert np.array_equal(xdot, np.asarray(want[0]))
+        assert np.array_equal(L, np.asarray(want[1]).reshape(-1))
+    assert sparse == bool(np.all(xdot[0] == 0.0))
+
+
 def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
     from cdoc_cli._model.spec import parse_spec
 

@@ -4,8 +4,10 @@ The control is a `ControlSignal`, the collocation polynomial itself: on each seg
 degree d_k - 1 Lagrange polynomial through its Radau-point values, with jumps allowed
 between segments. The integrator is restarted at every breakpoint of the signal, so it
 never steps across a jump.
-Many draws are integrated together as one stacked system (one CasADi call per stage
-evaluates the dynamics of every draw).
+Many draws are integrated together as one stacked system: one evaluation per stage of the
+dynamics mapped over the draws, through a CasADi FunctionBuffer on arrays set up once a
+segment (`_ColumnsOde`), which costs about a microsecond where a call with numpy arrays
+costs 60-80.
 
 With a stopping condition s(x, p, t) (free final time, `time.stop`) a replay ends at the
 first zero of s after its start: sign changes of s are looked for at every integrator
@@ -18,7 +20,9 @@ as such, with NaN for its numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
+import casadi as cs
 import numpy as np
 
 from .._model.problem import Problem
@@ -61,7 +65,7 @@ class Replayer:
     def __init__(self, problem: Problem, rtol: float = RTOL, atol: float = ATOL):
         self.problem = problem
         self.rtol, self.atol = rtol, atol
-        self.ode = problem.ode_function()
+        self._ode_maps: dict[int, cs.Function] = {}  # draws -> the dense ode mapped over them
         self.phi = problem.terminal_function_of_time()
         self.stop = problem.stop_function() if problem.stop is not None else None
         self._budget = EVALUATIONS_BASE
@@ -185,7 +189,7 @@ class Replayer:
     def _rate(self, control: ControlLaw, k, P, shape):
         """rhs(t, flat) of the stacked system on segment k, or past tf when k is None:
         the law's control from the reference polynomial at t and the states."""
-        ode = self.ode
+        ode = self._ode_on(P)
         scale = STALL_FRACTION * float(control.mesh.h[-1 if k is None else k])
         checkpoint = {"t": None, "count": 0}
         apply = control.on_segment(k)
@@ -214,9 +218,22 @@ class Replayer:
                                              f"near t = {t:.6g} (a pole or a singularity)")
                 checkpoint["t"], checkpoint["count"] = t, 0
             state = flat.reshape(shape)
-            xdot, running = ode(state[:-1], u_at(t, state[:-1]), P, t)
-            return np.vstack([np.asarray(xdot), np.asarray(running)]).ravel()
+            xdot, running = ode(state[:-1], u_at(t, state[:-1]), t)
+            return np.vstack([xdot, running]).ravel()
         return rate
+
+    def _ode_on(self, P: np.ndarray) -> _ColumnsOde:
+        """The dynamics and running cost on P's columns (`_ColumnsOde`)."""
+        samples = P.shape[1]
+        mapped = self._ode_maps.get(samples)
+        if mapped is None:
+            problem = self.problem
+            dense = cs.Function("ode", [problem.x, problem.u, problem.p, problem.t],
+                                [cs.densify(problem.f), cs.densify(problem.running)])
+            if len(self._ode_maps) >= 4:
+                self._ode_maps.clear()
+            mapped = self._ode_maps[samples] = dense.map(samples)
+        return _ColumnsOde(mapped, P, self.problem.n, self.problem.m)
 
     def run_each(self, control: Control, P: np.ndarray,
                  x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
@@ -330,6 +347,39 @@ class Replayer:
             where = "past tf" if k is None else f"on segment {k}"
             raise FloatingPointError(f"replay failed {where}: {result.message}")
         return result.y.reshape(*shape, -1)
+
+
+class _ColumnsOde:
+    """(x (n, S), u (m, S) or (m, 1), t) -> (xdot (n, S), L (S,)) for fixed parameter
+    columns P (l, S): the problem's dynamics, densified and mapped over the S columns,
+    evaluated through one CasADi FunctionBuffer on arrays of its own (column-major, as
+    CasADi stores them). The same operations as calling the function on the arrays, so
+    the same bits. The results are overwritten by the next call: copy what is kept. One
+    instance serves one integration (one thread)."""
+
+    def __init__(self, mapped: cs.Function, P: np.ndarray, n: int, m: int):
+        samples = P.shape[1]
+        self._inputs = [np.zeros(n * samples), np.zeros(m * samples),
+                        np.array(P, dtype=float).ravel(order="F"), np.zeros(samples)]
+        self._outputs = [np.zeros(n * samples), np.zeros(samples)]
+        self.x, self.u = (flat.reshape((rows, samples), order="F") for flat, rows in
+                          zip(self._inputs, (n, m)))
+        self.xdot = self._outputs[0].reshape((n, samples), order="F")
+        self._mapped = mapped  # the buffer evaluates it: keep it alive with the buffer
+        buffer: Any  # its stub has the C++ signature (pointer, size): Python passes a buffer
+        buffer, self._evaluate = mapped.buffer()
+        for i, array in enumerate(self._inputs):
+            buffer.set_arg(i, array.data)
+        for i, array in enumerate(self._outputs):
+            buffer.set_res(i, array.data)
+        self._buffer = buffer
+
+    def __call__(self, x, u, t) -> tuple[np.ndarray, np.ndarray]:
+        self.x[...] = x
+        self.u[...] = u
+        self._inputs[3][:] = t
+        self._evaluate()
+        return self.xdot, self._outputs[1]
 
 
 def _fine(a: float, b: float, count: int) -> np.ndarray:
