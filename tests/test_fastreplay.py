@@ -85,6 +85,28 @@ def test_chunks_of_one_size_replay_with_one_map():
     assert np.array_equal(FastReplayer(s.problem, s.mesh, 2).run(first.control, draws).J, J)
 
 
+def test_the_folded_replay_on_numpy_columns_gives_the_bits_of_a_call():
+    # The folded replay runs through a FunctionBuffer on numpy arrays: the numbers of a
+    # call on DMs; a function with a sparse output is called as usual.
+    import casadi as cs
+
+    from cdoc_cli._replay.control_law import as_law
+    from cdoc_cli._replay.fastreplay import _on_columns
+
+    s = study("zermelo")
+    solution = sweep("zermelo")[1]
+    draws = draw_parameters(s.spec, 7, 2)
+    fast = FastReplayer(s.problem, s.mesh, 2)
+    mapped = fast._folded(as_law(solution.control), s.problem.x0).map(7)
+    for got, want in zip(_on_columns(mapped, draws), mapped(cs.DM(draws)), strict=True):
+        assert np.array_equal(got, np.asarray(want))
+    P = cs.SX.sym("P")
+    sparse = cs.SX(2, 1)
+    sparse[1] = P ** 2
+    (got,) = _on_columns(cs.Function("f", [P], [sparse]).map(3), np.array([[1.0, 2.0, 3.0]]))
+    assert np.array_equal(got, [[0.0, 0.0, 0.0], [1.0, 4.0, 9.0]])
+
+
 def test_a_stopped_replay_shares_its_graph_too():
     # With a stop (free final time) the stepped graph is the shared one as well.
     s = study("rocket_min_time")

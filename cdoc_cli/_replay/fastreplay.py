@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import threading
 import weakref
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -168,16 +169,16 @@ class FastReplayer:
         folded = self._folded_for
         if not probe and folded is not None and folded[2] and \
                 folded[0] == _control_key(control, x0):
-            J, x_final, running = self._mapped(folded[1], P.shape[1])(cs.DM(P))
+            J, x_final, running = _on_columns(self._mapped(folded[1], P.shape[1]), P)
         elif probe or self.compiled or P.shape[1] < FOLD_FROM:
             function = self.calls if probe and not self.compiled else self.function
-            J, x_final, running = self._mapped(function, P.shape[1])(
-                cs.DM(control.values.ravel(order="F")), cs.DM(P), cs.DM(x0))
+            J, x_final, running = (np.asarray(value) for value in self._mapped(
+                function, P.shape[1])(cs.DM(control.values.ravel(order="F")), cs.DM(P),
+                                      cs.DM(x0)))
         else:
-            folded_replay = self._folded(control, x0)
-            J, x_final, running = self._mapped(folded_replay, P.shape[1])(cs.DM(P))
-        return Replay(x_final=np.asarray(x_final), running=np.asarray(running).reshape(-1),
-                      J=np.asarray(J).reshape(-1))
+            J, x_final, running = _on_columns(
+                self._mapped(self._folded(control, x0), P.shape[1]), P)
+        return Replay(x_final=x_final, running=running.reshape(-1), J=J.reshape(-1))
 
     def _mapped(self, function: cs.Function, columns: int) -> cs.Function:
         """`function` mapped over `columns` draws, kept for the last function of each
@@ -189,6 +190,27 @@ class FastReplayer:
                 self._maps.clear()
             kept = self._maps[columns] = (function, function.map(columns))
         return kept[1]
+
+
+def _on_columns(mapped: cs.Function, P: np.ndarray) -> list[np.ndarray]:
+    """`mapped`(P), a function of the parameter columns alone (the folded replay mapped
+    over them), evaluated through a CasADi FunctionBuffer on numpy arrays (column-major,
+    as CasADi stores them): the numbers of the call without converting P to a DM and
+    each output back (about 1 ms of a 2000-draw chunk). A sparse input or output is
+    called as usual."""
+    sparsities = [mapped.sparsity_in(0)] + [mapped.sparsity_out(i)
+                                            for i in range(mapped.n_out())]
+    if not all(sparsity.is_dense() for sparsity in sparsities):
+        return [np.asarray(value) for value in mapped.call([cs.DM(P)])]
+    buffer: Any  # its stub has the C++ signature (pointer, size): Python passes a buffer
+    buffer, evaluate = mapped.buffer()
+    columns = np.array(P, dtype=float).ravel(order="F")
+    buffer.set_arg(0, columns.data)
+    outputs = [np.empty(mapped.size_out(i), order="F") for i in range(mapped.n_out())]
+    for i, output in enumerate(outputs):
+        buffer.set_res(i, output.reshape(-1, order="F").data)
+    evaluate()
+    return outputs
 
 
 def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:
