@@ -447,6 +447,33 @@ def test_a_title_with_broken_mathtext_still_gets_its_figures(cli, tmp_path):
     assert (tmp_path / "o" / "summary.png").stat().st_size > 1000
 
 
+def test_a_batch_sets_every_override_a_command_line_can(tmp_path):
+    # The budgets and the loop, like the mesh keys: for every problem under `overrides`,
+    # for one in its entry (which wins), and a refused value names where it was written.
+    import cdoc_cli as cdoc
+    from cdoc_cli.errors import InputError
+
+    path = tmp_path / "run.yaml"
+    config = {"overrides": {"max_seconds": 30, "max_nodes": 500, "loop": "open"},
+              "problems": [{"file": str(ZERMELO)},
+                           {"file": str(ZERMELO.parent / "lqr_b.yaml"), "max_nodes": 300}]}
+    path.write_text(yaml.safe_dump(config))
+    zermelo, lqr_b = (problem.spec for problem in cdoc.load_batch(path).problems)
+    assert (zermelo.transcription.max_seconds, zermelo.transcription.max_nodes) == (30, 500)
+    assert (lqr_b.transcription.max_seconds, lqr_b.transcription.max_nodes) == (30, 300)
+    assert zermelo.montecarlo.loop == lqr_b.montecarlo.loop == "open"
+    for where, change in [("overrides.max_seconds", {"max_seconds": -1}),
+                          ("problems[1].loop", {"loop": "sideways"})]:
+        broken = {**config, "overrides": dict(config["overrides"]),
+                  "problems": [dict(entry) for entry in config["problems"]]}
+        (broken["overrides"] if where.startswith("overrides") else
+         broken["problems"][1]).update(change)
+        path.write_text(yaml.safe_dump(broken))
+        with pytest.raises(InputError) as refused:
+            cdoc.load_batch(path)
+        assert str(refused.value).startswith(f"{path}: {where}:"), str(refused.value)
+
+
 def test_batch_override_errors_name_the_configuration(cli, tmp_path):
     path = tmp_path / "run.yaml"
     path.write_text(yaml.safe_dump({"overrides": {"segments": 0},

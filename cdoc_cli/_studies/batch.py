@@ -48,6 +48,9 @@ class OverridesSpec(BaseModel):
     seed: int | None = None
     tolerance: Number | None = None
     refine: bool | None = None
+    loop: str | None = None  # montecarlo.loop; the value is checked with the problem
+    max_seconds: Number | None = None
+    max_nodes: int | None = None
 
     def merged(self, other: OverridesSpec | None) -> Overrides:
         mine = self.model_dump(exclude_none=True)
