@@ -41,6 +41,15 @@ def _alpha_axis(ax, positions, alphas) -> None:
     ax.set_xlabel("α")
 
 
+def _per_alpha_panel(ax, positions, alphas, ylabel: str, title: str, grid: str = "y") -> None:
+    """Finish a panel of one category per alpha: its axes, title, grid and legend."""
+    _alpha_axis(ax, positions, alphas)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3, axis=grid)
+    ax.legend(fontsize="small")
+
+
 def _colours(alphas) -> dict[float, tuple]:
     cmap = plt.get_cmap("viridis")
     count = max(len(alphas) - 1, 1)
@@ -53,7 +62,10 @@ def _colours(alphas) -> dict[float, tuple]:
 _rendered: dict[Path, bytes] | None = None
 
 
-def _save(figure, path: Path) -> None:
+def _save(figure, path: Path, title: str | None = None) -> None:
+    """Lay out and write (or keep, see `_rendered`) the figure, under `title` if given."""
+    if title is not None:
+        figure.suptitle(title, fontsize="medium")
     for text in figure.texts + [ax.title for ax in figure.axes]:
         text.set_text(_literal(text.get_text()))  # free text: a `$` is a dollar sign
     # laid out at the resolution it is saved at: the text's measurements, which are most
@@ -205,8 +217,7 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
         draw(ax, *args)
         ax.grid(alpha=0.3)
         _legend(ax)
-        figure.suptitle(title, fontsize="medium")
-        _save(figure, where(name))
+        _save(figure, where(name), title)
         written.append(where(name))
 
     single("trajectories.png", _draw_states, trajectory, states, colours)
@@ -219,8 +230,7 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
         ax.grid(alpha=0.3)
         _legend(ax)
         _draw_spread_scale(right, samples, colours)
-        figure.suptitle(title, fontsize="medium")
-        _save(figure, where("montecarlo.png"))
+        _save(figure, where("montecarlo.png"), title)
         written.append(where("montecarlo.png"))
 
     figure, axes = plt.subplots(2, 2, figsize=(11, 8))
@@ -261,13 +271,9 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
         ax.errorbar(position, mean, yerr=[[low], [high]], fmt="o", capsize=6,
                     color=colours.get(alpha, "k"),
                     label="Monte-Carlo mean, min-max (colour: α)" if i == 0 else None)
-    _alpha_axis(ax, positions, alphas)
-    ax.set_ylabel("cost J")
-    ax.set_title("Cost per α: Monte-Carlo min-max, nominal in grey")
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize="small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, where("cost.png"))
+    _per_alpha_panel(ax, positions, alphas, "cost J",
+                     "Cost per α: Monte-Carlo min-max, nominal in grey")
+    _save(figure, where("cost.png"), title)
 
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(summary["J_std"], summary["J_nominal"], "-", color="0.6", zorder=1)
@@ -279,8 +285,7 @@ def _plot_cost(where: Callable[[str], Path], title: str, summary: pd.DataFrame,
     ax.set_title("Trade-off: nominal cost against dispersion")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, where("tradeoff.png"))
+    _save(figure, where("tradeoff.png"), title)
     return [where("cost.png"), where("tradeoff.png")]
 
 
@@ -299,8 +304,7 @@ def plot_compare(path: Path, title: str, frame: pd.DataFrame) -> Path:
     ax.set_title("Trade-off per method (points labelled with α)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small", title="method", title_fontsize="small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, path)
+    _save(figure, path, title)
     return path
 
 
@@ -323,8 +327,7 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
     ax.set_title("Cost-desensitization frontier and the α sweep")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize="x-small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, path)
+    _save(figure, path, title)
     return path
 
 
@@ -384,13 +387,9 @@ def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, clo
            color=[colours[alpha] for alpha in alphas], label="closed loop (colour: α)")
     if _spans_decades(closed["J_std"]):
         ax.set_yscale("log")
-    _alpha_axis(ax, positions, alphas)
-    ax.set_ylabel("standard deviation of J over the draws")
-    ax.set_title("Spread of the cost: open against closed loop (same draws)")
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize="small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, where("closedloop.png"))
+    _per_alpha_panel(ax, positions, alphas, "standard deviation of J over the draws",
+                     "Spread of the cost: open against closed loop (same draws)")
+    _save(figure, where("closedloop.png"), title)
     written.append(where("closedloop.png"))
 
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
@@ -400,13 +399,9 @@ def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, clo
     ax.plot(positions, closed["track_mean"], "s--", color="0.3", label="tracking cost")
     if _spans_decades([*closed["effort_mean"], *closed["track_mean"]]):
         ax.set_yscale("log")
-    _alpha_axis(ax, positions, alphas)
-    ax.set_ylabel("mean over the draws")
-    ax.set_title("Feedback effort ∫ |u - u*|² dt and tracking cost per α")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
-    figure.suptitle(title, fontsize="medium")
-    _save(figure, where("effort.png"))
+    _per_alpha_panel(ax, positions, alphas, "mean over the draws",
+                     "Feedback effort ∫ |u - u*|² dt and tracking cost per α", grid="both")
+    _save(figure, where("effort.png"), title)
     written.append(where("effort.png"))
 
     names = [c for c in gains.columns if c.startswith("K_")]
@@ -422,7 +417,6 @@ def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, clo
         axes[0, 0].set_title("TV-LQR gains K(t) = R⁻¹ B(t)ᵀ P(t) per α")
         axes[0, 0].legend(fontsize="small")
         axes[-1, 0].set_xlabel("t")
-        figure.suptitle(title, fontsize="medium")
-        _save(figure, where("gains.png"))
+        _save(figure, where("gains.png"), title)
         written.append(where("gains.png"))
     return written
