@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import threading
 import weakref
-from typing import Any
 
 import casadi as cs
 import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import Mesh, lagrange_symbolic, segment_basis
+from .buffered import BufferedCall, dense
 from .control_law import Control, ControlLaw, OpenLoop, as_law
 from .simulate import Replay, Replayer
 
@@ -194,23 +194,16 @@ class FastReplayer:
 
 def _on_columns(mapped: cs.Function, P: np.ndarray) -> list[np.ndarray]:
     """`mapped`(P), a function of the parameter columns alone (the folded replay mapped
-    over them), evaluated through a CasADi FunctionBuffer on numpy arrays (column-major,
-    as CasADi stores them): the numbers of the call without converting P to a DM and
-    each output back (about 1 ms of a 2000-draw chunk). A sparse input or output is
+    over them), on a BufferedCall: the numbers of the call without converting P to a DM
+    and each output back (about 1 ms of a 2000-draw chunk). A sparse input or output is
     called as usual."""
-    sparsities = [mapped.sparsity_in(0)] + [mapped.sparsity_out(i)
-                                            for i in range(mapped.n_out())]
-    if not all(sparsity.is_dense() for sparsity in sparsities):
+    if not dense(mapped):
         return [np.asarray(value) for value in mapped.call([cs.DM(P)])]
-    buffer: Any  # its stub has the C++ signature (pointer, size): Python passes a buffer
-    buffer, evaluate = mapped.buffer()
-    columns = np.array(P, dtype=float).ravel(order="F")
-    buffer.set_arg(0, columns.data)
-    outputs = [np.empty(mapped.size_out(i), order="F") for i in range(mapped.n_out())]
-    for i, output in enumerate(outputs):
-        buffer.set_res(i, output.reshape(-1, order="F").data)
-    evaluate()
-    return outputs
+    call = BufferedCall(mapped)  # its own arrays: the outputs are the caller's to keep
+    call.inputs[0][:] = np.asarray(P, dtype=float).ravel(order="F")
+    call()
+    return [output.reshape(mapped.size_out(i), order="F")
+            for i, output in enumerate(call.outputs)]
 
 
 def _control_key(control: ControlLaw, x0: np.ndarray) -> tuple:

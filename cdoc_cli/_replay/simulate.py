@@ -5,9 +5,8 @@ degree d_k - 1 Lagrange polynomial through its Radau-point values, with jumps al
 between segments. The integrator is restarted at every breakpoint of the signal, so it
 never steps across a jump.
 Many draws are integrated together as one stacked system: one evaluation per stage of the
-dynamics mapped over the draws, through a CasADi FunctionBuffer on arrays set up once a
-segment (`_ColumnsOde`), which costs about a microsecond where a call with numpy arrays
-costs 60-80.
+dynamics mapped over the draws, on arrays set up once a segment (`_ColumnsOde`, a
+`buffered.BufferedCall`: about a microsecond where a call with numpy arrays costs 60-80).
 
 With a stopping condition s(x, p, t) (free final time, `time.stop`) a replay ends at the
 first zero of s after its start: sign changes of s are looked for at every integrator
@@ -20,13 +19,13 @@ as such, with NaN for its numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as cs
 import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import lagrange_symbolic
+from .buffered import BufferedCall
 from .control_law import Control, ControlLaw, as_law
 
 RTOL = 1e-11
@@ -351,35 +350,25 @@ class Replayer:
 
 class _ColumnsOde:
     """(x (n, S), u (m, S) or (m, 1), t) -> (xdot (n, S), L (S,)) for fixed parameter
-    columns P (l, S): the problem's dynamics, densified and mapped over the S columns,
-    evaluated through one CasADi FunctionBuffer on arrays of its own (column-major, as
-    CasADi stores them). The same operations as calling the function on the arrays, so
-    the same bits. The results are overwritten by the next call: copy what is kept. One
+    columns P (l, S): the problem's dynamics, densified and mapped over the S columns, on
+    a BufferedCall. The results are overwritten by the next call: copy what is kept. One
     instance serves one integration (one thread)."""
 
     def __init__(self, mapped: cs.Function, P: np.ndarray, n: int, m: int):
         samples = P.shape[1]
-        self._inputs = [np.zeros(n * samples), np.zeros(m * samples),
-                        np.array(P, dtype=float).ravel(order="F"), np.zeros(samples)]
-        self._outputs = [np.zeros(n * samples), np.zeros(samples)]
-        self.x, self.u = (flat.reshape((rows, samples), order="F") for flat, rows in
-                          zip(self._inputs, (n, m)))
-        self.xdot = self._outputs[0].reshape((n, samples), order="F")
-        self._mapped = mapped  # the buffer evaluates it: keep it alive with the buffer
-        buffer: Any  # its stub has the C++ signature (pointer, size): Python passes a buffer
-        buffer, self._evaluate = mapped.buffer()
-        for i, array in enumerate(self._inputs):
-            buffer.set_arg(i, array.data)
-        for i, array in enumerate(self._outputs):
-            buffer.set_res(i, array.data)
-        self._buffer = buffer
+        self._call = BufferedCall(mapped)
+        x, u, parameters, self._t = self._call.inputs
+        parameters[:] = np.asarray(P, dtype=float).ravel(order="F")
+        self.x, self.u = x.reshape((n, samples), order="F"), u.reshape((m, samples), order="F")
+        xdot, self._running = self._call.outputs
+        self.xdot = xdot.reshape((n, samples), order="F")
 
     def __call__(self, x, u, t) -> tuple[np.ndarray, np.ndarray]:
         self.x[...] = x
         self.u[...] = u
-        self._inputs[3][:] = t
-        self._evaluate()
-        return self.xdot, self._outputs[1]
+        self._t[:] = t
+        self._call()
+        return self.xdot, self._running
 
 
 def _fine(a: float, b: float, count: int) -> np.ndarray:
@@ -431,13 +420,24 @@ class CompiledReplay:
         mesh = control.mesh
         p = np.asarray(p, dtype=float).ravel()
         y = np.concatenate([np.asarray(x_start, dtype=float).ravel(), [0.0]])
+        # degree -> its integrator on this call's buffers: (call, x0, p, xf), about 90 us a
+        # segment less than a call with numpy arrays
+        calls: dict[int, tuple[BufferedCall, np.ndarray, np.ndarray, np.ndarray]] = {}
         try:
             for k in range(mesh.segments):
                 values, radau, start, width = control.segment(k)
-                integrator = self._integrator(int(mesh.degrees[k]), radau, control)
-                result = integrator(x0=y, p=np.concatenate([values.ravel(order="F"), p,
-                                                            [start, width]]))
-                y = np.asarray(result["xf"]).ravel()
+                degree = int(mesh.degrees[k])
+                if degree not in calls:
+                    integrator = self._integrator(degree, radau, control)
+                    call = BufferedCall(integrator)
+                    calls[degree] = (call, call.inputs[integrator.index_in("x0")],
+                                     call.inputs[integrator.index_in("p")],
+                                     call.outputs[integrator.index_out("xf")])
+                call, x0, parameters, xf = calls[degree]
+                x0[:] = y
+                parameters[:] = np.concatenate([values.ravel(order="F"), p, [start, width]])
+                call()
+                y = xf.copy()
         except RuntimeError:  # CVODES gave up (a blow-up, too many steps)
             return float("nan")
         return float(np.asarray(self.phi(y[:-1], p, mesh.tf)).ravel()[0]) + float(y[-1])
