@@ -77,11 +77,11 @@ def test_chunks_of_one_size_replay_with_one_map():
     draws = draw_parameters(s.spec, 2 * FOLD_FROM, 5)
     chunks = [draws[:, :FOLD_FROM], draws[:, FOLD_FROM:]]
     J = np.concatenate([fast.run(first.control, chunk).J for chunk in chunks])
-    (folded, mapped), = fast._maps.values()
+    (folded, mapped), = fast._mapped._maps.values()
     assert fast.run(first.control, chunks[1]).J == pytest.approx(J[FOLD_FROM:], rel=0, abs=0)
-    assert fast._maps[FOLD_FROM][1] is mapped
+    assert fast._mapped._maps[FOLD_FROM][1] is mapped
     fast.run(second.control, chunks[0])
-    assert fast._maps[FOLD_FROM][1] is not mapped  # another control: another map
+    assert fast._mapped._maps[FOLD_FROM][1] is not mapped  # another control: another map
     assert np.array_equal(FastReplayer(s.problem, s.mesh, 2).run(first.control, draws).J, J)
 
 

@@ -5,6 +5,7 @@ back, which costs 60-250 us a call; the replays call small functions thousands o
 (the DOP853 replay's dynamics, the CVODES segments of the nominal replay, the Monte-Carlo
 chunks). A FunctionBuffer evaluates the function directly on arrays bound once: the same
 operations on the same numbers, so the same bits, in about a microsecond of overhead.
+`MapsByColumns` keeps the maps over the draws that such calls evaluate.
 """
 
 from __future__ import annotations
@@ -48,3 +49,22 @@ def dense(function: cs.Function) -> bool:
     all its entries (what BufferedCall's arrays hold, reshaped)."""
     return all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and \
         all(function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+
+
+class MapsByColumns:
+    """`function.map(columns)`, kept for the last function of each column count: the
+    replays evaluate chunks of one size, and building a map costs about 0.5 ms (8 % of
+    1e5 folded Zermelo draws). At most KEPT column counts at once."""
+
+    KEPT = 4
+
+    def __init__(self):
+        self._maps: dict[int, tuple[cs.Function, cs.Function]] = {}
+
+    def __call__(self, function: cs.Function, columns: int) -> cs.Function:
+        kept = self._maps.get(columns)
+        if kept is None or kept[0] is not function:
+            if len(self._maps) >= self.KEPT:
+                self._maps.clear()
+            kept = self._maps[columns] = (function, function.map(columns))
+        return kept[1]

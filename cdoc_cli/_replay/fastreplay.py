@@ -28,7 +28,7 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import Mesh, lagrange_symbolic, segment_basis
-from .buffered import BufferedCall, dense
+from .buffered import BufferedCall, MapsByColumns, dense
 from .control_law import Control, ControlLaw, OpenLoop, as_law
 from .simulate import Replay, Replayer
 
@@ -61,8 +61,7 @@ class FastReplayer:
         self._calls: cs.Function | None = None
         # (control key, P -> its replay, whether compiled): `_folded`
         self._folded_for: tuple[tuple, cs.Function, bool] | None = None
-        # columns -> (function, its map over that many columns): `_mapped`
-        self._maps: dict[int, tuple[cs.Function, cs.Function]] = {}
+        self._mapped = MapsByColumns()  # the maps over the draws of a chunk
         if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps, law)
 
@@ -179,17 +178,6 @@ class FastReplayer:
             J, x_final, running = _on_columns(
                 self._mapped(self._folded(control, x0), P.shape[1]), P)
         return Replay(x_final=x_final, running=running.reshape(-1), J=J.reshape(-1))
-
-    def _mapped(self, function: cs.Function, columns: int) -> cs.Function:
-        """`function` mapped over `columns` draws, kept for the last function of each
-        column count: a Monte-Carlo call replays chunks of one size, and building the map
-        of the folded replay costs about 0.5 ms a chunk (8 % of 1e5 Zermelo draws)."""
-        kept = self._maps.get(columns)
-        if kept is None or kept[0] is not function:
-            if len(self._maps) >= 4:
-                self._maps.clear()
-            kept = self._maps[columns] = (function, function.map(columns))
-        return kept[1]
 
 
 def _on_columns(mapped: cs.Function, P: np.ndarray) -> list[np.ndarray]:

@@ -25,7 +25,7 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import lagrange_symbolic
-from .buffered import BufferedCall
+from .buffered import BufferedCall, MapsByColumns
 from .control_law import Control, ControlLaw, as_law
 
 RTOL = 1e-11
@@ -64,7 +64,8 @@ class Replayer:
     def __init__(self, problem: Problem, rtol: float = RTOL, atol: float = ATOL):
         self.problem = problem
         self.rtol, self.atol = rtol, atol
-        self._ode_maps: dict[int, cs.Function] = {}  # draws -> the dense ode mapped over them
+        self._dense_ode: cs.Function | None = None  # built on first use (`_ode_on`)
+        self._mapped = MapsByColumns()
         self.phi = problem.terminal_function_of_time()
         self.stop = problem.stop_function() if problem.stop is not None else None
         self._budget = EVALUATIONS_BASE
@@ -223,16 +224,12 @@ class Replayer:
 
     def _ode_on(self, P: np.ndarray) -> _ColumnsOde:
         """The dynamics and running cost on P's columns (`_ColumnsOde`)."""
-        samples = P.shape[1]
-        mapped = self._ode_maps.get(samples)
-        if mapped is None:
-            problem = self.problem
-            dense = cs.Function("ode", [problem.x, problem.u, problem.p, problem.t],
-                                [cs.densify(problem.f), cs.densify(problem.running)])
-            if len(self._ode_maps) >= 4:
-                self._ode_maps.clear()
-            mapped = self._ode_maps[samples] = dense.map(samples)
-        return _ColumnsOde(mapped, P, self.problem.n, self.problem.m)
+        problem = self.problem
+        if self._dense_ode is None:  # dense: BufferedCall's arrays hold every entry
+            self._dense_ode = cs.Function(
+                "ode", [problem.x, problem.u, problem.p, problem.t],
+                [cs.densify(problem.f), cs.densify(problem.running)])
+        return _ColumnsOde(self._mapped(self._dense_ode, P.shape[1]), P, problem.n, problem.m)
 
     def run_each(self, control: Control, P: np.ndarray,
                  x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
