@@ -25,6 +25,8 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from . import deadline, isolated
+
 # IPOPT options for a solve started from a neighbouring alpha's primal-dual solution: a
 # small barrier parameter and tight bound pushes keep the iterate where it starts.
 WARM_START = {
@@ -82,6 +84,11 @@ STARTED_MAX_ITER = 500
 # factorisation is cheap anyway, keep the automatic ordering; `solver.ipopt:
 # {mumps_pivot_order: ...}` overrides both.
 QAMD_ORDER, QAMD_VARIABLES = 6, 3000
+# From this many variables a solve runs in a forked child the alpha's deadline can kill
+# (isolated.py): IPOPT stops at the deadline between iterations only, and one iteration on
+# a large NLP can hold a MUMPS factorization for minutes. Below it a fork's few
+# milliseconds would be much of a solve.
+ISOLATE_VARIABLES = 5000
 
 
 @dataclass(frozen=True)
@@ -166,6 +173,37 @@ def ipopt_settings(options: SolverOptions, variables: int = 0) -> tuple[dict, di
     return settings, user
 
 
+class _DeadlineCallback(cs.Callback):
+    """IPOPT's iteration callback: asks the alpha's deadline (`deadline`) at every
+    iteration, and stops the solve once it has passed. (IPOPT's own max_wall_time counts
+    from the start of each solve; an alpha's refinement makes many.)"""
+
+    def __init__(self, sizes: dict[str, int]):
+        cs.Callback.__init__(self)
+        self._sizes = sizes
+        self.stopped = False
+        self.construct("cdoc_deadline", {})
+
+    def get_n_in(self):
+        return cs.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return cs.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        return cs.Sparsity.dense(self._sizes.get(cs.nlpsol_out(i), 0), 1)
+
+    def eval(self, arg):
+        self.stopped = deadline.expired()
+        return [1 if self.stopped else 0]
+
+
 class NlpPolicy:
     """IPOPT on one NLP: `nlp` is CasADi's dict (x, p, f, g), the bounds are arrays."""
 
@@ -176,7 +214,11 @@ class NlpPolicy:
         self.options = options
         self.constraints = cs.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         self.variable_count = int(nlp["x"].numel())
+        x, g, p = (int(nlp[key].numel()) for key in ("x", "g", "p"))
+        self._deadline = _DeadlineCallback({"x": x, "f": 1, "g": g, "lam_x": x,
+                                            "lam_g": g, "lam_p": p})
         cold, user = ipopt_settings(options, self.variable_count)
+        cold["iteration_callback"] = self._deadline
         self._warm_options = {**cold, **WARM_START,
                               "ipopt.max_iter": min(options.max_iter, WARM_MAX_ITER), **user}
         self._warm_solver: Any = None  # built on the first warm-started solve
@@ -192,6 +234,7 @@ class NlpPolicy:
         solution on another mesh (built once, when first needed)."""
         if self._started_solver is None:
             cold, user = ipopt_settings(self.options, self.variable_count)
+            cold["iteration_callback"] = self._deadline
             self._started_solver = self.another_solver(
                 "cdoc_started", {**cold, "ipopt.max_iter": min(self.options.max_iter,
                                                                STARTED_MAX_ITER), **user})
@@ -250,23 +293,52 @@ class NlpPolicy:
         else:
             arguments["x0"] = start
         clock = time.perf_counter()
-        result = solver(**arguments)
+        left = deadline.remaining()
+        if self.variable_count >= ISOLATE_VARIABLES and np.isfinite(left) and \
+                isolated.available():
+            finished, ran = isolated.run_isolated(lambda: self._run(solver, arguments),
+                                                  max(left, 0.0))
+            if not finished:  # killed at the deadline: the start is all there is
+                ran = self._unfinished(arguments)
+        else:
+            ran = self._run(solver, arguments)
         elapsed = time.perf_counter() - clock
-        stats = solver.stats()
-        w = np.asarray(result["x"]).ravel()
-        return_status = str(stats.get("return_status", "unknown"))
-        if return_status == "User_Requested_Stop":
-            raise KeyboardInterrupt  # Ctrl-C inside IPOPT: not a result to record
+        x, lam_x, lam_g, return_status, iterations, functions_s = ran
+        w = np.asarray(x).ravel()
         status = IPOPT_STATUS.get(return_status, return_status.lower())
         if status == "solved" and not np.all(np.isfinite(w)):
             status = "nan_or_inf"
         return Outcome(w=w, status=status, return_status=return_status,
-                       iterations=int(stats.get("iter_count", 0)), solve_s=elapsed,
-                       functions_s=sum(value for key, value in stats.items()
-                                       if key.startswith("t_wall_nlp_")),
+                       iterations=iterations, solve_s=elapsed, functions_s=functions_s,
                        # CasADi DMs, handed back to IPOPT as they are by the next solve
-                       warm={"x": result["x"], "lam_x": result["lam_x"],
-                             "lam_g": result["lam_g"]})
+                       warm={"x": cs.DM(x), "lam_x": cs.DM(lam_x), "lam_g": cs.DM(lam_g)})
+
+    def _run(self, solver, arguments: dict) -> tuple:
+        """One IPOPT run: (x, lam_x, lam_g as arrays, IPOPT's return status, iterations,
+        seconds in the NLP's functions)."""
+        self._deadline.stopped = False
+        result = solver(**arguments)
+        stats = solver.stats()
+        return_status = str(stats.get("return_status", "unknown"))
+        if return_status == "User_Requested_Stop" and self._deadline.stopped:
+            return_status = "Maximum_WallTime_Exceeded"  # the alpha's budget, not Ctrl-C
+        elif return_status == "User_Requested_Stop":
+            raise KeyboardInterrupt  # Ctrl-C inside IPOPT: not a result to record
+        return (np.asarray(result["x"]).ravel(), np.asarray(result["lam_x"]).ravel(),
+                np.asarray(result["lam_g"]).ravel(), return_status,
+                int(stats.get("iter_count", 0)),
+                sum(value for key, value in stats.items() if key.startswith("t_wall_nlp_")))
+
+    def _unfinished(self, arguments: dict) -> tuple:
+        """What a run killed at the deadline leaves: its start, IPOPT's wall-time status."""
+        def start(key, size):
+            value = arguments.get(key)
+            return np.zeros(size) if value is None else \
+                np.broadcast_to(np.asarray(value, dtype=float).ravel(), (size,)).copy()
+
+        x = start("x0", self.variable_count)
+        return (x, start("lam_x0", x.size), start("lam_g0", self.lbg.size),
+                "Maximum_WallTime_Exceeded", 0, 0.0)
 
     def polish(self, warm: dict, par: np.ndarray, accept,
                rounds: int = 6) -> tuple[Any, dict] | None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from .._model.freetime import early_stop, tangential_stop
 from .._replay.control_law import Clipped
+from . import deadline
 from .accuracy import DegreeCheck, control_excess, control_gaps
 from .collocation import Mesh
 from .corners import place_junctions
@@ -62,6 +63,9 @@ class Refinement:
         junction_passes = 0
         for _ in range(self.study.max_refinements if self.study.refine else 0):
             errors = accuracy.errors
+            if deadline.expired():
+                stopped = self._out_of_time(started)
+                break
             if accuracy.estimate <= self.study.tolerance:
                 check = self.degree_check(solution)
                 if check.holds:
@@ -91,10 +95,8 @@ class Refinement:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            f"{self.study.max_nodes:,} nodes (transcription.max_nodes)")
                 break
-            spent = time.monotonic() - started
-            if spent > self.study.max_seconds:
-                stopped = (f"refinement stopped: the alpha used {spent:.0f} s of its "
-                           f"{self.study.max_seconds:g} s (transcription.max_seconds)")
+            if deadline.expired() or time.monotonic() - started > self.study.max_seconds:
+                stopped = self._out_of_time(started)
                 break
             # a refined mesh is usually solved once: cheap to build beats fast to evaluate
             finer = self.study.transcription_on(self.study.reference(mesh), graph="MX").solve(
@@ -102,6 +104,8 @@ class Refinement:
             if not finer.converged:
                 stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
                     f"{finer.status}"
+                if finer.status == "time_limit":
+                    stopped = self._out_of_time(started)
                 break
             finer = self._tightened(finer)
             finer = replace(finer, solve_s=finer.solve_s + solution.solve_s,  # the whole
@@ -125,10 +129,18 @@ class Refinement:
                     "(transcription.max_refinements)"
         if check is None and accuracy.estimate <= self.study.tolerance:
             check = self.degree_check(solution)
-        solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
-        solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
+        if not deadline.expired():
+            solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
+            solution, accuracy = self._kept(solution, accuracy, self._tightened(solution))
+        elif not stopped:
+            stopped = self._out_of_time(started)
         solution = replace(solution, error_estimate=accuracy.estimate)
         return self.judge(solution, accuracy, stopped, check)
+
+    def _out_of_time(self, started: float) -> str:
+        spent = time.monotonic() - started
+        return (f"refinement stopped: the alpha used {spent:.0f} s of its "
+                f"{self.study.max_seconds:g} s (transcription.max_seconds)")
 
     def _replayed(self, solution: Solution) -> float:
         """J of the control replayed on the nominal model as an actuator applies it, held
@@ -196,7 +208,7 @@ class Refinement:
         refinement then chases that (Goddard's boundary arc)."""
         transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
         scale = self.study.tolerance * max(1.0, abs(solution.J))
-        if transcription.barrier_gap(solution) <= 0.5 * scale:
+        if deadline.expired() or transcription.barrier_gap(solution) <= 0.5 * scale:
             return solution
         return transcription.tighten(solution, 0.1 * scale)
 
@@ -213,6 +225,10 @@ class Refinement:
         transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
         if not transcription.touches_an_inequality(solution):
             return DegreeCheck(holds=True)
+        if deadline.expired():
+            return DegreeCheck(holds=False, reason="the check on degree + 2 was not made: "
+                               "the alpha's budget (transcription.max_seconds) ran out",
+                               errors=np.zeros(solution.mesh.segments))
         mesh = self.study.reference(solution.mesh.finer())
         other = self.study.transcription_on(mesh, graph="MX").solve(solution.alpha, warm=solution)
         if other.converged:

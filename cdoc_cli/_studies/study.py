@@ -20,6 +20,7 @@ from .._model.freetime import check_free_time
 from .._model.problem import Problem, build_problem
 from .._model.smoothness import nonsmooth_notes
 from .._model.spec import ProblemSpec
+from .._numerics import deadline
 from .._numerics.collocation import Mesh
 from .._numerics.nlp_policy import SolverOptions, check_ipopt_options
 from .._numerics.refinement import Refinement
@@ -172,15 +173,16 @@ class Study:
         error estimate meets the tolerance, then checked. Carries its dJ/dp and its error
         estimate."""
         started = time.monotonic()  # the alpha's budget, transcription.max_seconds
-        if warm is None:
-            solution = first_solve(self, alpha)  # through coarser meshes where it is large
-        else:
-            transcription = self.transcription_on(self.nlp_mesh(warm))
-            solution = transcription.solve(alpha, warm=warm)
-            if not solution.converged:
-                solution = transcription.solve(alpha)  # retry cold once
-        if solution.converged:
-            solution = Refinement(self).refined(solution, started)
+        with deadline.within(self.max_seconds):  # asked by IPOPT at every iteration
+            if warm is None:
+                solution = first_solve(self, alpha)  # through coarser meshes if large
+            else:
+                transcription = self.transcription_on(self.nlp_mesh(warm))
+                solution = transcription.solve(alpha, warm=warm)
+                if not solution.converged and not deadline.expired():
+                    solution = transcription.solve(alpha)  # retry cold once
+            if solution.converged:
+                solution = Refinement(self).refined(solution, started)
         return replace(solution, mu0=self.sensitivity_of_cost(solution))
 
     def nlp_mesh(self, solution: Solution) -> Mesh:
