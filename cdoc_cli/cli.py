@@ -17,6 +17,7 @@ import typer
 
 from . import __version__
 from .errors import InputError, printable
+from .lifetime import stop_on_sigterm, terminated
 from .progress import Reporter
 
 app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None,
@@ -700,6 +701,7 @@ def main() -> None:
     """Entry point: one-line errors with exit code 2, never a traceback for bad input."""
     command = typer.main.get_command(app)
     arguments = sys.argv[1:] or ["--help"]  # bare `cdoc`: the help, as `cdoc --help`
+    stop_on_sigterm()  # SIGTERM stops cdoc as Ctrl-C does: kept results, no orphans
     try:
         code = command.main(args=arguments, prog_name="cdoc", standalone_mode=False)
     except InputError as error:
@@ -721,7 +723,7 @@ def main() -> None:
                 sys.exit(1)
             _interrupted()
         if not _is_usage_error(error):
-            raise
+            _internal_error(error)
         message = " ".join(error.format_message().split())  # type: ignore[attr-defined]
         typer.echo(printable(f"cdoc: {message} (see cdoc --help)"), err=True)
         sys.exit(2)
@@ -730,7 +732,18 @@ def main() -> None:
     sys.exit(code if isinstance(code, int) else 0)
 
 
+def _internal_error(error: BaseException):
+    """An error cdoc did not foresee: one line naming it, exit code 1 (the traceback with
+    CDOC_TRACEBACK=1, for a bug report)."""
+    if os.environ.get("CDOC_TRACEBACK"):
+        raise error
+    text = " ".join(str(error).split())[:300]
+    typer.echo(printable(f"cdoc: internal error: {type(error).__name__}: {text} (please "
+                         "report it; CDOC_TRACEBACK=1 shows where)"), err=True)
+    sys.exit(1)
+
+
 def _interrupted():
-    typer.echo("cdoc: interrupted; the alphas solved so far are kept and a re-run resumes",
-               err=True)
-    sys.exit(130)
+    typer.echo(f"cdoc: {'terminated' if terminated() else 'interrupted'}; the alphas "
+               "solved so far are kept and a re-run resumes", err=True)
+    sys.exit(143 if terminated() else 130)

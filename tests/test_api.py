@@ -127,8 +127,9 @@ def test_the_command_line_and_the_benchmarks_use_only_the_api():
            if module.startswith(".")}
     # .errors is the API's exception (cdoc_cli.InputError) and its one-line text; .progress
     # the API's Reporter (cdoc_cli.Reporter), which the command line's reporter extends
-    # (through .api it would load CasADi for `cdoc --version`)
-    assert cli <= {".", ".api", ".errors", ".progress"}, cli
+    # (through .api it would load CasADi for `cdoc --version`); .lifetime makes SIGTERM
+    # stop the command as Ctrl-C does
+    assert cli <= {".", ".api", ".errors", ".progress", ".lifetime"}, cli
     assert {name for module, name in _imports(ROOT / "cdoc_cli" / "cli.py")
             if module == ".api"} <= set(cdoc_cli.__all__)
     for script in ("run.py", "published.py"):

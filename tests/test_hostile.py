@@ -138,7 +138,12 @@ def test_the_cache_keeps_its_most_recently_used_libraries_within_its_bound(tmp_p
     assert module.compiled(_power(2), cache)[1] == ""  # ...and squared used since
     stale = cache / f".{'a' * 24}.so.123.0badf00d.part"
     fresh = cache / f".{'b' * 24}.so.{'c' * 16}.sha256.part"
-    for part, age in ((stale, 2 * module.STALE_PART_SECONDS), (fresh, 1.0)):
+    assert module._record(cache, stale.name, fresh.name)  # two builds cdoc began
+    # a user's files named as cdoc names its own, never recorded: never removed
+    users = [cache / "0123456789abcdef01234567.so", cache / "0123456789abcdef01234567.so.sha256",
+             cache / f".{'e' * 24}.so.123.0badf00d.part"]
+    for part, age in ((stale, 2 * module.STALE_PART_SECONDS), (fresh, 1.0),
+                      *((path, 2 * module.STALE_PART_SECONDS) for path in users)):
         part.write_bytes(b"partial")
         os.utime(part, (time.time() - age,) * 2)
     other = cache / "notes.txt"
@@ -149,11 +154,63 @@ def test_the_cache_keeps_its_most_recently_used_libraries_within_its_bound(tmp_p
     assert why == "" and float(function(2.0)) == 16.0
     assert not cubed.exists() and not Path(f"{cubed}.sha256").exists()
     assert squared.exists() and Path(f"{squared}.sha256").exists()
-    assert len(list(cache.glob("*.so.sha256"))) == 2
+    assert len([path for path in cache.glob("*.so.sha256") if path not in users]) == 2
     assert not stale.exists() and fresh.exists() and other.exists()
+    assert all(path.exists() for path in users)
     assert (cache / f"{'d' * 24}.so").is_symlink()  # not a library cdoc built: left alone
     again, why = module.compiled(_power(3), cache)  # what was pruned is built again
     assert why == "" and float(again(2.0)) == 8.0
+
+
+@needs_compiler
+def test_the_cache_loads_only_this_users_files_and_overwrites_none(tmp_path):
+    import cdoc_cli._replay.compiled as module
+
+    cache = tmp_path / "cache"
+    function, why = module.compiled(_power(2), cache)
+    assert why == ""
+    library = next(cache.glob("*.so"))
+    if os.getuid() == 0:  # root can hand the files to another user, as one could find them
+        for path in (library, Path(f"{library}.sha256")):
+            os.chown(path, 4321, 4321)
+        assert module._verified(library) is None  # built again, not loaded
+    blocked = tmp_path / "blocked"
+    blocked.mkdir(mode=0o700)
+    # a user's file with the very name the next build would write is left as it is
+    function, why = module.compiled(_power(3), blocked)
+    assert why == ""
+    digest_of_cube = next(blocked.glob("*.so")).name
+    other = tmp_path / "other"
+    other.mkdir(mode=0o700)
+    (other / digest_of_cube).write_bytes(b"the user's own")
+    function, why = module.compiled(_power(3), other)
+    assert function is None and "cdoc did not write it" in why
+    assert (other / digest_of_cube).read_bytes() == b"the user's own"
+
+
+@needs_compiler
+def test_a_cache_that_cannot_be_written_means_the_interpreted_replay(tmp_path, monkeypatch):
+    import errno
+    import pathlib
+
+    import cdoc_cli._replay.compiled as module
+
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    real_access = os.access
+    monkeypatch.setattr(module.os, "access", lambda path, mode, **kw: False
+                        if Path(path) == cache and mode & os.W_OK else real_access(path, mode))
+    function, why = module.compiled(_power(2), cache)
+    assert function is None and "cannot be written" in why
+    monkeypatch.setattr(module.os, "access", real_access)
+
+    def read_only(self, missing_ok=False):  # as a read-only file system answers
+        raise OSError(errno.EROFS, "Read-only file system", str(self))
+
+    monkeypatch.setattr(pathlib.Path, "unlink", read_only)
+    monkeypatch.setattr(module.os, "replace", lambda *a: read_only(Path(a[1])))
+    function, why = module.compiled(_power(5), cache)
+    assert function is None and "Read-only file system" in why
 
 
 @needs_compiler
@@ -166,10 +223,14 @@ def test_a_compiler_that_never_finishes_is_stopped(tmp_path, monkeypatch):
     hung.chmod(0o755)
     monkeypatch.setenv("CC", str(hung))
     monkeypatch.setattr(module, "COMPILE_TIMEOUT", 1.0)
+    monkeypatch.setattr(module, "_HUNG", [])
     started = time.monotonic()
     function, why = module.compiled(_square(), tmp_path / "cache")
     assert function is None and "did not finish within 1 s" in why
     assert time.monotonic() - started < 30
+    started = time.monotonic()  # once a run: the next compile is not tried
+    function, again = module.compiled(_power(3), tmp_path / "cache")
+    assert function is None and again == why and time.monotonic() - started < 0.9
     child = Path(f"/proc/{int(pid_file.read_text())}/stat")
     time.sleep(0.2)  # what the compiler started was killed too (gone, or a zombie)
     assert not child.exists() or child.read_text().split(") ")[1][0] in "ZX"
@@ -467,11 +528,11 @@ def test_draws_that_never_stop_end_at_a_bounded_horizon(tmp_path):
 
 
 def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
-    import cdoc_cli._replay.simulate as simulate
+    import cdoc_cli._replay.limits as limits
     from cdoc_cli.api import load
 
-    monkeypatch.setattr(simulate, "EVALUATIONS_BASE", 2_000)  # the mechanism, quickly
-    monkeypatch.setattr(simulate, "EVALUATIONS_PER_SEGMENT", 100)
+    monkeypatch.setattr(limits, "EVALUATIONS_BASE", 2_000)  # the mechanism, quickly
+    monkeypatch.setattr(limits, "EVALUATIONS_PER_SEGMENT", 100)
     from cdoc_cli._numerics.control_signal import ControlSignal
     from cdoc_cli._replay.simulate import Replayer
 

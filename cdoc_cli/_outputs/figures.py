@@ -11,6 +11,7 @@ drawn here instead: the same bytes either way.
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
 import os
 import signal
@@ -36,7 +37,10 @@ class Under:
         return self.folder / name
 
 
-def _start_worker() -> None:
+def _start_worker(parent: int) -> None:
+    from ..lifetime import end_with_parent
+
+    end_with_parent(parent)  # a worker never outlives the study's process
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the study's process's
     try:  # the study's own work comes first: figures take the cycles it leaves
         os.nice(NICENESS)
@@ -62,16 +66,22 @@ def _worker_pool() -> ProcessPoolExecutor | None:
         if workers < 2 or multiprocessing.current_process().daemon:
             return None
         _pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=_start_worker)
+                                    initializer=_start_worker, initargs=(os.getpid(),))
         for _ in range(workers):
             _pool.submit(_ready)
+        atexit.register(_drop_pool)
     return _pool
 
 
 def _drop_pool() -> None:
+    """Stop the workers: those still drawing are terminated, not waited for."""
     global _pool
     if _pool is not None:
+        workers = list((getattr(_pool, "_processes", None) or {}).values())
         _pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers:
+            if process.is_alive():
+                process.terminate()
     _pool = None
 
 

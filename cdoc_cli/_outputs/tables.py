@@ -287,7 +287,7 @@ def gains_frame(study: Study, result: ClosedLoopResult):
         one = result.per_alpha[alpha]
         T = one.gain_times.size
         data = np.column_stack([np.full(T, alpha), one.gain_times,
-                                one.gains.reshape(T, -1)])
+                                one.gains.reshape(T, len(names))])
         frames.append(pd.DataFrame(data, columns=["alpha", "t", *names]))
     if not frames:
         return pd.DataFrame(columns=["alpha", "t", *names])

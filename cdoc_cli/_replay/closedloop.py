@@ -32,8 +32,10 @@ import casadi as cs
 import numpy as np
 
 from .._model.problem import FeedbackWeights, Problem
+from .._numerics import deadline
 from .._numerics.control_signal import ControlSignal
 from .control_law import ControlLaw
+from .limits import Meter, TrustRegion
 from .simulate import ATOL, RTOL
 
 DESIGN_RTOL = 1e-12
@@ -41,6 +43,7 @@ DESIGN_ATOL = 1e-14
 FIT_TOLERANCE = 1e-12  # of the Chebyshev interpolants of x_ref, u* and K on a segment
 SATURATION_GRID = 64  # sub-intervals a segment is searched on for the law leaving its bounds
 GAIN_POINTS = 10  # gains.csv: points per segment, both ends included
+RICCATI_LIMIT = 1e150  # a Riccati solution past this has no gains worth the name
 
 
 @dataclass
@@ -117,6 +120,9 @@ class TVLQR(ControlLaw):
         self._controls = [Smooth(a, b, lambda t, k=k: self.u_star(k, t))
                           for k, a, b in self._pieces()]
         self._reference_pieces = self._reference()
+        self.trust = TrustRegion(np.column_stack([
+            piece(np.linspace(a, b, 11)) for piece, (_, a, b) in
+            zip(self._reference_pieces, self._pieces())]))
         n, m = problem.n, problem.m
         # [x_ref; u*] on each segment as one interpolant: what the Riccati equation and
         # every closed-loop evaluation read
@@ -146,8 +152,12 @@ class TVLQR(ControlLaw):
 
         p0, x = self.problem.p0, self.x0.copy()
         pieces = []
+        meter = Meter(self.mesh.segments, "the nominal reference")
         for k, a, b in self._pieces():
-            def rhs(t, y, k=k):
+            tick = meter.segment(b - a)
+
+            def rhs(t, y, k=k, tick=tick):
+                tick(t)
                 return np.asarray(self._ode(y, self._controls[k](t), p0, t)[0]).ravel()
 
             result = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=DESIGN_RTOL,
@@ -181,9 +191,16 @@ class TVLQR(ControlLaw):
         n = self.problem.n
         Q, R_inv = self.weights.Q, self._R_inv
         P = self.weights.Qf.copy()
+        if not np.all(np.isfinite(R_inv)) or np.max(np.abs(R_inv)) > RICCATI_LIMIT:
+            raise FloatingPointError(f"R^-1 passes {RICCATI_LIMIT:g}: feedback.R is too small "
+                                     "to compute gains from")
         pieces: list = [None] * self.mesh.segments
+        meter = Meter(self.mesh.segments, "the Riccati integration")
         for k, a, b in reversed(self._pieces()):
-            def rhs(t, flat, k=k):
+            tick = meter.segment(b - a)
+
+            def rhs(t, flat, k=k, tick=tick):
+                tick(t)
                 A, B = self._jacobians(k, t)
                 P = flat.reshape(n, n)
                 PB = P @ B
@@ -194,6 +211,10 @@ class TVLQR(ControlLaw):
             if not result.success or not np.all(np.isfinite(result.y[:, -1])):
                 raise FloatingPointError(f"the Riccati equation failed on segment {k}: "
                                          f"{result.message}")
+            if np.max(np.abs(result.y)) > RICCATI_LIMIT:
+                raise FloatingPointError(f"the Riccati solution passed {RICCATI_LIMIT:g} on "
+                                         f"segment {k}: the weights (feedback.Q, R, Qf) are "
+                                         "beyond what its gains can be computed from")
             pieces[k] = result.sol
             P = result.y[:, -1].reshape(n, n)
             P = (P + P.T) / 2
@@ -269,6 +290,9 @@ class TVLQR(ControlLaw):
             pass
         parts = []
         for j in range(P.shape[1]):
+            if deadline.expired():  # the alpha's budget is spent: the rest do not replay
+                parts.append(self._failed(1))
+                continue
             try:
                 parts.append(self._replay(P[:, j:j + 1], rtol, atol))
             except (FloatingPointError, ValueError, OverflowError):
@@ -295,8 +319,12 @@ class TVLQR(ControlLaw):
                        np.zeros((3, samples))])  # [x; L; effort; track], (n + 3, S)
         shape = y.shape
         sat_time = np.zeros(samples)
+        meter = Meter(self.mesh.segments, "closed-loop replay")
         for k, a, b in self._pieces():
-            def rhs(t, flat, k=k):
+            tick = meter.segment(b - a)
+
+            def rhs(t, flat, k=k, tick=tick):
+                tick(t)
                 state = flat.reshape(shape)
                 x = state[:n]
                 x_ref, u_star = self.nominal(k, t)
@@ -317,6 +345,9 @@ class TVLQR(ControlLaw):
             if not result.success or not np.all(np.isfinite(result.y[:, -1])):
                 raise FloatingPointError(f"closed-loop replay failed on segment {k}: "
                                          f"{result.message}")
+            if self.trust.outside(result.y[:, -1].reshape(shape)[:n]).any():
+                raise FloatingPointError(f"closed-loop replay left the trusted region on "
+                                         f"segment {k}")
             if self.bounded:
                 sat_time += self._outside(k, a, b, result.sol, shape)
             y = result.y[:, -1].reshape(shape)
@@ -376,8 +407,12 @@ class TVLQR(ControlLaw):
                              cs.jacobian(L, p)])
         y = np.zeros(n * l + l)
         p0 = problem.p0
+        meter = Meter(self.mesh.segments, "the closed-loop sensitivity")
         for k, a, b in self._pieces():
-            def rhs(time, flat, k=k):
+            tick = meter.segment(b - a)
+
+            def rhs(time, flat, k=k, tick=tick):
+                tick(time)
                 S = flat[:n * l].reshape(n, l)
                 x_ref, u_ref = self.nominal(k, time)
                 A, B = self._jacobians(k, time)

@@ -465,14 +465,16 @@ def choose_fast_replayer(problem: Problem, control: Control, probes: np.ndarray,
     """The fast replay with the smallest power-of-two step count K per segment whose J on
     the probe columns is within `tolerance`: it must agree with 2 K steps (whose error is
     2^12 times smaller) and with the adaptive replay. None when MAX_SUBSTEPS does not get
-    there (a stiff or rough problem: the caller falls back to the adaptive replay)."""
+    there (a stiff or rough problem: the caller falls back to the adaptive replay), and
+    when the adaptive replay fails on a probe: the fast one could not be checked where the
+    draws are hardest (a fixed step goes unstable there and may still end finite)."""
     control = as_law(control)
     mesh = control.mesh
     replay, failed = Replayer(problem).run_each(control, probes, x_start)
     reference = replay.J
     finite = ~failed & np.isfinite(reference)
-    if not finite.any():
-        return None  # no probe replays at all: leave every draw to the adaptive replay
+    if (failed | ~(finite | replay.no_stop)).any() or not finite.any():
+        return None  # leave every draw to the adaptive replay, which says which fail
     probes, reference = probes[:, finite], reference[finite]
     if problem.stop is not None:  # J and the stop time must both agree
         assert replay.t_final is not None

@@ -27,19 +27,10 @@ from .._model.problem import Problem
 from .._numerics.collocation import lagrange_symbolic
 from .buffered import BufferedCall, MapsByColumns
 from .control_law import Control, ControlLaw, as_law
+from .limits import Meter
 
 RTOL = 1e-11
 ATOL = 1e-12
-# Evaluations of the dynamics one replay may take: EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT
-# a segment of the mesh (the nominal replays of problems/ take 30-130 a segment: Zermelo
-# 33, Goddard 82, the hang glider 133); past it the draw is `diverged` (a pole of the cost,
-# a state oscillating ever faster), never an endless run.
-EVALUATIONS_BASE = 20_000
-EVALUATIONS_PER_SEGMENT = 1_000
-# ...and a replay whose time advances less than STALL_FRACTION of the segment's width over
-# STALL_EVALUATIONS evaluations (steps of 1e-9 of it: a pole of the cost) stops at once.
-STALL_EVALUATIONS = 1_000
-STALL_FRACTION = 1e-7
 
 
 @dataclass
@@ -68,7 +59,7 @@ class Replayer:
         self._mapped = MapsByColumns()
         self.phi = problem.terminal_function_of_time()
         self.stop = problem.stop_function() if problem.stop is not None else None
-        self._budget = EVALUATIONS_BASE
+        self._meter = Meter(0)  # the evaluations the current replay may still take
 
     def run(self, control: Control, P: np.ndarray, x_start: np.ndarray | None = None,
             t_start: float | None = None) -> Replay:
@@ -89,7 +80,7 @@ class Replayer:
                       t_final=np.full(P.shape[1], control.tf))
 
     def _reset_budget(self, control: Control) -> None:
-        self._budget = EVALUATIONS_BASE + EVALUATIONS_PER_SEGMENT * control.mesh.segments
+        self._meter = Meter(control.mesh.segments)
 
     def _start(self, x_start, samples: int) -> np.ndarray:
         """[x; 0] for every draw: x_start (n,) or (n, S), default x(t0)."""
@@ -190,8 +181,7 @@ class Replayer:
         """rhs(t, flat) of the stacked system on segment k, or past tf when k is None:
         the law's control from the reference polynomial at t and the states."""
         ode = self._ode_on(P)
-        scale = STALL_FRACTION * float(control.mesh.h[-1 if k is None else k])
-        checkpoint = {"t": None, "count": 0}
+        tick = self._meter.segment(float(control.mesh.h[-1 if k is None else k]))
         apply = control.on_segment(k)
         if k is None:
             held = control.reference(np.array([control.tf]))[:, :1]
@@ -207,16 +197,7 @@ class Replayer:
                 return apply((values @ weights)[:, None], x, t)
 
         def rate(t, flat):
-            self._budget -= 1
-            if self._budget < 0:
-                raise FloatingPointError("replay stopped: it needed more evaluations of "
-                                         "the dynamics than a replay may take")
-            checkpoint["count"] += 1
-            if checkpoint["count"] >= STALL_EVALUATIONS:
-                if checkpoint["t"] is not None and abs(t - checkpoint["t"]) <= scale:
-                    raise FloatingPointError(f"replay stopped: its steps shrank to nothing "
-                                             f"near t = {t:.6g} (a pole or a singularity)")
-                checkpoint["t"], checkpoint["count"] = t, 0
+            tick(t)
             state = flat.reshape(shape)
             xdot, running = ode(state[:-1], u_at(t, state[:-1]), t)
             return np.vstack([xdot, running]).ravel()

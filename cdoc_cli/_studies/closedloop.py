@@ -15,12 +15,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._model.spec import ProblemSpec
+from .._numerics import deadline
 from .._numerics.control_signal import ControlSignal
 from .._numerics.solution import Solution
+from ..lifetime import end_with_parent
 from .montecarlo import (
     CHUNK,
     DRAW_OK,
-    _end_with_parent,
     _problem,
     draw_status,
     failed_counts,
@@ -65,11 +66,19 @@ class ClosedLoopResult:
 
 def closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarray,
                       x0: np.ndarray, parent: int | None = None) -> ClosedLoopAlpha:
-    """Worker task: design the alpha's law and replay it at p0 and on every draw."""
+    """Worker task: design the alpha's law and replay it at p0 and on every draw, all
+    within the alpha's budget (transcription.max_seconds): a design that cannot finish
+    in it is `design_failed`, a draw that cannot `diverged`."""
+    if parent is not None:
+        end_with_parent(parent)
+    with deadline.within(spec.transcription.max_seconds):
+        return _closed_loop_alpha(spec, signal, draws, x0)
+
+
+def _closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarray,
+                       x0: np.ndarray) -> ClosedLoopAlpha:
     from .._replay.closedloop import TVLQR
 
-    if parent is not None:
-        _end_with_parent(parent)
     problem = _problem(spec)
     assert problem.feedback is not None, "a closed loop needs the feedback block"
     n, l, samples = problem.n, problem.l, draws.shape[1]

@@ -17,10 +17,13 @@ import numpy as np
 
 from .._model.problem import Problem, build_problem
 from .._model.spec import ProblemSpec
+from .._numerics import deadline
 from .._numerics.solution import Solution
 from .._replay.control_law import ControlLaw
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
+from .._replay.limits import TrustRegion
 from .._replay.simulate import Replayer
+from ..lifetime import end_with_parent
 
 if TYPE_CHECKING:
     from .study import Study
@@ -99,7 +102,13 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
     solved tf without a stop, and why a wanted compile did not happen, or "").
     """
     if parent is not None:
-        _end_with_parent(parent)
+        end_with_parent(parent)
+    with deadline.within(spec.transcription.max_seconds):
+        return _replay_alpha(spec, law, draws, x0, compiled_in)
+
+
+def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.ndarray,
+                  compiled_in: str | None):
     problem = _problem(spec)
     control = law
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
@@ -127,6 +136,7 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
     t_final = np.concatenate([part.t_final if part.t_final is not None else
                               np.full(part.J.shape, control.tf) for part, _ in parts])
     no_stop = np.concatenate([part.no_stop for part, _ in parts])
+    failed |= nominal_region(adaptive, control, problem, x0).outside(x_final)
     status = draw_status(J, x_final, failed, no_stop)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
@@ -134,33 +144,15 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
             status, t_final, why)
 
 
-_watched: set[int] = set()
-
-
-def _end_with_parent(parent: int) -> None:
-    """In a local worker process: exit as soon as the cdoc process that started the
-    workers is gone (killed with SIGKILL it cannot stop them itself)."""
-    import os
-    import threading
-    import time
-
-    if parent in _watched or os.getpid() == parent:
-        return
-    _watched.add(parent)
-
-    def watch():
-        while True:
-            try:
-                os.kill(parent, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except PermissionError:
-                pass
-            if os.getppid() == 1:
-                os._exit(1)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, name="cdoc-parent-watch", daemon=True).start()
+def nominal_region(replayer: Replayer, control: ControlLaw, problem: Problem,
+                   x0: np.ndarray) -> TrustRegion:
+    """The region a replay of `control` is trusted in (limits.TrustRegion), around its
+    adaptive replay at p0 (10 points a segment); around x0 alone where that fails."""
+    try:
+        _, path = replayer.trajectories(control, problem.p0.reshape(-1, 1), x_start=x0)
+    except (FloatingPointError, ValueError, OverflowError):
+        path = np.asarray(x0, dtype=float).reshape(-1, 1)
+    return TrustRegion(path.reshape(problem.n, -1))
 
 
 @dataclass
