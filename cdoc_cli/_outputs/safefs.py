@@ -106,13 +106,17 @@ def _open_regular(path: Path) -> tuple[int, os.stat_result]:
     return descriptor, info
 
 
-def read_regular(path: Path, limit: int, root: Path | None = None) -> bytes:
+def read_regular(path: Path, limit: int, root: Path | None = None,
+                 owner: int | None = None) -> bytes:
     """The bytes of the regular file `path` (at most `limit`), opened without following a
-    link and without blocking; UnsafePath for anything else, OSError when unreadable."""
+    link and without blocking, and owned by the user id `owner` where one is given;
+    UnsafePath for anything else, OSError when unreadable."""
     if root is not None:
         check_inside(root, path, final_may_be_missing=False)
     descriptor, info = _open_regular(path)
     try:
+        if owner is not None and info.st_uid != owner:
+            raise UnsafePath(f"{path} belongs to another user")
         if info.st_size > limit:
             raise UnsafePath(f"{path} is {info.st_size:,} bytes, more than {limit:,}")
         chunks, size = [], 0

@@ -5,15 +5,19 @@ The C code is CasADi's own code generation of a function cdoc built from the pro
 file's expressions (which passed the grammar of `expr`). The library goes to a per-user
 cache outside every results folder (`cache_folder`: $CDOC_CACHE_DIR, else
 $XDG_CACHE_HOME/cdoc/compiled, else ~/.cache/cdoc/compiled), a folder that must be the
-user's own and writable by nobody else; beside each `<hash>.so` cdoc writes
-`<hash>.so.sha256`, the sha256 of the library it built. A library is loaded only when it is
-a regular file (no link) whose bytes match that record, and it is loaded from a private
-copy of the verified bytes, so nothing can swap it between the check and the load; a
-library that does not verify is built again. The cache is kept under MAX_CACHE_BYTES of
-libraries: after each build the least recently used ones go (a load counts as a use), and
-so do the partial files of builds that died. The compiler runs in its own process group
-under COMPILE_TIMEOUT. A missing compiler, a failed or hung compile or an unsafe cache
-gives None, and the caller goes on with the interpreted function (with a note).
+user's own, writable by it and by nobody else; beside each `<hash>.so` cdoc writes
+`<hash>.so.sha256`, the sha256 of the library it built, and it records the name of every
+file it writes there (partial files of a build included) in the folder's INDEX before
+writing it. A library is loaded only when it and its record are regular files (no link)
+of this user's whose bytes match, and it is loaded from a private copy of the verified
+bytes, so nothing can swap it between the check and the load; a library that does not
+verify is built again. The cache is kept under MAX_CACHE_BYTES of libraries: after each
+build the least recently used ones go (a load counts as a use), and so do the partial
+files of builds that died; only files named in the index are ever removed, however much
+another file's name looks like cdoc's. The compiler runs in its own process group under
+COMPILE_TIMEOUT, and once it has hung, this process compiles nothing more. A missing
+compiler, a failed or hung compile, or a cache that is unsafe or cannot be written gives
+None, and the caller goes on with the interpreted function (with a note).
 """
 
 from __future__ import annotations
@@ -45,6 +49,10 @@ MAX_CACHE_BYTES = 200_000_000  # the libraries kept in the cache: 400-4000 repla
 STALE_PART_SECONDS = 3600.0  # a build's partial file this old belongs to a dead build
 AUTO_MAX_SOURCE = 2_000_000  # ...and whose C is at most this many bytes (gcc -O1 takes
 # about 3.4 s a megabyte; the replays of problems/ are 30-110 kB)
+INDEX = "cdoc-compiled-index.txt"  # the names of the files cdoc wrote in the cache folder
+INDEX_HEADER = "# cdoc compiled-replay cache: files cdoc wrote here, one name a line\n"
+MAX_INDEX_BYTES = 8_000_000  # about 150,000 builds; past it nothing more is cached
+_HUNG: list[str] = []  # why the compiler is not run again in this process, once it hung
 
 
 def cache_folder() -> Path:
@@ -69,7 +77,62 @@ def _safe_cache(folder: Path) -> str:
         return f"the cache folder {folder} belongs to another user"
     if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
         return f"others may write the cache folder {folder}"
+    if not os.access(folder, os.W_OK | os.X_OK):  # also a read-only file system, as root
+        return f"the cache folder {folder} cannot be written"
     return ""
+
+
+def _uid() -> int | None:
+    return os.getuid() if hasattr(os, "getuid") else None
+
+
+def _recorded(folder: Path) -> set[str] | None:
+    """The names in the folder's index (an empty set where there is none yet); None when
+    the index is not cdoc's (another user's, a link, not begun by INDEX_HEADER)."""
+    try:
+        text = read_regular(folder / INDEX, MAX_INDEX_BYTES, owner=_uid()).decode("utf-8")
+    except FileNotFoundError:
+        return set()
+    except (UnsafePath, OSError, UnicodeDecodeError):
+        return None
+    if not text.startswith(INDEX_HEADER):
+        return None
+    return {line for line in text[len(INDEX_HEADER):].splitlines()
+            if _LIBRARY.fullmatch(line) or _PART.fullmatch(line) or
+            _LIBRARY.fullmatch(line.removesuffix(".sha256"))}
+
+
+def _foreign(library: Path) -> bool:
+    """Whether the library or its record exists without cdoc's index naming it."""
+    ours = _recorded(library.parent) or set()
+    return any(os.path.lexists(path) and path.name not in ours
+               for path in (library, Path(f"{library}.sha256")))
+
+
+def _record(folder: Path, *names: str) -> bool:
+    """Add `names` to the folder's index (made, with its header, if missing) before the
+    files are written; False when the index is not cdoc's, full or cannot be written."""
+    index = folder / INDEX
+    flags = os.O_WRONLY | os.O_APPEND | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        try:
+            descriptor = os.open(index, flags | os.O_CREAT | os.O_EXCL, 0o600)
+            os.write(descriptor, INDEX_HEADER.encode())
+        except FileExistsError:
+            if _recorded(folder) is None:
+                return False
+            descriptor = os.open(index, flags)
+        try:
+            info = os.fstat(descriptor)
+            if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_INDEX_BYTES or \
+                    (_uid() is not None and info.st_uid != _uid()):
+                return False
+            os.write(descriptor, "".join(f"{name}\n" for name in names).encode())
+        finally:
+            os.close(descriptor)
+    except OSError:
+        return False
+    return True
 
 
 _PRIVATE: list[str] = []  # private copies of loaded libraries, removed at exit
@@ -86,10 +149,12 @@ def _private_copy(data: bytes) -> Path:
 
 
 def _verified(library: Path) -> bytes | None:
-    """The library's bytes when they match the sha256 cdoc recorded as it built it."""
+    """The library's bytes when they match the sha256 cdoc recorded as it built it, both
+    files this user's own."""
     try:
-        data = read_regular(library, MAX_LIBRARY_BYTES)
-        record = read_regular(Path(f"{library}.sha256"), 200).decode("ascii").strip()
+        data = read_regular(library, MAX_LIBRARY_BYTES, owner=_uid())
+        record = read_regular(Path(f"{library}.sha256"), 200,
+                              owner=_uid()).decode("ascii").strip()
     except (UnsafePath, OSError, UnicodeDecodeError):
         return None
     return data if hashlib.sha256(data).hexdigest() == record else None
@@ -104,6 +169,11 @@ def _build(cc: str, source: Path, library: Path, work: Path) -> str:
     partial = library.parent / f".{library.name}.{os.getpid()}.{os.urandom(4).hex()}.part"
     record = library.parent / f".{library.name}.{os.urandom(8).hex()}.sha256.part"
     log = work / "compiler.log"
+    if _HUNG:
+        return _HUNG[0]
+    if not _record(library.parent, partial.name, record.name, library.name,
+                   f"{library.name}.sha256"):
+        return f"the cache index {library.parent / INDEX} is not cdoc's or cannot be written"
     try:
         with open(log, "wb") as output:
             process = subprocess.Popen([cc, *FLAGS, str(source), "-o", str(partial), "-lm"],
@@ -114,7 +184,9 @@ def _build(cc: str, source: Path, library: Path, work: Path) -> str:
             except subprocess.TimeoutExpired:
                 os.killpg(process.pid, signal.SIGKILL)  # the compiler and all it started
                 process.wait()
-                return f"the C compiler did not finish within {COMPILE_TIMEOUT:g} s"
+                _HUNG.append(f"the C compiler did not finish within {COMPILE_TIMEOUT:g} s "
+                             "(once in this run: nothing more is compiled)")
+                return _HUNG[0]
         if code != 0:
             text = log.read_text(errors="replace").strip().splitlines()[:1]
             return f"the C compiler failed ({text[0] if text else f'exit code {code}'})"
@@ -126,8 +198,11 @@ def _build(cc: str, source: Path, library: Path, work: Path) -> str:
     except (OSError, UnsafePath, subprocess.SubprocessError) as error:
         return f"the C compiler could not run ({error})"
     finally:  # neither temporary outlives the build, whatever happened
-        partial.unlink(missing_ok=True)
-        record.unlink(missing_ok=True)
+        for temporary in (partial, record):
+            try:
+                temporary.unlink(missing_ok=True)
+            except OSError:
+                pass  # a folder that became unwritable: the build has failed already
 
 
 def _used(library: Path) -> None:
@@ -141,15 +216,21 @@ def _used(library: Path) -> None:
 def _prune(folder: Path, keep: Path, limit: int) -> None:
     """Remove the least recently used libraries (with their records) until those left
     total at most `limit` bytes, and the partial files of builds older than
-    STALE_PART_SECONDS. Only cdoc's own names, regular files, never `keep`; best effort
-    (a library removed under a parallel run is read already or built again)."""
+    STALE_PART_SECONDS. Only names cdoc recorded in its index, regular files of this
+    user's, never `keep`; best effort (a library removed under a parallel run is read
+    already or built again)."""
     libraries, now = [], time.time()
+    ours = _recorded(folder)
+    if not ours:
+        return
     try:
         with os.scandir(folder) as entries:
             for entry in entries:
-                if not entry.is_file(follow_symlinks=False):
+                if entry.name not in ours or not entry.is_file(follow_symlinks=False):
                     continue
                 info = entry.stat(follow_symlinks=False)
+                if _uid() is not None and info.st_uid != _uid():
+                    continue
                 if _LIBRARY.fullmatch(entry.name) and entry.name != keep.name:
                     libraries.append((info.st_mtime, info.st_size, entry.name))
                 elif _PART.fullmatch(entry.name) and now - info.st_mtime > STALE_PART_SECONDS:
@@ -158,7 +239,8 @@ def _prune(folder: Path, keep: Path, limit: int) -> None:
         for _, size, name in sorted(libraries):
             if total <= limit:
                 break
-            (folder / f"{name}.sha256").unlink(missing_ok=True)
+            if f"{name}.sha256" in ours:
+                (folder / f"{name}.sha256").unlink(missing_ok=True)
             (folder / name).unlink(missing_ok=True)
             total -= size
     except OSError:
@@ -195,6 +277,26 @@ def compiled(function: cs.Function, folder: str | Path | None = None,
     unsafe = _safe_cache(folder)
     if unsafe:
         return None, unsafe
+    try:
+        data, why = _cached_library(function, cc, folder, max_source)
+    except OSError as error:  # a folder that cannot be written after all, a full disk
+        return None, f"the compiled replay could not be cached in {folder} ({error})"
+    if data is None:
+        return None, why
+    try:
+        copy = _private_copy(data)
+    except OSError as error:
+        return None, f"the compiled library could not be copied to load it ({error})"
+    try:
+        return cs.external(function.name(), str(copy)), ""
+    except RuntimeError as error:
+        return None, f"the compiled library did not load ({str(error).splitlines()[0]})"
+
+
+def _cached_library(function: cs.Function, cc: str, folder: Path,
+                    max_source: int | None) -> tuple[bytes | None, str]:
+    """(the verified bytes of the function's library, found in the cache or built
+    there, "") or (None, why not)."""
     with tempfile.TemporaryDirectory() as work:
         name = "cdoc_function"
         generator = cs.CodeGenerator(f"{name}.c")
@@ -210,6 +312,8 @@ def compiled(function: cs.Function, folder: str | Path | None = None,
             return None, (f"its C source is {size / 1e6:.1f} MB, more than auto compiles "
                           f"({max_source / 1e6:.0f} MB: about {3.4 * size / 1e6:.0f} s of "
                           "compiling); solver.compile: always compiles it")
+        if data is None and _foreign(library):
+            return None, f"{library} is in the cache folder, but cdoc did not write it"
         if data is None:
             why = _build(cc, source, library, Path(work))
             if why:
@@ -220,8 +324,4 @@ def compiled(function: cs.Function, folder: str | Path | None = None,
             _prune(folder, library, MAX_CACHE_BYTES)
         else:
             _used(library)
-    copy = _private_copy(data)
-    try:
-        return cs.external(function.name(), str(copy)), ""
-    except RuntimeError as error:
-        return None, f"the compiled library did not load ({str(error).splitlines()[0]})"
+    return data, ""
