@@ -561,16 +561,25 @@ class Problem:
         return sweep, draws
 
     def _checked(self, alphas, argument: str) -> list[float]:
-        """The alphas of an argument, or InputError naming the argument (not a file key)."""
-        try:
-            values = [float(a) for a in alphas]
-        except (TypeError, ValueError):
-            raise InputError("argument", argument, f"expected numbers, got {alphas!r}") \
-                from None
-        bad = [a for a in values if not np.isfinite(a) or a < 0]
+        """The alphas of an argument, checked as the file's `desensitize.alpha` is
+        (numbers, not text or bytes; each finite, >= 0 and at most MAX_ALPHA), or
+        InputError naming the argument (not a file key)."""
+        import numbers
+
+        from ._model.spec import MAX_ALPHA
+
+        if isinstance(alphas, (str, bytes)) or not hasattr(alphas, "__iter__"):
+            alphas = [alphas]
+        values = list(alphas)
+        wrong = [a for a in values if isinstance(a, bool) or not isinstance(a, numbers.Real)]
+        if wrong:
+            raise InputError("argument", argument, f"expected numbers, got {wrong[0]!r}")
+        values = [float(a) for a in values]
+        bad = [a for a in values if not np.isfinite(a) or not 0 <= a <= MAX_ALPHA]
         if not values or bad:
-            raise InputError("argument", argument, "give at least one alpha, each finite "
-                             "and >= 0" + (f" (got {bad[0]:g})" if bad else ""))
+            raise InputError("argument", argument, "give at least one alpha, each finite, "
+                             f">= 0 and at most {MAX_ALPHA:g}" +
+                             (f" (got {bad[0]:g})" if bad else ""))
         return values
 
     def _check_costates(self) -> None:

@@ -346,7 +346,7 @@ class TranscriptionSpec(_Strict):
     @classmethod
     def _budget(cls, seconds: float) -> float:
         if not 0 < seconds <= 1e7:
-            raise ValueError(f"max_seconds must be > 0 and at most 1e7, got {seconds}")
+            raise ValueError(f"must be > 0 and at most 1e7, got {seconds:g}")
         return seconds
 
     @field_validator("tolerance")
@@ -492,8 +492,23 @@ def yaml_path(location: tuple) -> str:
 
 
 def _without_tags(location: tuple) -> tuple:
-    """The location without pydantic's union tags (FIXED_TF, FREE_TF)."""
-    return tuple(part for part in location if part not in (FIXED_TF, FREE_TF))
+    """The location without pydantic's union tags: ours (FIXED_TF, FREE_TF) and those it
+    names after a member's type (`dict[str,function-before[_number(), float]]`), which
+    no key of a file can be (keys are names: no brackets, commas or spaces)."""
+    return tuple(part for part in location if part not in (FIXED_TF, FREE_TF) and
+                 not (isinstance(part, str) and _TYPE_TAG.search(part)))
+
+
+_TYPE_TAG = re.compile(r"[\[\](), ]|^function-")
+# errors that only say the input is not of one member's type: another error of the same
+# value says more (a NaN in a matrix, not "input should be a valid dictionary")
+_KIND = {"dict_type": "a mapping", "model_type": "a mapping",
+         "model_attributes_type": "a mapping", "list_type": "a list", "float_type": "a number",
+         "int_type": "an integer", "string_type": "a string", "bool_type": "true or false"}
+_YAML_KIND = {"dict": "a mapping", "list": "a list", "str": "a string", "float": "a number",
+              "int": "an integer", "bool": "true or false", "NoneType": "nothing (null)"}
+_TYPE_ONLY = {"dict_type", "list_type", "model_type", "model_attributes_type", "float_type",
+              "int_type", "string_type", "bool_type"}
 
 
 def _unwrap(model: Any) -> Any:
@@ -513,7 +528,22 @@ def _unwrap(model: Any) -> Any:
 def first_error(error: ValidationError) -> dict:
     """The error to show: a misspelt key before the 'missing' that it causes."""
     errors: list[dict] = [dict(e) for e in error.errors()]
-    return next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    forbidden = next((e for e in errors if e["type"] == "extra_forbidden"), None)
+    if forbidden is not None:
+        return forbidden
+    telling = [e for e in errors if e["type"] not in _TYPE_ONLY]
+    if telling:
+        return telling[0]
+    # only "not of this type" errors, one per member of a union: the one that went
+    # deepest into the value, or, where all stop at the value itself, every type at once
+    depth = max(len(_without_tags(tuple(e["loc"]))) for e in errors)
+    deepest = [e for e in errors if len(_without_tags(tuple(e["loc"]))) == depth]
+    if len(deepest) == 1:
+        return deepest[0]
+    kinds = list(dict.fromkeys(_KIND.get(e["type"], e["type"]) for e in deepest))
+    got = type(deepest[0].get("input")).__name__
+    return {**deepest[0], "type": "value_error",
+            "msg": f"expected {' or '.join(kinds)}, got {_YAML_KIND.get(got, got)}"}
 
 
 def _allowed_keys(location: tuple, root: type[BaseModel]) -> list[str]:
@@ -622,6 +652,12 @@ def check_semantics(spec: ProblemSpec, source: str) -> None:
                 fail(f"{path}.range", f"the width of [{low}, {high}] overflows a double")
         if parameter.std is not None and parameter.std < 0:
             fail(f"{path}.std", "must be >= 0")
+        if parameter.std is not None and not math.isfinite(parameter.std * parameter.std):
+            fail(f"{path}.std", f"its square, the variance, overflows a double: "
+                 f"{parameter.std:g}")
+        width = parameter.range[1] - parameter.range[0] if parameter.range else 0.0
+        if math.isfinite(width) and not math.isfinite(width * width / 12):
+            fail(f"{path}.range", "the variance of a uniform draw on it overflows a double")
         if spec.montecarlo.distribution == "uniform" and parameter.range is None:
             fail(f"{path}.range", "required key is missing (montecarlo.distribution is "
                  "uniform)")
@@ -979,7 +1015,7 @@ def resolve(spec: ProblemSpec, overrides: Overrides, source: str,
     """The problem with the overrides applied and validated again. An override that is
     refused is reported where `blame(key)` says it came from: (file, YAML path), by
     default the command line's --<key>."""
-    blame = blame or (lambda key: ("command line", f"--{key}"))
+    blame = blame or (lambda key: ("command line", f"--{key.replace('_', '-')}"))
     data = spec.model_dump(mode="python")
     changes = overrides.changes()
     for key, value in changes.items():

@@ -4,10 +4,18 @@ per alpha, titled with the problem's title, axes labelled."""
 from __future__ import annotations
 
 import io
+import os
 from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib
+# cdoc draws with Agg whatever the environment says: a MPLBACKEND that names no backend
+# (or one this machine lacks) would make matplotlib's import fail
+_backend = os.environ.pop("MPLBACKEND", None)
+try:
+    import matplotlib
+finally:
+    if _backend is not None:
+        os.environ["MPLBACKEND"] = _backend
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

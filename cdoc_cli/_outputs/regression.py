@@ -31,6 +31,9 @@ KEY_COLUMNS = ("problem", "method", "alpha", "sample", "name", "bound")
 ARCHIVE, MANIFEST = "archive", ".cdoc-manifest.json"
 MAX_TABLE_BYTES = 256_000_000
 MAX_CELL_TEXT = 60  # characters of a value shown in a line
+# A line of a table longer than this is not read (cdoc's widest, a 10,000-column
+# montecarlo.csv, has lines of about 250 kB); a 45 MB header took minutes and 3 GB
+MAX_LINE_BYTES = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -129,6 +132,9 @@ def _read(path: Path):
 
     try:
         raw = read_regular(path, MAX_TABLE_BYTES)
+        longest = _longest_line(raw)
+        if longest > MAX_LINE_BYTES:
+            return f"not compared: a line of {longest:,} bytes, more than {MAX_LINE_BYTES:,}"
         text = raw.decode("utf-8")
         if not text.strip():
             return pd.DataFrame()
@@ -143,6 +149,14 @@ def _read(path: Path):
         return str(error)
     except (ValueError, pd.errors.ParserError) as error:
         return f"not a CSV table ({str(error).splitlines()[0] if str(error) else error})"
+
+
+def _longest_line(raw: bytes) -> int:
+    """The length in bytes of the longest line of `raw` (a vector scan, no copy of it)."""
+    ends = np.flatnonzero(np.frombuffer(raw, dtype=np.uint8) == 10)
+    starts = np.concatenate([[0], ends + 1])
+    stops = np.concatenate([ends, [len(raw)]])
+    return int(np.max(stops - starts)) if len(raw) else 0
 
 
 def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float, atol: float,
@@ -190,24 +204,33 @@ def _pair_rows(old, new, keys: list[str]):
         return (np.arange(rows), np.arange(rows), np.arange(rows, len(old)),
                 np.arange(rows, len(new)))
 
-    def labelled(table):
-        labels = table[keys].astype(object).where(table[keys].notna(), "").astype(str)
-        labels["#"] = labels.groupby(keys, sort=False).cumcount()
-        return [tuple(row) for row in labels.itertuples(index=False)]
+    import pandas as pd
 
-    old_labels, new_labels = labelled(old), labelled(new)
-    where_new = {label: i for i, label in enumerate(new_labels)}
-    old_at, new_at, only_old = [], [], []
-    for i, label in enumerate(old_labels):
-        j = where_new.pop(label, None)
-        if j is None:
-            only_old.append(i)
-        else:
-            old_at.append(i)
-            new_at.append(j)
-    only_new = sorted(where_new.values())
-    return (np.array(old_at, dtype=int), np.array(new_at, dtype=int),
-            np.array(only_old, dtype=int), np.array(only_new, dtype=int))
+    def labelled(table, row: str):
+        labels = pd.DataFrame({key: _key_labels(table[key]) for key in keys})
+        labels["#"] = labels.groupby(keys, sort=False).cumcount()
+        labels[row] = np.arange(len(table))
+        return labels
+
+    paired = pd.merge(labelled(old, "old"), labelled(new, "new"), on=[*keys, "#"],
+                      how="outer", sort=False)
+    both = paired["old"].notna() & paired["new"].notna()
+    matched = paired[both].sort_values("old")
+    return (matched["old"].to_numpy(dtype=int), matched["new"].to_numpy(dtype=int),
+            np.sort(paired.loc[paired["new"].isna(), "old"].to_numpy(dtype=int)),
+            np.sort(paired.loc[paired["old"].isna(), "new"].to_numpy(dtype=int)))
+
+
+def _key_labels(column):
+    """A key column as text in which equal values are equal: a number by its value (0,
+    0.0 and -0.0 one key, 1e2 and 100 another), anything else as written."""
+    import pandas as pd
+
+    numbers = pd.to_numeric(column, errors="coerce")
+    text = column.astype(object).where(column.notna(), "").astype(str)
+    values = numbers.to_numpy(dtype=float) + 0.0  # -0.0 + 0.0 is 0.0
+    as_numbers = pd.Series([repr(v) for v in values.tolist()], index=column.index)
+    return as_numbers.where(numbers.notna(), text)
 
 
 def _differing_rows(old, new, rtol: float, atol: float) -> np.ndarray:

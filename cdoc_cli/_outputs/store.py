@@ -318,6 +318,9 @@ class ResultsFolder:
         folder = self.folder
         if str(folder).strip() == "":
             raise InputError("command line", "--out", "an empty path is not a folder")
+        if os.path.islink(folder) and not os.path.exists(folder):
+            raise self._refuse(" is a symbolic link that leads to no folder (a loop, or a "
+                               "missing target)")
         if folder.exists() and not folder.is_dir():
             raise self._refuse(" exists and is not a folder")
         self._refuse_links()

@@ -481,10 +481,17 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
                 outcomes.append(outcome)
         frames = []
         for outcome in outcomes:
-            frame = outcome.summary.copy()
+            # the open loop's Monte-Carlo summary; a problem run with `loop: closed` alone
+            # gives its closed loop's
+            summary = outcome.summary if outcome.summary is not None else \
+                outcome.closed_summary
+            if summary is None:
+                continue
+            frame = summary.copy()
             frame.insert(0, "problem", outcome.study.spec.name)
             frames.append(frame)
-        write_csv(pd.concat(frames, ignore_index=True), folder.path("batch_summary.csv"))
+        write_csv(pd.concat(frames, ignore_index=True) if frames else
+                  pd.DataFrame(columns=["problem"]), folder.path("batch_summary.csv"))
         write_text(folder.path(REPORT_FILE), batch_report(outcomes, root, title))
         record = {"key": key, "command": "batch", "complete": True,
                   "started": started.isoformat(timespec="seconds"),
