@@ -268,3 +268,27 @@ def test_no_child_survives_cdoc(tmp_path, sig, after):
     assert b"Traceback" not in err
     if process.returncode != 0:
         assert process.returncode == (143 if sig == signal.SIGTERM else 130), err
+
+
+def test_the_fast_replay_is_confirmed_where_its_draws_ended():
+    # the adaptive replay re-runs the draws of lowest and highest J: a fast replay off
+    # there by more than 10 x its tolerance is not used for the alpha
+    from conftest import study
+
+    from cdoc_cli._replay.simulate import Replayer
+    from cdoc_cli._studies.montecarlo import FAST_TOLERANCE, _Draws
+
+    zermelo = study("zermelo", segments=10)
+    solution = zermelo.sweep([0.0])[0]
+    adaptive = Replayer(zermelo.problem)
+    draws = np.linspace(9.0, 11.0, 7)[None, :]
+    exact = _Draws.of(None, adaptive, solution.control, draws, solution.x0)
+    assert exact.tolerance == 0.0 and not exact.failed.any()
+    fast_like = _Draws(J=exact.J.copy(), x_final=exact.x_final, failed=exact.failed,
+                       t_final=exact.t_final, no_stop=exact.no_stop, tolerance=FAST_TOLERANCE)
+    assert fast_like.agrees_with(adaptive, solution.control, draws, solution.x0)
+    middle = int(np.argsort(fast_like.J)[3])
+    fast_like.J[middle] += 1e-3  # between the extremes: not what is checked
+    assert fast_like.agrees_with(adaptive, solution.control, draws, solution.x0)
+    fast_like.J[np.argmax(fast_like.J)] *= 1 + 1e-7  # off at the highest J
+    assert not fast_like.agrees_with(adaptive, solution.control, draws, solution.x0)

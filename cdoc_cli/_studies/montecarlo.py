@@ -20,6 +20,7 @@ from .._model.spec import ProblemSpec
 from .._numerics import deadline
 from .._numerics.solution import Solution
 from .._replay.control_law import ControlLaw
+from .._replay.fastreplay import TOLERANCE as FAST_TOLERANCE
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
 from .._replay.limits import TrustRegion
 from .._replay.simulate import Replayer
@@ -121,27 +122,89 @@ def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.
             why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None,
                                control, x0)
     adaptive = Replayer(problem)
-
-    def replay(P):
-        if fast is not None:
-            with np.errstate(all="ignore"):
-                return fast.run(control, P, x0), np.zeros(P.shape[1], dtype=bool)
-        return adaptive.run_each(control, P, x0)
-
-    nominal = replay(problem.p0.reshape(-1, 1))[0].J
-    parts = [replay(draws[:, start:start + CHUNK]) for start in range(0, draws.shape[1], CHUNK)]
-    J = np.concatenate([part.J for part, _ in parts])
-    x_final = np.hstack([part.x_final for part, _ in parts])
-    failed = np.concatenate([mask for _, mask in parts])
-    t_final = np.concatenate([part.t_final if part.t_final is not None else
-                              np.full(part.J.shape, control.tf) for part, _ in parts])
-    no_stop = np.concatenate([part.no_stop for part, _ in parts])
-    failed |= nominal_region(adaptive, control, problem, x0).outside(x_final)
-    status = draw_status(J, x_final, failed, no_stop)
+    region = nominal_region(adaptive, control, problem, x0)
+    draws_out = _Draws.of(fast, adaptive, control, draws, x0)
+    if fast is not None and not draws_out.agrees_with(adaptive, control, draws, x0):
+        fast = None  # the fast replay missed its tolerance where the draws are hardest
+        draws_out = _Draws.of(None, adaptive, control, draws, x0)
+    elif fast is not None:  # a draw the fast replay lost is the adaptive replay's to judge
+        draws_out.replay_again(draws_out.lost(region), adaptive, control, draws, x0)
+    nominal = _Draws.of(fast, adaptive, control, problem.p0.reshape(-1, 1), x0).J
+    J, x_final, t_final = draws_out.J, draws_out.x_final, draws_out.t_final
+    status = draw_status(J, x_final, draws_out.failed | region.outside(x_final),
+                         draws_out.no_stop)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
     return (J, x_final, float(nominal[0]), ADAPTIVE if fast is None else fast.label,
             status, t_final, why)
+
+
+SPOT_CHECKS = 2  # draws of an alpha the adaptive replay confirms: the lowest and highest J
+
+
+@dataclass
+class _Draws:
+    """One alpha's replays of the draws (fast or adaptive), in fixed chunks."""
+
+    J: np.ndarray
+    x_final: np.ndarray
+    failed: np.ndarray
+    t_final: np.ndarray
+    no_stop: np.ndarray
+    tolerance: float = 0.0  # the fast replay's, relative to max(1, |J|); 0 if adaptive
+
+    @classmethod
+    def of(cls, fast, adaptive: Replayer, control: ControlLaw, draws: np.ndarray,
+           x0: np.ndarray) -> _Draws:
+        parts = []
+        for start in range(0, draws.shape[1], CHUNK):
+            P = draws[:, start:start + CHUNK]
+            if fast is not None:
+                with np.errstate(all="ignore"):
+                    parts.append((fast.run(control, P, x0), np.zeros(P.shape[1], dtype=bool)))
+            else:
+                parts.append(adaptive.run_each(control, P, x0))
+        return cls(J=np.concatenate([part.J for part, _ in parts]),
+                   x_final=np.hstack([part.x_final for part, _ in parts]),
+                   failed=np.concatenate([mask for _, mask in parts]),
+                   t_final=np.concatenate([part.t_final if part.t_final is not None else
+                                           np.full(part.J.shape, control.tf)
+                                           for part, _ in parts]),
+                   no_stop=np.concatenate([part.no_stop for part, _ in parts]),
+                   tolerance=FAST_TOLERANCE if fast is not None else 0.0)
+
+    def lost(self, region: TrustRegion) -> np.ndarray:
+        """The draws this replay could not give: failed, not finite, outside the region."""
+        finite = np.isfinite(self.J) & np.all(np.isfinite(self.x_final), axis=0)
+        return np.flatnonzero((self.failed | ~finite | region.outside(self.x_final)) &
+                              ~self.no_stop)
+
+    def replay_again(self, which: np.ndarray, adaptive: Replayer, control: ControlLaw,
+                     draws: np.ndarray, x0: np.ndarray) -> None:
+        if not which.size:
+            return
+        again = _Draws.of(None, adaptive, control, draws[:, which], x0)
+        for name in ("J", "failed", "t_final", "no_stop"):
+            getattr(self, name)[which] = getattr(again, name)
+        self.x_final[:, which] = again.x_final
+
+    def agrees_with(self, adaptive: Replayer, control: ControlLaw, draws: np.ndarray,
+                    x0: np.ndarray) -> bool:
+        """Whether the adaptive replay confirms this one's J (and stop time) on the draws
+        with the lowest and highest J, to 10 x its tolerance: the fast replay checks itself
+        where its draws ended, not only at the probes it was chosen on."""
+        finite = np.flatnonzero(np.isfinite(self.J))
+        if not finite.size:
+            return True
+        spots = np.unique(finite[[np.argmin(self.J[finite]), np.argmax(self.J[finite])]])
+        spots = spots[:SPOT_CHECKS]
+        check = _Draws.of(None, adaptive, control, draws[:, spots], x0)
+        if check.failed.any():
+            return False
+        allowed = 10 * self.tolerance * np.maximum(1.0, np.abs(check.J))
+        return bool(np.all(np.abs(check.J - self.J[spots]) <= allowed) and
+                    np.all(np.abs(check.t_final - self.t_final[spots]) <=
+                           10 * self.tolerance * np.maximum(1.0, np.abs(check.t_final))))
 
 
 def nominal_region(replayer: Replayer, control: ControlLaw, problem: Problem,
