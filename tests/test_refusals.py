@@ -233,3 +233,84 @@ def test_a_symlink_loop_as_out_is_bad_input(tmp_path):
     for args in (("batch", config, "--no-plots"), ("solve", ZERMELO, "--alpha", "0")):
         code, _, err = cdoc(*args, "--out", loop)
         assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+# -- the extremes of what is accepted: a status or a one-line refusal, never a traceback --
+
+EXTREMES = (1e300, -1e300, 1e-300, -1e-300, 0, 1e12, 2**63, -(2**63))
+
+
+def _numeric_leaves(data, path=()):
+    if isinstance(data, dict):
+        for key, value in data.items():
+            yield from _numeric_leaves(value, (*path, key))
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            yield from _numeric_leaves(value, (*path, i))
+    elif isinstance(data, (int, float)) and not isinstance(data, bool):
+        yield path
+
+
+def _zermelo_small():
+    data = zermelo_data()
+    data["desensitize"]["alpha"] = [0, 10]
+    data["transcription"].update(segments=4, max_seconds=2)
+    data["montecarlo"]["samples"] = 3
+    return data
+
+
+def test_every_accepted_extreme_builds_and_shows():
+    import cdoc_cli as cdoc
+
+    accepted = 0
+    for path in _numeric_leaves(_zermelo_small()):
+        for value in EXTREMES:
+            data = _zermelo_small()
+            _set(data, path, value)
+            try:
+                problem = cdoc.load(data)
+                problem.describe()
+            except InputError as error:
+                assert "\n" not in str(error)
+                continue
+            accepted += 1
+    assert accepted > 20
+
+
+@pytest.mark.slow
+def test_every_accepted_extreme_solves_replays_and_closes_the_loop_or_says_why():
+    import cdoc_cli as cdoc
+
+    for path in _numeric_leaves(_zermelo_small()):
+        for value in EXTREMES:
+            data = _zermelo_small()
+            _set(data, path, value)
+            try:
+                problem = cdoc.load(data)
+            except InputError:
+                continue
+            sweep = problem.sweep()
+            problem.montecarlo(sweep)
+            problem.closed_loop(sweep)
+
+
+@pytest.mark.parametrize("option, values", [
+    ("--samples", ["0", "1", "-5", "99999999999", "1.5"]),
+    ("--seed", ["-9223372036854775808", "18446744073709551615", "1e3"]),
+    ("--jobs", ["0", "-1", "100000"]),
+    ("--segments", ["0", "1", "10000000"]),
+    ("--degree", ["0", "1", "1000"]),
+    ("--tolerance", ["0", "1e-300", "1e300", "nan", "inf"]),
+    ("--max-seconds", ["1e-300", "1e7", "1e300", "inf"]),
+    ("--max-nodes", ["1", "10000000", "99999999999999999999"]),
+    ("--alpha", ["1e12", "1e13", "-0", "nan", "0,,1", ""]),
+])
+def test_cli_options_at_their_extremes_give_a_status_or_one_line(tmp_path, option, values):
+    for i, value in enumerate(values):
+        code, _, err = cdoc("montecarlo", ZERMELO, "--alpha", "0", "--samples", "3",
+                            "--segments", "4", "--max-seconds", "5", "--no-plots",
+                            option, value, "--out", tmp_path / f"o{i}", timeout=120)
+        assert code in (0, 1, 2) and "Traceback" not in err, (option, value, err)
+        if code == 2:
+            assert len(err.strip().splitlines()) == 1, (option, value, err)
+            assert not (tmp_path / f"o{i}").exists()

@@ -27,6 +27,7 @@ import casadi as cs
 import numpy as np
 
 from .._model.problem import Problem
+from .._numerics import deadline
 from .._numerics.collocation import Mesh, lagrange_symbolic, segment_basis
 from .buffered import BufferedCall, MapsByColumns, dense
 from .control_law import Control, ControlLaw, OpenLoop, as_law
@@ -490,6 +491,8 @@ def choose_fast_replayer(problem: Problem, control: Control, probes: np.ndarray,
     coarse = FastReplayer(problem, mesh, 1, control)
     coarse_J = outcome(coarse)
     while coarse.substeps <= MAX_SUBSTEPS:
+        if deadline.expired():
+            return None  # the alpha's budget is spent: no finer graph is built
         fine = FastReplayer(problem, mesh, 2 * coarse.substeps, control)
         fine_J = outcome(fine)
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
