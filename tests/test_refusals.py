@@ -211,17 +211,52 @@ def _checksums(folder: Path) -> dict[str, str]:
             for p in sorted(folder.rglob("*"))}
 
 
-def test_a_refused_second_run_leaves_out_as_it_was(tmp_path):
+def _bad_file(tmp_path, out):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: bad\ntime: {final: -1}\n")
+    return ("solve", path, "--out", out)
+
+
+def _archive_link(tmp_path, out):
+    (tmp_path / "elsewhere").mkdir()
+    (out / "archive").symlink_to(tmp_path / "elsewhere")
+    return ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
+
+
+def _cache_link(tmp_path, out):
+    (tmp_path / "elsewhere").mkdir()
+    (out / ".cache").rename(tmp_path / "moved-cache")
+    (out / ".cache").symlink_to(tmp_path / "elsewhere")
+    return ("sweep", ZERMELO, "--alpha", "0,10", "--segments", "10", "--out", out)
+
+
+def _foreign_manifest(tmp_path, out):
+    (out / ".cdoc-manifest.json").write_text('{"files": {"sweep.csv": "0"}}')
+    return ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
+
+
+def _users_file(tmp_path, out):
+    (out / "notes.txt").write_text("mine")
+    return ("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
+
+
+def _bad_option(tmp_path, out):
+    return ("montecarlo", ZERMELO, "--samples", "0", "--out", out)
+
+
+@pytest.mark.parametrize("refusal", [_bad_file, _archive_link, _cache_link,
+                                     _foreign_manifest, _users_file, _bad_option])
+def test_a_refusal_leaves_out_as_it_was(tmp_path, refusal):
     out = tmp_path / "o"
     code, _, err = cdoc("solve", ZERMELO, "--alpha", "0", "--segments", "10", "--out", out)
     assert code == 0, err
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    (out / "archive").symlink_to(elsewhere)
+    args = refusal(tmp_path, out)
     before = _checksums(out)
-    code, _, err = cdoc("solve", ZERMELO, "--alpha", "10", "--segments", "10", "--out", out)
-    assert code == 2 and "Traceback" not in err, err
-    assert _checksums(out) == before and not list(elsewhere.iterdir())
+    code, _, err = cdoc(*args)
+    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert _checksums(out) == before
+    assert not list((tmp_path / "elsewhere").glob("*")) if (tmp_path / "elsewhere").exists() \
+        else True
 
 
 def test_a_symlink_loop_as_out_is_bad_input(tmp_path):
