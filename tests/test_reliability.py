@@ -511,7 +511,7 @@ def test_a_time_budget_stops_ipopt_and_says_so(cli, tmp_path):
     assert list(sweep["alpha"]) == [0, 100] and set(sweep["status"]) == {"time_limit"}
     assert sweep["message"].str.contains("transcription.max_seconds").all()
     code, _, err = cli("sweep", ZERMELO, "--max-seconds", "0", "--out", tmp_path / "x")
-    assert code == 2 and "max_seconds" in err and "\n" not in err.strip()
+    assert code == 2 and "--max-seconds" in err and "\n" not in err.strip()
 
 
 def test_a_long_refinement_reports_its_passes(cli, tmp_path, monkeypatch):
