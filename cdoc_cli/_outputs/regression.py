@@ -173,11 +173,14 @@ def compare_tables(name: str, new_path: Path, old_path: Path, rtol: float, atol:
         moved.append(Moved(name, None, "", str(column), "missing", "a column"))
     keys = [c for c in KEY_COLUMNS if c in old.columns and c in new.columns]
     old_at, new_at, only_old, only_new = _pair_rows(old, new, keys)
+    found.add(moved)
     for table, rows, was, now in ((old, only_old, "a row", "missing"),
                                   (new, only_new, "missing", "a row")):
-        for row in rows:
-            moved.append(Moved(name, int(row), _keys_text(table, keys, int(row)), "", was, now))
-    found.add(moved)
+        def unpaired(i, table=table, rows=rows, was=was, now=now):
+            row = int(rows[i])
+            return Moved(name, row, _keys_text(table, keys, row), "", was, now)
+
+        found.add_made(rows.size, unpaired)  # made only for the rows that are kept
     old, new = old.iloc[old_at].reset_index(drop=True), new.iloc[new_at].reset_index(drop=True)
     for column in [c for c in old.columns if c in new.columns and not is_timing(str(c))
                    and c not in keys]:
@@ -206,8 +209,13 @@ def _pair_rows(old, new, keys: list[str]):
 
     import pandas as pd
 
+    # a key that is a number in every row of both tables pairs as a float (0, 0.0 and
+    # -0.0 one key); any other as text in which equal numbers are equal
+    numeric = {key for key in keys if _all_numbers(old[key]) and _all_numbers(new[key])}
+
     def labelled(table, row: str):
-        labels = pd.DataFrame({key: _key_labels(table[key]) for key in keys})
+        labels = pd.DataFrame({key: table[key].to_numpy(dtype=float) + 0.0 if key in numeric
+                               else _key_labels(table[key]) for key in keys})
         labels["#"] = labels.groupby(keys, sort=False).cumcount()
         labels[row] = np.arange(len(table))
         return labels
@@ -219,6 +227,13 @@ def _pair_rows(old, new, keys: list[str]):
     return (matched["old"].to_numpy(dtype=int), matched["new"].to_numpy(dtype=int),
             np.sort(paired.loc[paired["new"].isna(), "old"].to_numpy(dtype=int)),
             np.sort(paired.loc[paired["old"].isna(), "new"].to_numpy(dtype=int)))
+
+
+def _all_numbers(column) -> bool:
+    import pandas as pd
+
+    return bool(pd.api.types.is_numeric_dtype(column) and
+                not pd.api.types.is_bool_dtype(column))
 
 
 def _key_labels(column):
