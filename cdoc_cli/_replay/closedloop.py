@@ -206,9 +206,10 @@ class TVLQR(ControlLaw):
                 PB = P @ B
                 return -(A.T @ P + P @ A - PB @ R_inv @ PB.T + Q).ravel()
 
-            result = solve_ivp(rhs, (b, a), P.ravel(), method="DOP853", rtol=DESIGN_RTOL,
-                               atol=DESIGN_ATOL, dense_output=True)
-            if not result.success or not np.all(np.isfinite(result.y[:, -1])):
+            with np.errstate(over="ignore", invalid="ignore"):  # judged just below
+                result = solve_ivp(rhs, (b, a), P.ravel(), method="DOP853",
+                                   rtol=DESIGN_RTOL, atol=DESIGN_ATOL, dense_output=True)
+            if not result.success or not np.all(np.isfinite(result.y)):
                 raise FloatingPointError(f"the Riccati equation failed on segment {k}: "
                                          f"{result.message}")
             if np.max(np.abs(result.y)) > RICCATI_LIMIT:
