@@ -63,6 +63,9 @@ class FastReplayer:
         # (control key, P -> its replay, whether compiled): `_folded`
         self._folded_for: tuple[tuple, cs.Function, bool] | None = None
         self._mapped = MapsByColumns()  # the maps over the draws of a chunk
+        # the adaptive (J, stop time) of the probes it was chosen on, by their parameters'
+        # bytes (choose_fast_replayer), for checks that would replay them again
+        self.references: dict[bytes, tuple[float, float]] = {}
         if problem.stop is not None:
             self.stepped = _SteppedReplay(problem, mesh, substeps, law)
 
@@ -498,6 +501,10 @@ def choose_fast_replayer(problem: Problem, control: Control, probes: np.ndarray,
         difference = np.max(np.abs(coarse_J - fine_J) / allowed) \
             if np.all(np.isfinite(fine_J)) else np.inf
         if difference <= 1.0 and np.all(np.abs(coarse_J - reference) <= 10 * allowed):
+            stops = replay.t_final[finite] if replay.t_final is not None else \
+                np.full(probes.shape[1], control.tf)
+            coarse.references = {probes[:, j].tobytes(): (float(J), float(stop)) for j, (J, stop)
+                                 in enumerate(zip(replay.J[finite], stops))}
             return coarse
         if coarse.substeps >= 4 and not difference < change / 8:
             return None  # not converging at order 12: stability-limited (stiff)

@@ -89,7 +89,8 @@ def draw_status(J: np.ndarray, x_final: np.ndarray, failed: np.ndarray,
 
 
 def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
-                 x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None):
+                 x0: np.ndarray, parent: int | None = None, compiled_in: str | None = None,
+                 nominal_path: np.ndarray | None = None):
     """Worker task: one alpha's control, applied by `law` (control_law: open loop, or a
     law of the caller's), replayed from x0 at p0 and on every draw.
 
@@ -98,18 +99,20 @@ def replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray,
     and the draws, never on the worker that computes it; a draw that fails is marked, not
     raised. `parent`, for a local worker process, is the pid whose death ends it. With
     `compiled_in` (a folder) the fast replay is compiled there when solver.compile asks.
-    Returns (J, x_final, J at p0, how it replayed (FastReplayer.label, or ADAPTIVE for the
-    adaptive replay), draw status, the final time of each draw: its stop time, or the
-    solved tf without a stop, and why a wanted compile did not happen, or "").
+    `nominal_path` (n, T), the solved states, sets the trusted region (limits.TrustRegion;
+    by default the adaptive replay at p0 draws it). Returns (J, x_final, J at p0, how it
+    replayed (FastReplayer.label, or ADAPTIVE for the adaptive replay), draw status, the
+    final time of each draw (its stop time, or the solved tf without a stop), and why a
+    wanted compile did not happen, or "").
     """
     if parent is not None:
         end_with_parent(parent)
     with deadline.within(spec.transcription.max_seconds):
-        return _replay_alpha(spec, law, draws, x0, compiled_in)
+        return _replay_alpha(spec, law, draws, x0, compiled_in, nominal_path)
 
 
 def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.ndarray,
-                  compiled_in: str | None):
+                  compiled_in: str | None, nominal_path: np.ndarray | None):
     problem = _problem(spec)
     control = law
     fast = choose_fast_replayer(problem, control, probe_columns(problem.p0, draws), x_start=x0)
@@ -122,9 +125,11 @@ def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.
             why = fast.compile(compiled_in, AUTO_MAX_SOURCE if setting == "auto" else None,
                                control, x0)
     adaptive = Replayer(problem)
-    region = nominal_region(adaptive, control, problem, x0)
+    region = TrustRegion(nominal_path) if nominal_path is not None else \
+        nominal_region(adaptive, control, problem, x0)
     draws_out = _Draws.of(fast, adaptive, control, draws, x0)
-    if fast is not None and not draws_out.agrees_with(adaptive, control, draws, x0):
+    if fast is not None and not draws_out.agrees_with(adaptive, control, draws, x0,
+                                                      fast.references):
         fast = None  # the fast replay missed its tolerance where the draws are hardest
         draws_out = _Draws.of(None, adaptive, control, draws, x0)
     elif fast is not None:  # a draw the fast replay lost is the adaptive replay's to judge
@@ -189,22 +194,34 @@ class _Draws:
         self.x_final[:, which] = again.x_final
 
     def agrees_with(self, adaptive: Replayer, control: ControlLaw, draws: np.ndarray,
-                    x0: np.ndarray) -> bool:
+                    x0: np.ndarray, known: dict | None = None) -> bool:
         """Whether the adaptive replay confirms this one's J (and stop time) on the draws
         with the lowest and highest J, to 10 x its tolerance: the fast replay checks itself
-        where its draws ended, not only at the probes it was chosen on."""
+        where its draws ended, not only at the probes it was chosen on. `known`: the
+        adaptive (J, tf) of draws already replayed, by their parameters' bytes (the
+        probes: with J monotone in p, the extremes are probes)."""
         finite = np.flatnonzero(np.isfinite(self.J))
         if not finite.size:
             return True
         spots = np.unique(finite[[np.argmin(self.J[finite]), np.argmax(self.J[finite])]])
         spots = spots[:SPOT_CHECKS]
-        check = _Draws.of(None, adaptive, control, draws[:, spots], x0)
-        if check.failed.any():
-            return False
-        allowed = 10 * self.tolerance * np.maximum(1.0, np.abs(check.J))
-        return bool(np.all(np.abs(check.J - self.J[spots]) <= allowed) and
-                    np.all(np.abs(check.t_final - self.t_final[spots]) <=
-                           10 * self.tolerance * np.maximum(1.0, np.abs(check.t_final))))
+        known = known or {}
+        new = np.array([j for j in spots if draws[:, j].tobytes() not in known], dtype=int)
+        check_J = {draws[:, j].tobytes(): known[draws[:, j].tobytes()] for j in spots
+                   if draws[:, j].tobytes() in known}
+        if new.size:  # a draw the probes did not already replay adaptively
+            check = _Draws.of(None, adaptive, control, draws[:, new], x0)
+            if check.failed.any():
+                return False
+            for i, j in enumerate(new):
+                check_J[draws[:, j].tobytes()] = (check.J[i], check.t_final[i])
+        for j in spots:
+            J, t_final = check_J[draws[:, j].tobytes()]
+            if not (abs(J - self.J[j]) <= 10 * self.tolerance * max(1.0, abs(J)) and
+                    abs(t_final - self.t_final[j]) <=
+                    10 * self.tolerance * max(1.0, abs(t_final))):
+                return False
+        return True
 
 
 def nominal_region(replayer: Replayer, control: ControlLaw, problem: Problem,
@@ -266,7 +283,8 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
     parent = worker_parent(jobs, scheduler, len(solved))
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
     make_law = control_law if control_law is not None else study.transcription.control_law
-    tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder) for s in solved]
+    n = study.problem.n
+    tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder, s.Z[:n]) for s in solved]
     results = []
     for result in run_tasks(replay_alpha, tasks, jobs, scheduler):
         results.append(result)
