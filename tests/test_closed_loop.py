@@ -303,3 +303,25 @@ def test_the_feedback_method_lowers_the_feedback_effort(name, weights):
     assert set(sweep.table["status"]) == {"solved"}
     effort = problem.closed_loop(sweep).summary["effort_mean"].to_numpy()
     assert effort[1] < effort[0] and effort[2] < effort[1], effort
+
+
+def test_a_saturating_law_leaves_its_first_order_spread_empty_and_says_why(tmp_path):
+    # minimum fuel: the thrusts ride their bounds most of the horizon, so the tracking
+    # law is clipped on the draws; its unsaturated first order is no prediction there
+    from cdoc_cli import load
+
+    data = yaml.safe_load((PROBLEMS / "published" / "min_fuel.yaml").read_text())
+    data["desensitize"]["alpha"] = [0]
+    data["transcription"] = {"segments": 10, "degree": 4, "refine": False}
+    data["feedback"] = {"law": "tvlqr", "Q": {"x": 1.0, "v": 1.0}, "R": {"up": 1.0, "un": 1.0}}
+    data["montecarlo"] = {"samples": 20, "distribution": "uniform", "seed": 0}
+    problem = load(data)
+    closed = problem.closed_loop(problem.sweep())
+    row = closed.summary.iloc[0]
+    assert row.draws_saturated > 0 and row.sat_time_mean > 0
+    assert math.isnan(row.J_std_linear) and "J_std_linear left empty" in row.message
+    assert np.isfinite(row.J_std) and np.isfinite(row.mu0_cl_k)
+    data["feedback"]["saturate"] = False  # the unclipped law: its first order stands
+    unclipped = load(data)
+    row = unclipped.closed_loop(unclipped.sweep()).summary.iloc[0]
+    assert np.isfinite(row.J_std_linear)

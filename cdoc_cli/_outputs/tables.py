@@ -271,8 +271,21 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                            draws_saturated=int(np.sum(one.sat_time[ok] > 0)))
                 row.update({f"miss_rms_{s}": float(np.sqrt(np.mean(miss[i] ** 2)))
                             for i, s in enumerate(problem.states)})
+                clipped = problem.feedback is not None and problem.feedback.saturate
+                if row["draws_saturated"] and clipped:
+                    row["J_std_linear"] = float("nan")
+                    row["message"] = "; ".join(filter(None, [row["message"], _saturated(
+                        row["draws_saturated"], J.size, row["sat_time_mean"])]))
         rows.append(row)
     return pd.DataFrame(rows, columns=columns)
+
+
+def _saturated(saturated: int, draws: int, mean_time: float) -> str:
+    """Why a closed loop's J_std_linear is left empty: its first order is the unsaturated
+    law's, which a law clipped at its bounds on some draws does not follow."""
+    return (f"J_std_linear left empty: the law saturates on {saturated} of {draws} draws "
+            f"({mean_time:.3g} time units outside its bounds on average), and its first "
+            "order (mu0_cl) is the unsaturated law's")
 
 
 def gains_frame(study: Study, result: ClosedLoopResult):
