@@ -3,8 +3,8 @@
 Every loop ends with a status within the alpha's budget (transcription.max_seconds):
 refinement, IPOPT inside a factorization, the Riccati design, each closed-loop draw; and
 a replay that leaves the region it can be trusted in is `diverged`, whichever replay
-ran it. The commands run in child processes under a deadline, so a regression fails
-instead of stalling the suite."""
+ran it. The commands run in-process with the replays' budget of evaluations cut to a
+tenth (the mechanism, quickly); the kills run cdoc as a child process."""
 
 import math
 import os
@@ -22,12 +22,6 @@ from conftest import PROBLEMS
 
 from cdoc_cli._numerics import deadline
 from cdoc_cli._replay.limits import DIVERGENCE_FACTOR, TrustRegion
-
-
-def cdoc(*args, timeout=180):
-    result = subprocess.run([sys.executable, "-m", "cdoc_cli", *map(str, args)],
-                            capture_output=True, text=True, timeout=timeout)
-    return result.returncode, result.stdout, result.stderr
 
 
 def write(tmp_path: Path, problem: dict) -> Path:
@@ -74,7 +68,7 @@ def test_refinement_ends_within_the_alphas_budget(tmp_path):
     from cdoc_cli._studies.study import Study
 
     path = write(tmp_path, BANG_ON_A_BREAKPOINT)
-    budget = 4.0
+    budget = 2.0
     study = Study(resolve(load_spec(path), Overrides(max_seconds=budget), str(path)))
     started = time.monotonic()
     solution = study.solve(10.0)
@@ -108,17 +102,27 @@ def zermelo_with_feedback(tmp_path, name, **feedback):
     return write(tmp_path, problem)
 
 
+@pytest.fixture
+def small_budget(monkeypatch):
+    """The replays' budget of evaluations a tenth of cdoc's: the mechanism, quickly."""
+    import cdoc_cli._replay.limits as limits
+
+    monkeypatch.setattr(limits, "EVALUATIONS_BASE", 2_000)
+    monkeypatch.setattr(limits, "EVALUATIONS_PER_SEGMENT", 100)
+
+
 @pytest.mark.parametrize("name, feedback, why", [
     ("tiny_r", {"R": {"u": 1e-12}}, "the Riccati integration stopped"),
     ("stiff", {"R": {"u": 1e-6}, "Qf": {"x2": 1e6}}, "the Riccati integration stopped"),
     ("extremes", {"Q": {"x1": 1e308, "x2": 1.0}, "Qf": {"x2": 1e300}, "R": {"u": 1e-308}},
      "feedback.R is too small"),
 ])
-def test_a_law_whose_gains_cannot_be_computed_is_design_failed(tmp_path, name, feedback, why):
+def test_a_law_whose_gains_cannot_be_computed_is_design_failed(cli, small_budget, tmp_path,
+                                                              name, feedback, why):
     path = zermelo_with_feedback(tmp_path, name, **feedback)
     out = tmp_path / "out"
-    code, _, err = cdoc("montecarlo", path, "--closed-loop", "--segments", "10",
-                        "--no-plots", "--out", out, timeout=120)
+    code, _, err = cli("montecarlo", path, "--closed-loop", "--segments", "10",
+                       "--no-plots", "--out", out)
     assert code == 1 and "Traceback" not in err, err
     assert "42 design_failed" in err
     summary = pd.read_csv(out / "closedloop_summary.csv")
@@ -127,7 +131,7 @@ def test_a_law_whose_gains_cannot_be_computed_is_design_failed(tmp_path, name, f
     assert pd.read_csv(out / "gains.csv").empty  # the table is written, with no gains
 
 
-def test_closed_loop_draws_past_a_finite_escape_time_are_diverged(tmp_path):
+def test_closed_loop_draws_past_a_finite_escape_time_are_diverged(cli, small_budget, tmp_path):
     # x' = p x^2 + u from x(0) = 1 escapes at t = 1 / p uncontrolled; the tracking law
     # holds the draws near the nominal p = 0.5, not those far above it
     problem = {"name": "escape", "time": {"final": 1.0}, "states": {"x": {"initial": 1.0}},
@@ -139,8 +143,8 @@ def test_closed_loop_draws_past_a_finite_escape_time_are_diverged(tmp_path):
                "feedback": {"law": "tvlqr", "Q": {"x": 1.0}, "R": {"u": 1.0}},
                "montecarlo": {"samples": 12, "distribution": "uniform", "seed": 0}}
     out = tmp_path / "out"
-    code, _, err = cdoc("montecarlo", write(tmp_path, problem), "--closed-loop",
-                        "--no-plots", "--max-seconds", "30", "--out", out, timeout=150)
+    code, _, err = cli("montecarlo", write(tmp_path, problem), "--closed-loop",
+                       "--no-plots", "--max-seconds", "30", "--out", out)
     assert code == 1 and "Traceback" not in err, err
     draws = pd.read_csv(out / "closedloop.csv")
     ok = draws[draws.status == "ok"]
@@ -166,7 +170,7 @@ def test_the_closed_loop_stops_at_the_alphas_budget():
 
 # -- a blown-up replay is `diverged`, not `ok` ---------------------------------------------
 
-def test_a_fixed_step_replay_gone_unstable_is_not_called_ok(tmp_path):
+def test_a_fixed_step_replay_gone_unstable_is_not_called_ok(cli, small_budget, tmp_path):
     # issue 32: with a drag of 1e8 (p - 1)^2 v no draw away from p = 1 reaches x = 1, yet
     # the fast replay, checked only at the nominal probe (the adaptive replay failed on the
     # extremes), said `ok` at tf = 0.37 with x_final = 4e109
@@ -180,7 +184,7 @@ def test_a_fixed_step_replay_gone_unstable_is_not_called_ok(tmp_path):
                "desensitize": {"weights": {"p": 1.0}, "alpha": [0]},
                "montecarlo": {"samples": 4, "distribution": "uniform", "seed": 1}}
     out = tmp_path / "out"
-    code, _, err = cdoc("montecarlo", write(tmp_path, problem), "--no-plots", "--out", out)
+    code, _, err = cli("montecarlo", write(tmp_path, problem), "--no-plots", "--out", out)
     assert code == 1 and "Traceback" not in err, err
     draws = pd.read_csv(out / "montecarlo.csv")
     assert "ok" not in set(draws.status), draws
@@ -188,7 +192,7 @@ def test_a_fixed_step_replay_gone_unstable_is_not_called_ok(tmp_path):
     assert summary.replay[0] == "adaptive"
 
 
-def test_a_state_beyond_the_trusted_region_is_diverged(tmp_path):
+def test_a_state_beyond_the_trusted_region_is_diverged(cli, tmp_path):
     # x' = p x from x(0) = 1: x(1) = e^p exactly. The nominal path (p = 1) reaches e, so a
     # draw is trusted while e^p <= DIVERGENCE_FACTOR (1 + e), p <= about 15.1
     problem = {"name": "grow", "time": {"final": 1.0}, "states": {"x": {"initial": 1.0}},
@@ -200,7 +204,7 @@ def test_a_state_beyond_the_trusted_region_is_diverged(tmp_path):
                "desensitize": {"weights": {"p": 1.0}, "alpha": [0]},
                "montecarlo": {"samples": 40, "distribution": "uniform", "seed": 2}}
     out = tmp_path / "out"
-    code, _, err = cdoc("montecarlo", write(tmp_path, problem), "--no-plots", "--out", out)
+    code, _, err = cli("montecarlo", write(tmp_path, problem), "--no-plots", "--out", out)
     assert code == 1, err
     draws = pd.read_csv(out / "montecarlo.csv")
     limit = math.log(DIVERGENCE_FACTOR * (1 + math.e))
@@ -245,8 +249,11 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the children")
-@pytest.mark.parametrize("sig, after", [(signal.SIGTERM, 2.5), (signal.SIGTERM, 6.0),
-                                        (signal.SIGINT, 4.0)])
+@pytest.mark.parametrize("sig, after", [
+    (signal.SIGTERM, 4.0),  # in the Monte-Carlo, its workers and the figure workers up
+    pytest.param(signal.SIGTERM, 2.0, marks=pytest.mark.slow),  # in the sweep
+    pytest.param(signal.SIGTERM, 7.0, marks=pytest.mark.slow),  # while figures are drawn
+    pytest.param(signal.SIGINT, 5.0, marks=pytest.mark.slow)])
 def test_no_child_survives_cdoc(tmp_path, sig, after):
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "cdoc_cli", "montecarlo",

@@ -97,8 +97,8 @@ def test_feedback_weights_are_refused_in_the_files_words(value, words):
 @pytest.mark.parametrize("option, value", [("--max-seconds", "-1"),
                                            ("--max-seconds", "nan"),
                                            ("--max-nodes", "0")])
-def test_options_are_named_as_they_are_spelt(tmp_path, option, value):
-    code, _, err = cdoc("sweep", ZERMELO, option, value, "--out", tmp_path / "o")
+def test_options_are_named_as_they_are_spelt(cli, tmp_path, option, value):
+    code, _, err = cli("sweep", ZERMELO, option, value, "--out", tmp_path / "o")
     assert code == 2 and f"{option}:" in err and "_" not in err.split(":")[2], err
     assert not (tmp_path / "o").exists()
 
@@ -113,14 +113,14 @@ def test_api_alphas_are_checked_as_the_files_are(alpha):
 
 
 @pytest.mark.parametrize("key, value", [("std", 1e160), ("std", 1e308)])
-def test_a_variance_that_overflows_is_refused(tmp_path, key, value):
+def test_a_variance_that_overflows_is_refused(cli, tmp_path, key, value):
     data = zermelo_data()
     data["parameters"]["p"] = {"nominal": 10.0, key: value}
     data["montecarlo"]["distribution"] = "normal"
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump(data))
     for command in (("solve", "--out", tmp_path / "o"), ("show",)):
-        code, _, err = cdoc(command[0], path, *command[1:])
+        code, _, err = cli(command[0], path, *command[1:])
         assert code == 2 and "parameters.p.std" in err and "Traceback" not in err, err
 
 
@@ -141,12 +141,12 @@ def test_a_matplotlib_backend_the_environment_names_does_not_matter(tmp_path):
     assert list((tmp_path / "o").glob("*.png"))
 
 
-def test_a_closed_loop_only_batch_entry_writes_its_report(tmp_path):
+def test_a_closed_loop_only_batch_entry_writes_its_report(cli, tmp_path):
     config = tmp_path / "batch.yaml"
     config.write_text(yaml.safe_dump({"problems": [
         {"file": str(ZERMELO), "loop": "closed", "alpha": [0], "samples": 10,
          "segments": 10}]}))
-    code, _, err = cdoc("batch", config, "--no-plots", "--out", tmp_path / "o")
+    code, _, err = cli("batch", config, "--no-plots", "--out", tmp_path / "o")
     assert code == 0 and "Traceback" not in err, err
     summary = pd.read_csv(tmp_path / "o" / "batch_summary.csv")
     assert summary.problem.tolist() == ["zermelo"] and "effort_mean" in summary
@@ -246,13 +246,13 @@ def _bad_option(tmp_path, out):
 
 @pytest.mark.parametrize("refusal", [_bad_file, _archive_link, _cache_link,
                                      _foreign_manifest, _users_file, _bad_option])
-def test_a_refusal_leaves_out_as_it_was(tmp_path, refusal):
+def test_a_refusal_leaves_out_as_it_was(cli, tmp_path, refusal):
     out = tmp_path / "o"
-    code, _, err = cdoc("solve", ZERMELO, "--alpha", "0", "--segments", "10", "--out", out)
+    code, _, err = cli("solve", ZERMELO, "--alpha", "0", "--segments", "10", "--out", out)
     assert code == 0, err
     args = refusal(tmp_path, out)
     before = _checksums(out)
-    code, _, err = cdoc(*args)
+    code, _, err = cli(*args)
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert _checksums(out) == before
     assert not list((tmp_path / "elsewhere").glob("*")) if (tmp_path / "elsewhere").exists() \
@@ -340,11 +340,12 @@ def test_every_accepted_extreme_solves_replays_and_closes_the_loop_or_says_why()
     ("--max-nodes", ["1", "10000000", "99999999999999999999"]),
     ("--alpha", ["1e12", "1e13", "-0", "nan", "0,,1", ""]),
 ])
-def test_cli_options_at_their_extremes_give_a_status_or_one_line(tmp_path, option, values):
+def test_cli_options_at_their_extremes_give_a_status_or_one_line(cli, tmp_path, option,
+                                                                  values):
     for i, value in enumerate(values):
-        code, _, err = cdoc("montecarlo", ZERMELO, "--alpha", "0", "--samples", "3",
-                            "--segments", "4", "--max-seconds", "5", "--no-plots",
-                            option, value, "--out", tmp_path / f"o{i}", timeout=120)
+        code, _, err = cli("montecarlo", ZERMELO, "--alpha", "0", "--samples", "3",
+                           "--segments", "4", "--max-seconds", "5", "--no-plots",
+                           option, value, "--out", tmp_path / f"o{i}")
         assert code in (0, 1, 2) and "Traceback" not in err, (option, value, err)
         if code == 2:
             assert len(err.strip().splitlines()) == 1, (option, value, err)
