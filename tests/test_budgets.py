@@ -91,6 +91,25 @@ def test_a_large_nlp_is_stopped_inside_ipopt_at_the_deadline():
         isolated.run_isolated(lambda: 1 / 0, 10.0)
 
 
+def test_a_forked_solve_gives_the_same_bits_and_a_crashed_one_a_status(monkeypatch):
+    import os
+
+    from conftest import study
+
+    import cdoc_cli._numerics.nlp_policy as nlp_policy
+
+    transcription = study("zermelo", segments=10).transcription
+    here = transcription.solve(0.0)
+    monkeypatch.setattr(nlp_policy, "ISOLATE_VARIABLES", 0)  # every solve in a child
+    with deadline.within(60.0):
+        forked = transcription.solve(0.0)
+        assert forked.status == here.status == "solved"
+        assert forked.J == here.J and np.array_equal(forked.Z, here.Z)
+        monkeypatch.setattr(nlp_policy.NlpPolicy, "_run", lambda *a: os._exit(9))
+        crashed = transcription.solve(0.0)
+    assert crashed.status == "solver_died" and not crashed.converged
+
+
 # -- closed loops: design_failed and diverged, never an endless run ------------------------
 
 def zermelo_with_feedback(tmp_path, name, **feedback):

@@ -52,6 +52,7 @@ IPOPT_STATUS = {
     "User_Requested_Stop": "interrupted",
     "Not_Enough_Degrees_Of_Freedom": "too_few_degrees_of_freedom",
     "Invalid_Option": "invalid_ipopt_option",
+    "Solver_Process_Died": "solver_died",  # a forked solve (isolated.py) that crashed
 }
 
 POLISH_GAP = 1e-9  # relative distance beyond which a bound counts as not touched
@@ -296,8 +297,11 @@ class NlpPolicy:
         left = deadline.remaining()
         if self.variable_count >= ISOLATE_VARIABLES and np.isfinite(left) and \
                 isolated.available():
-            finished, ran = isolated.run_isolated(lambda: self._run(solver, arguments),
-                                                  max(left, 0.0))
+            try:
+                finished, ran = isolated.run_isolated(lambda: self._run(solver, arguments),
+                                                      max(left, 0.0))
+            except RuntimeError:  # the child died (out of memory, a crash): this solve
+                finished, ran = True, self._unfinished(arguments, "Solver_Process_Died")
             if not finished:  # killed at the deadline: the start is all there is
                 ran = self._unfinished(arguments)
         else:
@@ -329,16 +333,18 @@ class NlpPolicy:
                 int(stats.get("iter_count", 0)),
                 sum(value for key, value in stats.items() if key.startswith("t_wall_nlp_")))
 
-    def _unfinished(self, arguments: dict) -> tuple:
-        """What a run killed at the deadline leaves: its start, IPOPT's wall-time status."""
+    def _unfinished(self, arguments: dict,
+                    return_status: str = "Maximum_WallTime_Exceeded") -> tuple:
+        """What a run that did not finish leaves: its start, and `return_status` (IPOPT's
+        wall-time status for one killed at the deadline)."""
         def start(key, size):
             value = arguments.get(key)
             return np.zeros(size) if value is None else \
                 np.broadcast_to(np.asarray(value, dtype=float).ravel(), (size,)).copy()
 
         x = start("x0", self.variable_count)
-        return (x, start("lam_x0", x.size), start("lam_g0", self.lbg.size),
-                "Maximum_WallTime_Exceeded", 0, 0.0)
+        return (x, start("lam_x0", x.size), start("lam_g0", self.lbg.size), return_status,
+                0, 0.0)
 
     def polish(self, warm: dict, par: np.ndarray, accept,
                rounds: int = 6) -> tuple[Any, dict] | None:
