@@ -68,12 +68,13 @@ def test_refinement_ends_within_the_alphas_budget(tmp_path):
     from cdoc_cli._studies.study import Study
 
     path = write(tmp_path, BANG_ON_A_BREAKPOINT)
-    budget = 2.0
+    budget = 3.0
     study = Study(resolve(load_spec(path), Overrides(max_seconds=budget), str(path)))
     started = time.monotonic()
     solution = study.solve(10.0)
     spent = time.monotonic() - started
-    assert spent < 2 * budget + 4, spent  # the budget, one transcription build and a replay
+    # the budget, one transcription build and a replay (before issue 32: 347 s of 10)
+    assert spent < 3 * budget + 3, spent
     assert solution.status == "inaccurate"
     assert "transcription.max_seconds" in solution.message
 

@@ -68,6 +68,9 @@ class Refinement:
                 break
             if accuracy.estimate <= self.study.tolerance:
                 check = self.degree_check(solution)
+                if deadline.expired():  # the check itself may have spent the budget
+                    stopped = self._out_of_time(started)
+                    break
                 if check.holds:
                     excess = self._applied_excess(solution)
                     if excess is None:
@@ -234,8 +237,10 @@ class Refinement:
         if other.converged:
             other = self._tightened(other)
         if not other.converged:
+            ended = "was stopped at the alpha's budget (transcription.max_seconds)" \
+                if other.status == "time_limit" else f"ended {other.status}"
             return DegreeCheck(holds=False, reason=f"the check on degree + 2 "
-                               f"({other.mesh.describe()}) ended {other.status}",
+                               f"({other.mesh.describe()}) {ended}",
                                errors=np.zeros(solution.mesh.segments))
         moved = max(abs(other.J - solution.J) / max(1.0, abs(solution.J)),
                     abs(other.J_s - solution.J_s) / max(1.0, abs(solution.J_s)))
