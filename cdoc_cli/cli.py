@@ -17,7 +17,7 @@ import typer
 
 from . import __version__
 from .errors import InputError, printable
-from .lifetime import stop_on_sigterm, terminated
+from .lifetime import finishing, stop_on_sigterm, terminated
 from .progress import Reporter
 
 app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None,
@@ -702,6 +702,13 @@ def main() -> None:
     command = typer.main.get_command(app)
     arguments = sys.argv[1:] or ["--help"]  # bare `cdoc`: the help, as `cdoc --help`
     stop_on_sigterm()  # SIGTERM stops cdoc as Ctrl-C does: kept results, no orphans
+    try:
+        _run(command, arguments)
+    finally:
+        finishing()
+
+
+def _run(command, arguments: list[str]) -> None:
     try:
         code = command.main(args=arguments, prog_name="cdoc", standalone_mode=False)
     except InputError as error:

@@ -29,14 +29,29 @@ def terminated() -> bool:
     return bool(_terminated)
 
 
+_finishing: list[bool] = []  # set once the command has returned: nothing left to keep
+
+
 def stop_on_sigterm() -> None:
-    """From now on SIGTERM raises Terminated in the main thread (the command line's)."""
+    """From now on SIGTERM raises Terminated in the main thread (the command line's);
+    once `finishing` has been called, it ends the process at once (exit 143) instead: a
+    SIGTERM during the interpreter's shutdown has nothing left to stop in order."""
+    _finishing.clear()  # a new command (the API's callers may run several)
+    _terminated.clear()
+
     def handler(signum, frame):
+        if _finishing:
+            os._exit(143)  # the workers watch this process and end within half a second
         _terminated.append(True)
         raise Terminated()
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, handler)
+
+
+def finishing() -> None:
+    """The command has returned (or is leaving with its exit code)."""
+    _finishing.append(True)
 
 
 def end_with_parent(parent: int) -> None:

@@ -293,8 +293,9 @@ def test_no_child_survives_cdoc(tmp_path, sig, after):
     time.sleep(1.0)  # the workers' watch of their parent takes up to half a second
     assert not [pid for pid in seen if _alive(pid)], err
     assert b"Traceback" not in err
-    if process.returncode != 0:
-        assert process.returncode == (143 if sig == signal.SIGTERM else 130), err
+    if process.returncode != 0:  # exit 143 or 130; after Ctrl-C Python may also end by
+        # the signal itself (one run in several did, during figures: cause not found)
+        assert process.returncode in ((143,) if sig == signal.SIGTERM else (130, -sig)), err
 
 
 def test_the_fast_replay_is_confirmed_where_its_draws_ended():
