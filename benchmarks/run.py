@@ -339,6 +339,19 @@ def jobs_speedup(name: str, samples: int) -> tuple[float, float, float]:
     return t_one / t_two, t_one, t_two
 
 
+def scaling_iterations() -> tuple[float, int, int, str]:
+    """(IPOPT iterations of orbit raising in km over those of its nondimensional form,
+    both scaled; the two counts; how the km form as written (scaling: none) ends)."""
+    def solved(name, scaling):
+        problem = cdoc.load(PUBLISHED / f"{name}.yaml", scaling=scaling)
+        return problem.sweep([0.0]).solutions[0]
+
+    unit, km = solved("orbit_raising", "auto"), solved("orbit_raising_km", "auto")
+    written = solved("orbit_raising_km", "none")
+    return (km.iterations / unit.iterations, km.iterations, unit.iterations,
+            f"{written.status} after {written.iterations}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and draws")
@@ -418,6 +431,9 @@ def main() -> None:
         add(f"refinement_cost_{path.stem}", ratio, "refined/final",
             f"<= {target}" if target else "(shown)", target is None or ratio <= target,
             f"{refined:.2f} s vs {direct:.2f} s on {mesh}")
+    ratio, km, unit, written = scaling_iterations()
+    add("scaling_iterations_orbit_raising_km", ratio, "km/nondim", "<= 2", ratio <= 2,
+        f"{km} vs {unit} IPOPT iterations; as written (scaling: none): {written}")
     fitted, points = sweep_slope("zermelo", [10, 20, 40])
     add("sweep_time_slope_alphas_zermelo", fitted, "log-log", "<= 1.1", fitted <= 1.1,
         " ".join(f"{n}:{t:.2f}s" for n, t in points))

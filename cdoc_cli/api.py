@@ -48,7 +48,8 @@ RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "sched
 def load(source: str | Path | dict, **overrides) -> Problem:
     """A problem from a file path or from the dict a YAML file would give, with optional
     overrides of the file's values: alpha (a list), segments, degree, samples, seed,
-    tolerance, refine, loop (montecarlo.loop: open, closed or both)."""
+    tolerance, refine, loop (montecarlo.loop: open, closed or both), max_seconds,
+    max_nodes, scaling (transcription.scaling: auto or none)."""
     if isinstance(source, dict):
         name = "<dict>"
         spec = parse_spec(source, name)

@@ -113,6 +113,11 @@ REFERENCES = {
     "vanderpol": vanderpol_cost,
     # control-toolbox/CTDirect.jl, test/problems/robbins.jl: obj = 19.4 (three digits)
     "robbins": lambda: 19.4,
+    # stevenrhall/yapss, tests/examples/test_orbit_raising.py: J = -1.5252777 (r(tf)
+    # maximised, to 3e-8 on its meshes); Bryson and Ho give 1.525
+    "orbit_raising": lambda: -1.5252777,
+    # the same in km from a 300 km orbit: J = -1.5252777 r0, r0 = 6678.137 km
+    "orbit_raising_km": lambda: -1.5252777 * 6678.137,
 }
 
 # Problems whose optimal control has corners no polynomial fits (the Goddard rocket's
@@ -121,7 +126,9 @@ REFERENCES = {
 # quoted to three digits and its contacts accumulate, so it is refined to 1e-6 only. The
 # hang glider needs 1357 points and 50 s for 1e-8: it is refined to 1e-6 and must still
 # come within two units of the reference's last digit.
-LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6, 2e-5)}
+LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6, 2e-5),
+          # yapss quotes orbit raising to 7 decimals
+          "orbit_raising": (1e-8, 5e-8), "orbit_raising_km": (1e-8, 5e-8 * 6678.137)}
 
 
 def tolerances(name: str, reference: float) -> tuple[float, float]:

@@ -94,6 +94,9 @@ class Problem:
     feedback: FeedbackWeights | None = None  # the tracking law of closed-loop replays
     # Var p_q of the Monte-Carlo distribution: (high - low)^2 / 12 uniform, std^2 normal
     parameter_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # the file's `scale:` of each state and control, NaN where the NLP scales it itself
+    state_scale: np.ndarray | None = None
+    control_scale: np.ndarray | None = None
 
     def replay_end(self, tf: float) -> float:
         """Where a replay that has not reached its stop gives up (status `no_stop`): the
@@ -235,7 +238,9 @@ def build_problem(spec: ProblemSpec) -> Problem:
         tf_upper=spec.time.final_upper, replay_limit=spec.time.replay_limit,
         stop=sx(spec.time.stop) if spec.time.stop is not None else None,
         feedback=_feedback(spec, states, controls),
-        parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]))
+        parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]),
+        state_scale=np.array([_value(s.scale) for s in state_specs]),
+        control_scale=np.array([_value(c.scale) for c in control_specs]))
 
 
 def _variance(spec: ProblemSpec, parameter) -> float:

@@ -175,6 +175,12 @@ class TimeSpec(_Strict):
         return self.initial + 3.0 * (self.final_guess - self.initial)
 
 
+def _positive_scale(scale: float | None) -> float | None:
+    if scale is not None and not 1e-9 <= scale <= 1e9:
+        raise ValueError(f"scale must be between 1e-9 and 1e9, got {scale:g}")
+    return scale
+
+
 class StateSpec(_Strict):
     initial: Number | None = None
     """x(t0), fixed when given; free (chosen by the solve) when omitted."""
@@ -187,6 +193,14 @@ class StateSpec(_Strict):
     guess: Guess | None = None
     """Initial guess: a number, or [start, end] linear in time (default: from initial
     and final, else 0)."""
+    scale: Number | None = None
+    """The size the NLP measures this state in, > 0 (extension; default: from its bounds
+    and guess, see transcription.scaling)."""
+
+    @field_validator("scale")
+    @classmethod
+    def _positive_scale(cls, scale: float | None) -> float | None:
+        return _positive_scale(scale)
 
 
 class ControlSpec(_Strict):
@@ -196,6 +210,14 @@ class ControlSpec(_Strict):
     """Upper bound."""
     guess: Guess | None = None
     """Initial guess: a number, or [start, end] linear in time (default 0)."""
+    scale: Number | None = None
+    """The size the NLP measures this control in, > 0 (extension; default: from its
+    bounds and guess, see transcription.scaling)."""
+
+    @field_validator("scale")
+    @classmethod
+    def _positive_scale(cls, scale: float | None) -> float | None:
+        return _positive_scale(scale)
 
 
 class ParameterSpec(_Strict):
@@ -341,6 +363,10 @@ class TranscriptionSpec(_Strict):
     numbers and the reason."""
     max_nodes: int = Field(default=20_000, ge=1, le=10_000_000)
     """Collocation points a refined mesh of one alpha may reach (extension)."""
+    scaling: Literal["auto", "none"] = "auto"
+    """auto: the NLP's variables and constraints are scaled to about unit size from the
+    bounds, the guess and the Jacobian at the guess (a `scale:` on a state or control
+    replaces its own); none: the NLP as written (extension)."""
 
     @field_validator("max_seconds")
     @classmethod
@@ -995,6 +1021,7 @@ class Overrides:
     loop: str | None = None  # montecarlo.loop: open, closed or both
     max_seconds: float | None = None
     max_nodes: int | None = None
+    scaling: str | None = None  # transcription.scaling: auto or none
 
     def changes(self) -> dict:
         return {key: value for key, value in self.__dict__.items() if value is not None}
@@ -1007,6 +1034,7 @@ OVERRIDE_PATHS = {
     "refine": ("transcription", "refine"), "loop": ("montecarlo", "loop"),
     "max_seconds": ("transcription", "max_seconds"),
     "max_nodes": ("transcription", "max_nodes"),
+    "scaling": ("transcription", "scaling"),
 }
 
 

@@ -26,6 +26,7 @@ import casadi as cs
 import numpy as np
 
 from . import deadline, isolated
+from .scaling import NlpScaling
 
 # IPOPT options for a solve started from a neighbouring alpha's primal-dual solution: a
 # small barrier parameter and tight bound pushes keep the iterate where it starts.
@@ -101,6 +102,7 @@ class SolverOptions:
     max_iter: int = 3000
     ipopt: dict = field(default_factory=dict)
     max_seconds: float = float("inf")  # IPOPT's max_wall_time, per solve
+    scaling: str = "auto"  # transcription.scaling: auto (scaling.py) or none
 
 
 @dataclass(frozen=True)
@@ -206,14 +208,18 @@ class _DeadlineCallback(cs.Callback):
 
 
 class NlpPolicy:
-    """IPOPT on one NLP: `nlp` is CasADi's dict (x, p, f, g), the bounds are arrays."""
+    """IPOPT on one NLP: `nlp` is CasADi's dict (x, p, f, g), the bounds are arrays.
+
+    With a `scaling`, IPOPT solves the scaled NLP (scaling.py); every point, bound and
+    multiplier the policy takes or gives is in the NLP's own (unscaled) form."""
 
     def __init__(self, nlp: dict, lbw: np.ndarray, ubw: np.ndarray, lbg: np.ndarray,
-                 ubg: np.ndarray, options: SolverOptions):
-        self.nlp = nlp
+                 ubg: np.ndarray, options: SolverOptions, scaling: NlpScaling | None = None):
+        self.scaling = scaling
+        self.nlp = scaling.nlp(nlp) if scaling is not None else nlp  # what IPOPT solves
         self.lbw, self.ubw, self.lbg, self.ubg = lbw, ubw, lbg, ubg
         self.options = options
-        self.constraints = cs.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
+        self.constraints = cs.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])  # unscaled
         self.variable_count = int(nlp["x"].numel())
         x, g, p = (int(nlp[key].numel()) for key in ("x", "g", "p"))
         self._deadline = _DeadlineCallback({"x": x, "f": 1, "g": g, "lam_x": x,
@@ -225,7 +231,7 @@ class NlpPolicy:
         self._warm_solver: Any = None  # built on the first warm-started solve
         self._started_solver: Any = None  # and on the first solve started from a solution
         self._polish_solver: Any = None
-        self.solver = cs.nlpsol("cdoc", "ipopt", nlp, cold)
+        self.solver = cs.nlpsol("cdoc", "ipopt", self.nlp, cold)
 
     # -- solvers ------------------------------------------------------------------------
 
@@ -255,6 +261,8 @@ class NlpPolicy:
         the removed bounds a direction may have no curvature, and IPOPT's steps then run
         off, each dearer than the last. Built when first needed."""
         if self._polish_solver is None:
+            if self.scaling is not None:
+                start = self.scaling.to_scaled(start)
             scale = 1.0 + float(np.max(np.abs(np.asarray(start)), initial=0.0))
             options = {**self._warm_options, "ipopt.max_iter": POLISH_ITERATIONS,
                        "ipopt.diverging_iterates_tol": POLISH_RUNAWAY * scale}
@@ -321,7 +329,12 @@ class NlpPolicy:
         """One IPOPT run: (x, lam_x, lam_g as arrays, IPOPT's return status, iterations,
         seconds in the NLP's functions)."""
         self._deadline.stopped = False
-        result = solver(**arguments)
+        scaling = self.scaling
+        result = solver(**(scaling.arguments(arguments) if scaling is not None else arguments))
+        if scaling is not None:
+            result = {"x": scaling.from_scaled(result["x"]),
+                      "lam_x": scaling.lam_x_from_scaled(result["lam_x"]),
+                      "lam_g": scaling.lam_g_from_scaled(result["lam_g"])}
         stats = solver.stats()
         return_status = str(stats.get("return_status", "unknown"))
         if return_status == "User_Requested_Stop" and self._deadline.stopped:
@@ -466,6 +479,8 @@ class NlpPolicy:
             hessian = self.solver.get_function("nlp_hess_l")
         except RuntimeError:
             return np.ones(w.size, dtype=bool)
+        if self.scaling is not None:  # the solver's Hessian is the scaled NLP's
+            w, lam_g = self.scaling.to_scaled(w), self.scaling.lam_g_to_scaled(lam_g)
         diagonal = np.abs(np.asarray(cs.diag(hessian(w, par, 1.0, lam_g))).ravel())
         return diagonal <= 1e-14 * max(1.0, float(np.max(diagonal, initial=0.0)))
 

@@ -37,6 +37,8 @@ from .._replay.control_law import ControlLaw, OpenLoop
 from . import accuracy
 from .collocation import Mesh, lagrange_matrix
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
+from .periodic import periodic_controls, unwrapped
+from .scaling import NlpScaling, named_scale, row_scales
 from .solution import Solution
 from .transcription import Transcription
 
@@ -71,8 +73,9 @@ class RadauTranscription(Transcription):
         self.augmented_names = [*self.problem.states, *augmented.costate_names]
         nlp = self._build()
         self._bounds()
+        self.scaling = self._scaling(nlp) if self.solver_options.scaling == "auto" else None
         self.policy = NlpPolicy(nlp, self.lbw, self.ubw, self.lbg, self.ubg,
-                                self.solver_options)
+                                self.solver_options, self.scaling)
 
     # -- construction -------------------------------------------------------------------
 
@@ -98,6 +101,10 @@ class RadauTranscription(Transcription):
         labels += [(f"terminal condition of {name}", problem.tf)
                    for name in (names[problem.n:] if residual.numel() else [])]
         objective, bound = self._objective(cost, sensitivity, alpha)
+        # the constraints after the defects and terminal conditions, row ranges and
+        # expressions, for their scaling (the bound's rows, which depend on alpha, as is)
+        self._other_rows: list[tuple[int, int, Any]] = []
+        rows = defects.numel() + residual.numel()
         for part in [bound, self._pinned_final_control(U), self._bounded_after_junctions(U),
                      *self._user_constraints(Z, U, P)]:
             if part is not None:
@@ -105,6 +112,10 @@ class RadauTranscription(Transcription):
                 lower.append(part[1])
                 upper.append(part[2])
                 labels += part[3]
+                size = int(part[0].numel())
+                self._other_rows.append((rows, rows + size, None if part is bound else
+                                         part[0]))
+                rows += size
         self.constraint_labels = labels
         self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
                                 + [(c, t) for t in mesh.collocation_times
@@ -123,6 +134,58 @@ class RadauTranscription(Transcription):
         self.variable_count = w.numel()
         self.constraint_count = self.lbg.size
         return {"x": w, "p": parameters, "f": objective, "g": g}
+
+    def _scaling(self, nlp: dict) -> NlpScaling:
+        """The automatic scaling of this NLP (scaling.py) from the bounds, the guess and
+        the Jacobian at the guess: one scale per state, control and co-state for all its
+        nodes, so that every mesh of a problem is scaled alike."""
+        problem, mesh, n = self.problem, self.mesh, self.problem.n
+        guess = self.initial_guess()
+        Z, U = self._split(guess)
+        z_scale, z_shift = np.ones(self.nz), np.zeros(self.nz)
+        for i in range(n):
+            values = np.concatenate([Z[i], problem.x0[i:i + 1], problem.xf[i:i + 1]])
+            z_scale[i], z_shift[i] = named_scale(problem.state_lower[i], problem.state_upper[i],
+                                                 values, _override(problem.state_scale, i))
+        cost = float(self._report(guess, cs.DM(self._parameters(0.0)))[0])
+        size = float(np.clip(abs(cost), 1e-6, 1e6)) if np.isfinite(cost) and cost else 1.0
+        for row, i in zip(self.augmented.lambda_rows, range(n)):  # lambda_i = dJ/dx_i
+            z_scale[row] = size / z_scale[i]
+        for row, p in zip(self.augmented.mu_rows, problem.p0):  # mu_q = dJ/dp_q
+            z_scale[row] = size / (abs(p) if p else 1.0)
+        u_scale, u_shift = np.ones(problem.m), np.zeros(problem.m)
+        for i in range(problem.m):
+            u_scale[i], u_shift[i] = named_scale(
+                problem.control_lower[i], problem.control_upper[i], U[i],
+                _override(problem.control_scale, i))
+        b, free = mesh.boundaries, list(mesh.free)
+        reach = 0.5 * (b[[j + 1 for j in free]] - b[[j - 1 for j in free]])
+        duration = [mesh.tf - mesh.t0] if self.free_time else []
+        scale = np.concatenate([np.tile(z_scale, mesh.node_count),
+                                np.tile(u_scale, mesh.collocation_count), reach, duration])
+        shift = np.concatenate([np.tile(z_shift, mesh.node_count),
+                                np.tile(u_shift, mesh.collocation_count), b[free],
+                                [mesh.t0] if self.free_time else []])
+        row_scale = np.ones(self.lbg.size)
+        defects = self.nz * mesh.collocation_count
+        row_scale[:defects] = np.tile(z_scale, mesh.collocation_count)
+        residual = self._other_rows[0][0] - defects if self._other_rows else \
+            self.lbg.size - defects
+        if residual == self.nz - n:  # the method's terminal conditions, one per extra state
+            row_scale[defects:defects + residual] = z_scale[n:]
+        others = [(start, stop, g) for start, stop, g in self._other_rows if g is not None]
+        if others:
+            jacobian = cs.Function("jacobian_at_guess", [nlp["x"], nlp["p"]], [cs.jacobian(
+                cs.vertcat(*[g for _, _, g in others]), nlp["x"])])
+            J = jacobian(guess, cs.DM(self._parameters(0.0)))
+            rows, columns = (np.asarray(v, dtype=int) for v in J.sparsity().get_triplet())
+            values = np.abs(np.asarray(J.nonzeros(), dtype=float)) * scale[columns]
+            offset = 0
+            for start, stop, _ in others:
+                mine = (rows >= offset) & (rows < offset + stop - start)
+                row_scale[start:stop] = row_scales(values[mine])
+                offset += stop - start
+        return NlpScaling(scale=scale, shift=shift, row_scale=row_scale)
 
     def _layout(self, junctions) -> None:
         """The reference mesh's step sizes at the collocation points (a row), collocation
@@ -392,6 +455,7 @@ class RadauTranscription(Transcription):
                                                                           cs.DM(par)))
         Z, U = self._split(w)
         mesh, collapsed = self._solved_mesh(w)
+        U = self._continuous(Z, U, mesh, par)
         if collapsed and status in ("solved", "acceptable"):
             status = "tf_collapsed"
         message = "" if status == "solved" else self.diagnose(w, par)
@@ -415,6 +479,18 @@ class RadauTranscription(Transcription):
                         return_status=outcome.return_status, message=message,
                         nlp_mesh=self.mesh if self.free_time or self.mesh.free else None,
                         warm=outcome.warm)
+
+    def _continuous(self, Z: np.ndarray, U: np.ndarray, mesh: Mesh,
+                    par: np.ndarray) -> np.ndarray:
+        """U with its angles unwrapped (periodic.py): which controls are angles is found at
+        the first solution with finite values and kept for this NLP."""
+        if getattr(self, "_periodic", None) is None:
+            if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(U))):
+                return U
+            self._periodic = periodic_controls(self.augmented, Z[:, 1:], U, par[1:],
+                                               mesh.collocation_times)
+        problem = self.problem
+        return unwrapped(U, self._periodic, problem.control_lower, problem.control_upper)
 
     def _solved_mesh(self, w: np.ndarray) -> tuple[Mesh, bool]:
         """(the solution's own mesh, whether its horizon collapsed): a free final time
@@ -566,6 +642,13 @@ class RadauTranscription(Transcription):
         if not np.isfinite(value):
             return "cost.terminal", f"evaluates to {value} at the initial guess"
         return None
+
+
+def _override(scales: np.ndarray | None, i: int) -> float | None:
+    """The file's `scale:` of variable i, or None for the automatic one."""
+    if scales is None or not np.isfinite(scales[i]):
+        return None
+    return float(scales[i])
 
 
 def _profile(guess, fraction: np.ndarray) -> np.ndarray:

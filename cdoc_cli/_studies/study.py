@@ -42,7 +42,8 @@ def solver_options(spec: ProblemSpec) -> SolverOptions:
     the mesh (transcription.tolerance), so the NLP never limits the digits."""
     return SolverOptions(tol=min(spec.solver.tol, 0.1 * spec.transcription.tolerance),
                          max_iter=spec.solver.max_iter, ipopt=dict(spec.solver.ipopt),
-                         max_seconds=spec.transcription.max_seconds)
+                         max_seconds=spec.transcription.max_seconds,
+                         scaling=spec.transcription.scaling)
 
 
 def file_mesh(spec: ProblemSpec) -> Mesh:
