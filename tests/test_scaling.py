@@ -35,10 +35,15 @@ def test_a_bounded_variable_is_measured_by_its_bounds_about_their_middle():
 
 
 def test_bounds_far_wider_than_the_guess_are_no_scale():
-    scale, shift = named_scale(0.0, 1e6, np.array([0.5, 1.0]))
-    assert (scale, shift) == (pytest.approx(0.5), pytest.approx(0.75))  # the guess's spread
-    assert named_scale(-np.inf, np.inf, np.array([3.0, 3.0])) == (3.0, 0.0)  # its size
+    scale, shift = named_scale(0.0, 1e6, np.array([500.0, 1000.0]))
+    assert (scale, shift) == (pytest.approx(500.0), pytest.approx(750.0))  # its spread
+    assert named_scale(-np.inf, np.inf, np.array([3e3, 3e3])) == (3e3, 0.0)  # its size
     assert named_scale(-np.inf, np.inf, np.zeros(4)) == (1.0, 0.0)  # nothing known
+
+
+def test_a_variable_of_about_unit_size_is_left_as_written():
+    assert named_scale(0.0, 4.0, np.array([1.0, 3.0])) == (1.0, 0.0)
+    assert named_scale(-np.inf, np.inf, np.array([2.0, 2.0])) == (1.0, 0.0)  # hanging chain's u
 
 
 def test_a_file_scale_replaces_the_automatic_one():

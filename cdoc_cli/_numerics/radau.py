@@ -38,7 +38,7 @@ from . import accuracy
 from .collocation import Mesh, lagrange_matrix
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
 from .periodic import periodic_controls, unwrapped
-from .scaling import NlpScaling, named_scale, row_scales
+from .scaling import NlpScaling, named_scale, near_unit, row_scales
 from .solution import Solution
 from .transcription import Transcription
 
@@ -150,22 +150,25 @@ class RadauTranscription(Transcription):
         cost = float(self._report(guess, cs.DM(self._parameters(0.0)))[0])
         size = float(np.clip(abs(cost), 1e-6, 1e6)) if np.isfinite(cost) and cost else 1.0
         for row, i in zip(self.augmented.lambda_rows, range(n)):  # lambda_i = dJ/dx_i
-            z_scale[row] = size / z_scale[i]
+            z_scale[row] = near_unit(size / z_scale[i])
         for row, p in zip(self.augmented.mu_rows, problem.p0):  # mu_q = dJ/dp_q
-            z_scale[row] = size / (abs(p) if p else 1.0)
+            z_scale[row] = near_unit(size / (abs(p) if p else 1.0))
         u_scale, u_shift = np.ones(problem.m), np.zeros(problem.m)
         for i in range(problem.m):
             u_scale[i], u_shift[i] = named_scale(
                 problem.control_lower[i], problem.control_upper[i], U[i],
                 _override(problem.control_scale, i))
-        b, free = mesh.boundaries, list(mesh.free)
-        reach = 0.5 * (b[[j + 1 for j in free]] - b[[j - 1 for j in free]])
-        duration = [mesh.tf - mesh.t0] if self.free_time else []
+        # times (the free junctions, a free tf) in the horizon, from t0, where that is
+        # far from unit size
+        horizon = near_unit(mesh.tf - mesh.t0)
+        origin = mesh.t0 if horizon != 1.0 or abs(mesh.t0) > 10.0 else 0.0
+        times = len(mesh.free) + int(self.free_time)
         scale = np.concatenate([np.tile(z_scale, mesh.node_count),
-                                np.tile(u_scale, mesh.collocation_count), reach, duration])
+                                np.tile(u_scale, mesh.collocation_count),
+                                np.full(times, horizon)])
         shift = np.concatenate([np.tile(z_shift, mesh.node_count),
-                                np.tile(u_shift, mesh.collocation_count), b[free],
-                                [mesh.t0] if self.free_time else []])
+                                np.tile(u_shift, mesh.collocation_count),
+                                np.full(times, origin)])
         row_scale = np.ones(self.lbg.size)
         defects = self.nz * mesh.collocation_count
         row_scale[:defects] = np.tile(z_scale, mesh.collocation_count)

@@ -11,6 +11,7 @@ and every constraint onto about unit sensitivity, the way GPOPS-II and SOCS do i
 - a named variable (a state, a control, the final time) from its bounds where both are
   finite and not far wider than the values its guess takes (SPAN_LIMIT), else from the
   spread of its guess, else from its size; a shift puts the middle of that range at 0;
+  one already of about unit size (UNIT_BAND) is left as written;
 - the co-states by the chain rule, lambda_i ~ J / scale(x_i), mu_q ~ J / |p_q|
   (J the cost at the guess), since they are derivatives of the cost;
 - a collocation defect and a terminal condition in the units of its state (their rows
@@ -33,7 +34,11 @@ import numpy as np
 
 # Bounds wider than this many times the largest value of the guess say nothing of a
 # variable's size (a mass bounded by [0, 1e6] that stays near 1): its guess decides.
-SPAN_LIMIT = 100.0
+SPAN_LIMIT = 10.0
+# A variable (or constraint) whose scale and size are both within this factor of 1 is
+# left as written: scaling it gains nothing, and IPOPT's path would still move (the
+# hanging chain, u ~ 2: 786 iterations to a spurious optimum scaled by 2, 42 as written).
+UNIT_BAND = 10.0
 # A guess that varies by less than this share of its size gives its size as the scale,
 # not its spread (a spread that small says more about the guess than the solution).
 SPREAD_FLOOR = 1e-2
@@ -59,8 +64,16 @@ def named_scale(lower: float, upper: float, values: np.ndarray,
     else:
         scale, shift = (size if size > 0 else 1.0), 0.0
     if override is not None:
-        scale, shift = float(override), (0.5 * (lower + upper) if bounded else 0.0)
+        return _clip(float(override)), (0.5 * (lower + upper) if bounded else 0.0)
+    if near_unit(scale) == 1.0 and size <= UNIT_BAND:
+        return 1.0, 0.0
     return _clip(scale), shift
+
+
+def near_unit(scale: float) -> float:
+    """`scale`, or 1 where it is within UNIT_BAND of 1 (or not a scale at all)."""
+    scale = _clip(scale)
+    return 1.0 if 1.0 / UNIT_BAND <= scale <= UNIT_BAND else scale
 
 
 def _clip(scale: float) -> float:
@@ -74,7 +87,7 @@ def row_scales(entries: np.ndarray) -> float:
     scaled variables: the largest (1 where there is none, or it is 0 or not finite)."""
     entries = entries[np.isfinite(entries)]
     largest = float(np.max(entries, initial=0.0))
-    return _clip(largest) if largest > 0 else 1.0
+    return near_unit(largest) if largest > 0 else 1.0
 
 
 @dataclass(frozen=True)
