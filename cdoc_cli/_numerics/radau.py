@@ -147,12 +147,10 @@ class RadauTranscription(Transcription):
             values = np.concatenate([Z[i], problem.x0[i:i + 1], problem.xf[i:i + 1]])
             z_scale[i], z_shift[i] = named_scale(problem.state_lower[i], problem.state_upper[i],
                                                  values, _override(problem.state_scale, i))
-        cost = float(self._report(guess, cs.DM(self._parameters(0.0)))[0])
-        size = float(np.clip(abs(cost), 1e-6, 1e6)) if np.isfinite(cost) and cost else 1.0
-        for row, i in zip(self.augmented.lambda_rows, range(n)):  # lambda_i = dJ/dx_i
-            z_scale[row] = near_unit(size / z_scale[i])
-        for row, p in zip(self.augmented.mu_rows, problem.p0):  # mu_q = dJ/dp_q
-            z_scale[row] = near_unit(size / (abs(p) if p else 1.0))
+        if self.augmented.has_costates:  # lambda and mu along the guessed path
+            sizes = self._costate_sizes(Z, U)
+            z_scale[n:] = [near_unit(size) if np.isfinite(size) and size > 0 else 1.0
+                           for size in sizes]
         u_scale, u_shift = np.ones(problem.m), np.zeros(problem.m)
         for i in range(problem.m):
             u_scale[i], u_shift[i] = named_scale(
@@ -171,11 +169,11 @@ class RadauTranscription(Transcription):
                                 np.full(times, origin)])
         row_scale = np.ones(self.lbg.size)
         defects = self.nz * mesh.collocation_count
-        row_scale[:defects] = np.tile(z_scale, mesh.collocation_count)
-        residual = self._other_rows[0][0] - defects if self._other_rows else \
-            self.lbg.size - defects
-        if residual == self.nz - n:  # the method's terminal conditions, one per extra state
-            row_scale[defects:defects + residual] = z_scale[n:]
+        # the states' defects in their units; the co-states' defects and terminal
+        # conditions as written (scaled by the co-states' sizes too, a stiff problem's
+        # solve stopped 7 % above its optimum: k = 2000, lambda ~ 5e-4)
+        row_scale[:defects] = np.tile(np.concatenate([z_scale[:n], np.ones(self.nz - n)]),
+                                      mesh.collocation_count)
         others = [(start, stop, g) for start, stop, g in self._other_rows if g is not None]
         if others:
             jacobian = cs.Function("jacobian_at_guess", [nlp["x"], nlp["p"]], [cs.jacobian(
@@ -189,6 +187,45 @@ class RadauTranscription(Transcription):
                 row_scale[start:stop] = row_scales(values[mine])
                 offset += stop - start
         return NlpScaling(scale=scale, shift=shift, row_scale=row_scale)
+
+    def _costate_sizes(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The largest |value| of each added state (lambda, mu) along the guessed path:
+        their equations, linear in them, integrated backwards from lambda(tf) = phi_x,
+        mu(tf) = phi_p with implicit Euler over the collocation points (stable wherever
+        the states' own equations are). A magnitude for the scaling, nothing more: the
+        guess is not a solution."""
+        augmented, problem, mesh = self.augmented, self.problem, self.mesh
+        n, extra = problem.n, augmented.extra
+        arguments = [augmented.z, problem.u, problem.p, problem.t]
+        rates = cs.Function("extra_rates", arguments, [
+            cs.substitute(augmented.extra_dot, extra, cs.DM.zeros(extra.shape)),
+            cs.jacobian(augmented.extra_dot, extra)])
+        terminal = cs.Function("terminal_gradient", [problem.x, problem.p, problem.t], [
+            cs.jacobian(problem.terminal, problem.x), cs.jacobian(problem.terminal, problem.p)])
+        p0, times = problem.p0, mesh.collocation_times
+        values = np.zeros(extra.numel())
+        phi_x, phi_p = (np.asarray(v, dtype=float).ravel() for v in
+                        terminal(Z[:n, -1], p0, mesh.tf))
+        for row, value in zip(augmented.lambda_rows, phi_x):
+            values[row - n] = value
+        for row, value in zip(augmented.mu_rows, phi_p):
+            values[row - n] = value
+        largest = np.abs(values)
+        z = Z.copy()
+        z[n:] = 0.0
+        for k in range(times.size - 1, -1, -1):
+            step = times[k] - (times[k - 1] if k else mesh.t0)
+            b, A = (np.asarray(v, dtype=float) for v in rates(z[:, k + 1], U[:, k], p0,
+                                                               times[k]))
+            try:  # e(t - h) = e(t) - h (A e(t - h) + b), so (I + h A) e(t - h) = e(t) - h b
+                values = np.linalg.solve(np.eye(values.size) + step * A,
+                                         values - step * b.ravel())
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(values)):
+                break
+            largest = np.maximum(largest, np.abs(values))
+        return largest
 
     def _layout(self, junctions) -> None:
         """The reference mesh's step sizes at the collocation points (a row), collocation
