@@ -284,8 +284,8 @@ def _print_sweep(run, console) -> None:
 
 
 def _print_montecarlo(summary, console) -> None:
-    columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_std_linear", "J_min",
-               "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
+    columns = ["alpha", "samples", "draws_ok", "J_nominal", "J_mean", "J_std", "J_std_linear",
+               "J_min", "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
     _print_summary(summary, columns, "Monte-Carlo", console)
 
 

@@ -232,6 +232,15 @@ def test_a_state_beyond_the_trusted_region_is_diverged(cli, tmp_path):
     expected = np.where(draws.p > limit, "diverged", "ok")
     assert (draws.status[far] == expected[far]).all()
     assert (draws.status == "diverged").sum() >= 5 and (draws.status == "ok").sum() >= 5
+    # issue 33, item 4: the summary's spread is over the draws that replayed; the
+    # statistics over every draw count a diverged one at +inf, as a censored one
+    summary = pd.read_csv(out / "montecarlo_summary.csv").iloc[0]
+    ok = draws.status == "ok"
+    assert summary.draws_ok == ok.sum() and summary.draws_failed == (~ok).sum()
+    assert summary.J_std == pytest.approx(draws.J[ok].std(ddof=1), rel=1e-12)
+    every = np.where(ok, draws.J, np.inf)
+    assert summary.J_p50_all == np.percentile(every, 50, method="inverted_cdf")
+    assert summary.J_p95_all == math.inf  # more than 5 % of the draws diverged
 
 
 def test_the_trusted_region_counts_infinities_and_leaves_nan_to_the_caller():

@@ -992,6 +992,7 @@ def _check_columns(spec: ProblemSpec, fail) -> None:
         return ((name.startswith("lambda_") and name[7:] in states)
                 or (name.startswith("mu_") and name[3:] in parameters)
                 or (name.startswith("mu0_") and name[4:] in parameters)
+                or (name.startswith("mu0_error_") and name[10:] in parameters)
                 or (name.endswith("_final") and name[:-6] in states)
                 or (name.endswith("_final_std") and name[:-10] in states)
                 or (name.startswith("Phi_") and split_pair(name[4:], augmented, augmented, "_"))

@@ -158,6 +158,26 @@ class Refinement:
         self._replays_of[id(solution)] = (solution, replayed)
         return replayed
 
+    def _mu0_error(self, solution: Solution) -> np.ndarray:
+        """Solution.mu0_error: mu(t0) against dJ/dp of the control replayed on the nominal
+        model, held to its bounds (forward sensitivities, no mesh, no barrier), as the
+        error of J's first-order change for p_q moved by its size s_q = max(|p_q|, its
+        standard deviation), relative to |J| or to that change, whichever is larger (free
+        of units); empty for a method without co-states."""
+        rows = self.study.augmented.mu_rows
+        if not rows:
+            return np.zeros(0)
+        problem = self.study.problem
+        applied = Clipped(solution.control, problem.control_lower, problem.control_upper)
+        gradient = self.study.cost_gradient.gradient(applied, problem.p0, solution.x0)
+        self._gradient = (solution, gradient)
+        variance = problem.parameter_variance if problem.parameter_variance.size == \
+            problem.l else np.zeros(problem.l)
+        size = np.maximum(np.abs(problem.p0), np.sqrt(variance))
+        change = np.abs(gradient) * size  # J's first-order change for p_q moved by its size
+        difference = np.abs(solution.Z[rows, 0] - gradient) * size
+        return difference / np.maximum(np.maximum(abs(solution.J), change), 1e-300)
+
     def _replays(self, solution: Solution, replayed: float) -> bool:
         return abs(replayed - solution.J) <= self.study.tolerance * max(1.0, abs(solution.J))
 
@@ -283,6 +303,16 @@ class Refinement:
         if not self._replays(solution, replayed):
             problems.append(f"the replayed control (held to its bounds) gives J = "
                             f"{replayed:.10g}, the solve {solution.J:.10g}")
+        solution = replace(solution, mu0_error=self._mu0_error(solution))
+        worst = int(np.argmax(solution.mu0_error)) if solution.mu0_error.size and \
+            np.all(np.isfinite(solution.mu0_error)) else None
+        if worst is not None and solution.mu0_error[worst] > tolerance:
+            q = problem.parameters[worst]
+            mu = solution.Z[self.study.augmented.mu_rows[worst], 0]
+            problems.append(
+                f"mu_{q}(t0) = {mu:.10g} from the solve, {self._gradient[1][worst]:.10g} from "
+                f"the replayed control's sensitivity (mu0_error_{q} "
+                f"{solution.mu0_error[worst]:.2g} > tolerance {tolerance:g})")
         problems += [why for why in (tangential_stop(problem, solution),
                                      early_stop(problem, solution)) if why]
         if problems:

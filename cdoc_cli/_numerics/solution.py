@@ -29,6 +29,10 @@ class Solution:
     functions_s: float = float("nan")  # of solve_s, the time IPOPT spent in the NLP's functions
     nlp_mesh: Mesh | None = None  # the NLP's reference mesh, where it is not `mesh`
     mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # dJ/dp at p0, set once
+    # per parameter, how far mu_q(t0) is from the replayed control's dJ/dp_q (forward
+    # sensitivities, _replay/gradient.py), relative (Refinement._mu0_error); empty where
+    # not judged (a method without co-states, a solve that did not converge)
+    mu0_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
     error_estimate: float = float("nan")  # largest relative state error (accuracy.py)
     return_status: str = ""
     message: str = ""  # for a failed solve: where it went wrong

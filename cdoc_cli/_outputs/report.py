@@ -71,7 +71,7 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         lines += ["", f"## {text(spec.name)}: {text(spec.display_title)}", ""]
         if outcome.sweep is not None:
             sweep = outcome.sweep.to_frame()
-            mu0 = tuple(c for c in sweep.columns if c.startswith("mu0_"))  # dJ/dp, per q
+            mu0 = tuple(f"mu0_{q}" for q in spec.parameters)  # dJ/dp, per q
             lines += ["Sweep:", ""] + markdown_table(sweep, SWEEP_COLUMNS[:6] + mu0 +
                                                      SWEEP_COLUMNS[6:])
         if outcome.summary is not None:

@@ -69,6 +69,9 @@ def sweep_frame(study: Study, solutions: list[Solution],
                     "message": solution.message, "error_estimate": solution.error_estimate,
                     "segments": solution.mesh.segments,
                     "nodes": solution.mesh.collocation_count})
+        judged = np.asarray(solution.mu0_error, dtype=float)
+        row.update({f"mu0_error_{q}": float(judged[i]) if judged.size == len(parameters)
+                    else math.nan for i, q in enumerate(parameters)})
         if refined is not None:
             errors, why = _mesh_errors(solution, refined.get(solution.alpha))
             row.update(errors)
@@ -80,6 +83,7 @@ def sweep_frame(study: Study, solutions: list[Solution],
                "error_estimate", "segments", "nodes"]
     if refined is not None:
         columns += ["J_mesh_error", "mu0_mesh_error"]
+    columns += [f"mu0_error_{q}" for q in parameters]
     return Table(columns, [[row[c] for c in columns] for row in rows])
 
 
@@ -152,11 +156,11 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
     (ddof = 1, as J_std), so for a cost affine in p the two agree to integration accuracy.
     The statistics are over the draws that replayed (`draws_ok`); `draws_failed` counts
-    the others (status `nan_cost`, `diverged` or `no_stop` in montecarlo.csv). With a
-    free final time, tf_mean and tf_std are the spread of the draws' stop times, and the
-    draws that never stopped are counted (draws_no_stop, no_stop_fraction): J_mean,
-    J_std, J_p95 are then conditional on stopping, while J_p50_all and J_p95_all count
-    every draw, a censored one at +inf.
+    the others (status `nan_cost`, `diverged` or `no_stop` in montecarlo.csv): J_mean,
+    J_std, J_p95 are then conditional on replaying, while J_p50_all and J_p95_all count
+    every draw, a censored one at +inf. With a free final time, tf_mean and tf_std are
+    the spread of the draws' stop times, and the draws that never stopped are counted
+    (draws_no_stop, no_stop_fraction).
     """
     import pandas as pd
 
@@ -176,17 +180,17 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             row.update(tf_mean=float(np.mean(times)),
                        tf_std=float(np.std(times, ddof=1)) if times.size > 1 else 0.0)
         status = result.status.get(solution.alpha)
-        if status is not None and study.problem.free_time:
-            # draws that never stop are censored, not absent: the statistics above are
-            # conditional on stopping, these count every draw, a censored one as +inf
-            # (worse than any that stopped)
-            censored = status == "no_stop"
+        if status is not None:
+            # draws that did not replay (never stopped, diverged, no cost) are censored,
+            # not absent: the statistics above are over the others, these count every
+            # draw, a censored one as +inf (worse than any that replayed)
+            censored = status != "ok"
             every = np.where(censored, np.inf, result.J[solution.alpha])
-            every = every[np.isfinite(every) | censored]
-            row.update(draws_no_stop=int(censored.sum()),
-                       no_stop_fraction=float(censored.mean()),
-                       # a draw's value, not an interpolation (none between +inf and +inf)
-                       J_p50_all=_rank(every, 50), J_p95_all=_rank(every, 95))
+            # a draw's value, not an interpolation (none between +inf and +inf)
+            row.update(J_p50_all=_rank(every, 50), J_p95_all=_rank(every, 95))
+            if study.problem.free_time:
+                never = status == "no_stop"
+                row.update(draws_no_stop=int(never.sum()), no_stop_fraction=float(never.mean()))
         if costs is not None and costs.size:
             row.update(J_mean=float(np.mean(costs)),
                        J_std=float(np.std(costs, ddof=1)) if costs.size > 1 else 0.0,
@@ -204,8 +208,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
                "draws_failed"]
     if study.problem.free_time:
-        columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction", "J_p50_all",
-                    "J_p95_all"]
+        columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction"]
+    columns += ["J_p50_all", "J_p95_all"]
     return pd.DataFrame(rows, columns=columns)
 
 

@@ -27,6 +27,7 @@ from .._numerics.refinement import Refinement
 from .._numerics.sequencing import first_solve
 from .._numerics.solution import Solution
 from .._numerics.transcription import Transcription, transcribe
+from .._replay.gradient import CostGradient
 from .._replay.simulate import CompiledReplay, Replayer
 from ..errors import InputError
 
@@ -199,6 +200,15 @@ class Study:
             self._compiled_replay = CompiledReplay(
                 self.problem, rtol=min(1e-11, self.tolerance / 1000), atol=1e-14)
         return self._compiled_replay
+
+    @property
+    def cost_gradient(self) -> CostGradient:
+        """dJ/dp of a replayed control by forward sensitivities, which judges mu(t0)
+        (built once per study)."""
+        if getattr(self, "_cost_gradient", None) is None:
+            self._cost_gradient = CostGradient(
+                self.problem, rtol=min(1e-11, self.tolerance / 1000), atol=1e-14)
+        return self._cost_gradient
 
     @property
     def names(self) -> list[str]:
