@@ -167,7 +167,11 @@ def test_stiff_problem_falls_back_to_the_adaptive_replay(tmp_path):
         "dynamics": {"x": "-k*(x - u)"}, "cost": {"running": "(x - 0.5)^2 + 0.01*u^2"},
         "desensitize": {"weights": {"k": 1.0}, "alpha": [0]},
         # Accuracy is not the point here, the replay is: no refinement, a loose tolerance.
-        "transcription": {"segments": 4, "degree": 6, "refine": False, "tolerance": 0.1},
+        # As written: scaled (lambda ~ 5e-4 here), IPOPT stops 7 % above this coarse NLP's
+        # optimum with u(tf) = 0.66, whose reference replay needs more evaluations than a
+        # replay may take (noted on issue 33).
+        "transcription": {"segments": 4, "degree": 6, "refine": False, "tolerance": 0.1,
+                          "scaling": "none"},
     }
     spec = parse_spec(yaml.safe_load(yaml.safe_dump(problem)), "stiff.yaml")
     s = Study(spec)

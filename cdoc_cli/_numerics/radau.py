@@ -169,11 +169,13 @@ class RadauTranscription(Transcription):
                                 np.full(times, origin)])
         row_scale = np.ones(self.lbg.size)
         defects = self.nz * mesh.collocation_count
-        # the states' defects in their units; the co-states' defects and terminal
-        # conditions as written (scaled by the co-states' sizes too, a stiff problem's
-        # solve stopped 7 % above its optimum: k = 2000, lambda ~ 5e-4)
-        row_scale[:defects] = np.tile(np.concatenate([z_scale[:n], np.ones(self.nz - n)]),
-                                      mesh.collocation_count)
+        # every defect and the method's terminal conditions in the units of their state
+        # (leaving the co-states' rows as written lost the Goddard rocket's refinement)
+        row_scale[:defects] = np.tile(z_scale, mesh.collocation_count)
+        residual = self._other_rows[0][0] - defects if self._other_rows else \
+            self.lbg.size - defects
+        if residual == self.nz - n:  # one terminal condition per extra state
+            row_scale[defects:defects + residual] = z_scale[n:]
         others = [(start, stop, g) for start, stop, g in self._other_rows if g is not None]
         if others:
             jacobian = cs.Function("jacobian_at_guess", [nlp["x"], nlp["p"]], [cs.jacobian(

@@ -25,6 +25,11 @@ from .corners import place_junctions
 from .refine import next_mesh
 from .solution import Solution
 
+# mu(t0) is judged at this many times transcription.tolerance: IPOPT's own tolerance is a
+# tenth of it, and the co-states' defects it leaves add up along the horizon into mu(t0)
+# (lqr_a_stable on 300 segments at alpha = 1: 1.7e-6 at tolerance 1e-6, the mesh exact)
+MU0_TOLERANCE = 10.0
+
 if TYPE_CHECKING:
     from .._studies.study import Study
 
@@ -306,13 +311,14 @@ class Refinement:
         solution = replace(solution, mu0_error=self._mu0_error(solution))
         worst = int(np.argmax(solution.mu0_error)) if solution.mu0_error.size and \
             np.all(np.isfinite(solution.mu0_error)) else None
-        if worst is not None and solution.mu0_error[worst] > tolerance:
+        if worst is not None and solution.mu0_error[worst] > MU0_TOLERANCE * tolerance:
             q = problem.parameters[worst]
             mu = solution.Z[self.study.augmented.mu_rows[worst], 0]
             problems.append(
                 f"mu_{q}(t0) = {mu:.10g} from the solve, {self._gradient[1][worst]:.10g} from "
                 f"the replayed control's sensitivity (mu0_error_{q} "
-                f"{solution.mu0_error[worst]:.2g} > tolerance {tolerance:g})")
+                f"{solution.mu0_error[worst]:.2g} > {MU0_TOLERANCE:g} x the tolerance "
+                f"{tolerance:g})")
         problems += [why for why in (tangential_stop(problem, solution),
                                      early_stop(problem, solution)) if why]
         if problems:

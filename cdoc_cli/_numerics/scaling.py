@@ -14,10 +14,9 @@ and every constraint onto about unit sensitivity, the way GPOPS-II and SOCS do i
   one already of about unit size (UNIT_BAND) is left as written;
 - the co-states by their size along the guessed path (their equations, linear in them,
   integrated backwards from lambda(tf) = phi_x, mu(tf) = phi_p);
-- a state's collocation defect in the units of its state (its rows divided by the state's
-  scale), the co-states' defects and terminal conditions as written; every other
-  constraint by the largest entry of its Jacobian rows, in the scaled variables, at the
-  guess.
+- a collocation defect and a terminal condition in the units of its state (their rows
+  divided by the state's scale); every other constraint by the largest entry of its
+  Jacobian rows, in the scaled variables, at the guess.
 
 The objective is not scaled (IPOPT's own gradient-based scaling treats it), so the
 complementarity products z s, and with them the barrier gap, are the same in both forms.
