@@ -118,6 +118,10 @@ REFERENCES = {
     "orbit_raising": lambda: -1.5252777,
     # the same in km from a 300 km orbit: J = -1.5252777 r0, r0 = 6678.137 km
     "orbit_raising_km": lambda: -1.5252777 * 6678.137,
+    # Betts, Practical Methods for Optimal Control and Estimation Using Nonlinear
+    # Programming, 2nd ed., section 6.1 (dymos' examples/shuttle_reentry/test quotes it):
+    # the largest crossrange theta(tf) = 34.1412 deg, maximised
+    "shuttle_reentry": lambda: -math.radians(34.1412),
 }
 
 # Problems whose optimal control has corners no polynomial fits (the Goddard rocket's
@@ -128,7 +132,9 @@ REFERENCES = {
 # come within two units of the reference's last digit.
 LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6, 2e-5),
           # yapss quotes orbit raising to 7 decimals
-          "orbit_raising": (1e-8, 5e-8), "orbit_raising_km": (1e-8, 5e-8 * 6678.137)}
+          "orbit_raising": (1e-8, 5e-8), "orbit_raising_km": (1e-8, 5e-8 * 6678.137),
+          # Betts quotes the crossrange to 1e-4 degrees
+          "shuttle_reentry": (1e-8, math.radians(5e-5))}
 
 
 def tolerances(name: str, reference: float) -> tuple[float, float]:
@@ -162,7 +168,7 @@ def solved(name: str, tolerance: float, refine: bool = True):
 
 
 # the refinements that take 7-20 s each run in .ci/run's slow pass, not the default one
-SLOW = {"goddard", "hypersensitive", "hang_glider"}
+SLOW = {"goddard", "hypersensitive", "hang_glider", "shuttle_reentry"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW

@@ -1,8 +1,9 @@
 """Automatic scaling of the NLP (issue 33, item 1) and unwrapped angles.
 
 The references come from outside the code under test: yapss's orbit-raising optimum
-(tests/test_published.py cites it) in two systems of units, IPOPT's own multipliers of an
-NLP solved as written, and the periodicity of sin and cos."""
+and Betts' Space Shuttle entry (tests/test_published.py cites both) in several systems of
+units, IPOPT's own multipliers of an NLP solved as written, and the periodicity of sin
+and cos."""
 
 import casadi as cs
 import numpy as np
@@ -18,10 +19,11 @@ from cdoc_cli._studies.study import Study
 PUBLISHED = ROOT / "problems" / "published"
 R0 = 6678.137  # km: orbit_raising_km.yaml's unit of length
 YAPSS_J = -1.5252777  # yapss, tests/examples/test_orbit_raising.py
+BETTS_CROSSRANGE = np.radians(34.1412)  # Betts, Practical Methods, 2nd ed., section 6.1
 
 
-def solved(name: str, scaling: str = "auto", refine: bool = True):
-    path = PUBLISHED / f"{name}.yaml"
+def solved(name: str, scaling: str = "auto", refine: bool = True, folder=PUBLISHED):
+    path = folder / f"{name}.yaml"
     spec = resolve(load_spec(path), Overrides(refine=refine), str(path))
     transcription = spec.transcription.model_copy(update={"scaling": scaling})
     spec = spec.model_copy(update={"transcription": transcription})
@@ -39,6 +41,13 @@ def test_bounds_far_wider_than_the_guess_are_no_scale():
     assert (scale, shift) == (pytest.approx(500.0), pytest.approx(750.0))  # its spread
     assert named_scale(-np.inf, np.inf, np.array([3e3, 3e3])) == (3e3, 0.0)  # its size
     assert named_scale(-np.inf, np.inf, np.zeros(4)) == (1.0, 0.0)  # nothing known
+
+
+def test_a_radius_is_measured_by_its_spread_not_its_size():
+    # the shuttle's radius in feet: a guess from 21,162,900 down to 20,982,900 varies by
+    # 0.85 % of its size; measured by its size (2e7) its co-states and defects drowned
+    scale, shift = named_scale(20902900.0, np.inf, np.array([21162900.0, 20982900.0]))
+    assert (scale, shift) == (pytest.approx(180000.0), pytest.approx(21072900.0))
 
 
 def test_a_variable_of_about_unit_size_is_left_as_written():
@@ -84,6 +93,21 @@ def test_orbit_raising_in_km_is_solved_as_the_nondimensional_one():
     assert km.J / R0 == pytest.approx(nondimensional.J, rel=1e-8)
     assert km.iterations <= 2 * nondimensional.iterations
     as_written = solved("orbit_raising_km", scaling="none", refine=False)
+    assert as_written.status != "solved"
+
+
+def test_an_entry_written_with_its_radius_is_solved_as_the_hand_scaled_one():
+    # issue 33's check: the entry as first written (the radius as a state, moving on 0.9 %
+    # of its size) within twice the iterations of the form scaled by hand (84 against 79
+    # here), J the same to 1e-8; as written, IPOPT stops at its acceptable level
+    folder = ROOT / "tests" / "problems"
+    radius = solved("shuttle_reentry_radius", folder=folder)
+    by_hand = solved("shuttle_reentry_scaled", folder=folder)
+    assert radius.status == by_hand.status == "solved"
+    assert radius.iterations <= 2 * by_hand.iterations
+    assert radius.J == pytest.approx(by_hand.J, rel=1e-8)
+    assert radius.J == pytest.approx(-BETTS_CROSSRANGE, abs=1e-6)  # Betts' last digit
+    as_written = solved("shuttle_reentry_radius", scaling="none", refine=False, folder=folder)
     assert as_written.status != "solved"
 
 

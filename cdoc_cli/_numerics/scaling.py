@@ -41,7 +41,7 @@ SPAN_LIMIT = 10.0
 UNIT_BAND = 10.0
 # A guess that varies by less than this share of its size gives its size as the scale,
 # not its spread (a spread that small says more about the guess than the solution).
-SPREAD_FLOOR = 1e-2
+SPREAD_FLOOR = 1e-3
 # Scales kept within these (a guard against a zero, tiny or runaway guess).
 SMALLEST, LARGEST = 1e-9, 1e9
 

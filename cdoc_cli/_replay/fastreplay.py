@@ -28,7 +28,7 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics import deadline
-from .._numerics.collocation import Mesh, lagrange_symbolic, segment_basis
+from .._numerics.collocation import Mesh, lagrange_matrix, lagrange_symbolic, segment_basis
 from .buffered import BufferedCall, MapsByColumns, dense
 from .control_law import Control, ControlLaw, OpenLoop, as_law
 from .simulate import Replay, Replayer
@@ -320,7 +320,11 @@ class _SteppedReplay:
 
         def f(state, s):
             t = start + width * s
-            u = self.law.apply(cs.mtimes(Uk, lagrange_symbolic(radau, s)), state[:n], t)
+            # at a numeric fraction the basis is numbers (building it from SX constants
+            # took most of the shuttle entry's 30 s of graph building)
+            basis = lagrange_symbolic(radau, s) if isinstance(s, (cs.SX, cs.MX)) else \
+                cs.DM(lagrange_matrix(radau, np.array([float(s)]))[0])
+            u = self.law.apply(cs.mtimes(Uk, basis), state[:n], t)
             return self.rhs(state[:n], u, P, t)
         return f
 
