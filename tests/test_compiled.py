@@ -39,15 +39,18 @@ def test_compiled_replay_gives_the_interpreted_numbers(name, tmp_path):
     assert compiled[6] == ""
     assert np.allclose(compiled[0], interpreted[0], rtol=1e-12, atol=0)
     assert np.allclose(compiled[1], interpreted[1], rtol=1e-12, atol=1e-300)
-    # cached: a second replay loads the library instead of compiling again (a build
-    # would replace the file, a new inode), and the load counts as a use (its mtime)
-    libraries = list(tmp_path.glob("*.so"))
-    assert len(libraries) == 1
-    built = libraries[0].stat()
+    # cached: a second replay loads each library instead of compiling again (a build
+    # would replace the file, a new inode), and the load counts as a use (its mtime).
+    # One library, or with a stop also one per piece degree for the stop's Newton step.
+    libraries = sorted(tmp_path.glob("*.so"))
+    degrees = len(set(solution.mesh.degrees) | {1})
+    assert len(libraries) == (1 + degrees if spec.time.stop else 1)
+    built = [library.stat() for library in libraries]
     again = replay(spec, solution, draws, tmp_path)
-    loaded = libraries[0].stat()
-    assert loaded.st_ino == built.st_ino and again[3].endswith("compiled")
-    assert loaded.st_mtime_ns >= built.st_mtime_ns
+    assert sorted(tmp_path.glob("*.so")) == libraries and again[3].endswith("compiled")
+    for library, before in zip(libraries, built):
+        loaded = library.stat()
+        assert loaded.st_ino == before.st_ino and loaded.st_mtime_ns >= before.st_mtime_ns
     assert np.array_equal(again[0], compiled[0])
 
 

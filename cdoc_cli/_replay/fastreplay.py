@@ -135,6 +135,7 @@ class FastReplayer:
             function, why = compiled(self.stepped.graph(cs.MX), folder, max_source)
             if function is not None:
                 self.stepped.function = function
+                why = self.stepped.compile_partials(folder, max_source)
             self.compiled = function is not None
             return why
         if control is not None:
@@ -339,6 +340,18 @@ class _SteppedReplay:
             y = _extrapolated_step(f, y, j / self.substeps, 1.0 / self.substeps, width)
             states.append(y)
         return cs.Function("steps", [y0, Uk, P, start], [cs.horzcat(*states)])
+
+    def compile_partials(self, folder, max_source: int | None) -> str:
+        """Compile the stop's Newton steps too (one function per piece degree): located
+        interpreted they were 60 % of the shuttle entry's draws. "" or why one is not."""
+        from .compiled import compiled
+
+        for degree in sorted({piece[0] for piece in self.pieces}):
+            function, why = compiled(self._partial(degree), folder, max_source)
+            if function is None:
+                return why
+            self._partials[degree] = function
+        return ""
 
     def _partial(self, degree: int) -> cs.Function:
         """(y0, Uk, P, start, width, s0, theta) -> (s, ds/dtheta, y, t): the step of
