@@ -70,8 +70,17 @@ def lagrange_matrix(nodes: np.ndarray, s: np.ndarray) -> np.ndarray:
 def lagrange_symbolic(nodes: np.ndarray, s):
     """The Lagrange basis of `nodes` at a symbolic (CasADi) point s, as a column: what a
     replay that is one CasADi graph evaluates the control polynomial with."""
+    return _lagrange_function(tuple(float(node) for node in nodes))(s)
+
+
+@lru_cache(maxsize=64)
+def _lagrange_function(nodes: tuple[float, ...]):
+    """The basis as a CasADi function of s, built once per node set: called on SX it
+    inlines the same operations, and building them term by term in Python at every call
+    was most of a stopped replay's step choice."""
     import casadi as cs
 
+    s = cs.SX.sym("s")
     terms = []
     for j, node_j in enumerate(nodes):
         term = cs.SX(1.0)
@@ -79,7 +88,7 @@ def lagrange_symbolic(nodes: np.ndarray, s):
             if k != j:
                 term = term * (s - node_k) / (node_j - node_k)
         terms.append(term)
-    return cs.vertcat(*terms)
+    return cs.Function("lagrange", [s], [cs.vertcat(*terms)])
 
 
 def differentiation_matrix(nodes: np.ndarray, at: np.ndarray) -> np.ndarray:

@@ -14,8 +14,9 @@ every substep boundary, over the mesh and then over pieces of the held control u
 that reach EXTENSION of the duration past tf. The first sign change of s brackets each
 draw's stop inside one substep, and Newton's method on the fraction theta of that
 substep, with the extrapolated step of length theta h itself (order 12, so as accurate
-as the replay), puts the stop to about 1e-15 in time. Draws that have not stopped by the
-end of the extension are handed to the adaptive replay, which goes on to the limit.
+as the replay), puts the stop to the roundoff of the stop function (about 1e-14 of a
+substep). Draws that have not stopped by the end of the extension are handed to the
+adaptive replay, which goes on to the limit.
 """
 
 from __future__ import annotations
@@ -36,8 +37,11 @@ from .simulate import Replay, Replayer
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
 TOLERANCE = 1e-10  # on J, relative to max(1, |J|)
 MAX_SUBSTEPS = 64
-EXTENSION = 0.5  # with a stop: the fast replay covers tf + EXTENSION (tf - t0)
+EXTENSION = 0.2  # with a stop: the fast replay covers tf + EXTENSION (tf - t0)
 NEWTON_STEPS = 12
+NEWTON_TOLERANCE = 1e-12  # on a Newton step of the substep's fraction theta: after it
+# the next would move theta by its square, and the stop function's roundoff already moves
+# it by 1e-14 (1e-15 was below that, so a few draws ran all NEWTON_STEPS, the rest waiting)
 # A replay of at least this many draws in one call folds the control into its graph
 # (FastReplayer._folded): the fold costs 5-50 ms of building, and saves about 40-60 us a
 # draw on Zermelo and lqr_a_stable, so it pays from a few hundred draws.
@@ -429,7 +433,7 @@ class _SteppedReplay:
                     step = theta - g / dg
                 inside = np.isfinite(step) & (step >= low) & (step <= high)
                 new = np.where(g == 0, theta, np.where(inside, step, 0.5 * (low + high)))
-                done = np.abs(new - theta) <= 1e-15
+                done = np.abs(new - theta) <= NEWTON_TOLERANCE
                 theta = new
                 if done.all():
                     break
