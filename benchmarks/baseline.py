@@ -149,6 +149,33 @@ def replay_model(name: str):
     raise ValueError(f"no replay model for {name}")
 
 
+def shuttle_model():
+    """Betts' shuttle entry (problems/published/shuttle_reentry.yaml) written out by hand:
+    (rates f(x, u, p) with no running cost, the stop h - 80000, x0); J = -theta."""
+    Re, mu, S, rho0 = 20902900.0, 1.4076539e16, 2690.0, 0.002378
+    m, deg = 203000.0 / 32.174, np.pi / 180
+
+    def rates(x, u, p):
+        h, _, theta, v, gamma, psi = x
+        aoa, bank = u
+        r, rho = Re + h, rho0 * np.exp(-h / p[0])
+        q = 0.5 * S * rho * v**2
+        lift, drag = q * (-0.20704 + 0.029244 * aoa), \
+            q * (0.07854 - 0.0061592 * aoa + 0.000621408 * aoa**2)
+        g = mu / r**2
+        return np.array([
+            v * np.sin(gamma),
+            v / r * np.cos(gamma) * np.sin(psi) / np.cos(theta),
+            v / r * np.cos(gamma) * np.cos(psi),
+            -drag / m - g * np.sin(gamma),
+            lift / (m * v) * np.cos(bank * deg) + np.cos(gamma) * (v / r - g / v),
+            lift * np.sin(bank * deg) / (m * v * np.cos(gamma))
+            + v / (r * np.cos(theta)) * np.cos(gamma) * np.sin(psi) * np.sin(theta)])
+
+    x0 = np.array([260000.0, 0.0, 0.0, 25600.0, -deg, np.pi / 2])
+    return rates, (lambda x: x[0] - 80000.0), x0
+
+
 def lagrange_at(points: np.ndarray, s: float) -> np.ndarray:
     """The Lagrange basis through `points`, evaluated at s."""
     basis = np.ones(points.size)

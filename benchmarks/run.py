@@ -27,7 +27,7 @@ PUBLISHED = ROOT / "problems" / "published"
 sys.path.insert(0, str(ROOT))
 
 import cdoc_cli as cdoc  # noqa: E402 - only its public API (docs/python-api.md)
-from benchmarks.baseline import baseline, lagrange_at, replay_model  # noqa: E402
+from benchmarks.baseline import baseline, lagrange_at, replay_model, shuttle_model  # noqa: E402
 
 SWEEP_ALPHAS = np.logspace(-1, 4, 20)
 
@@ -262,6 +262,61 @@ def compiled_throughput(name: str, samples: int):
     return t_interpreted / t_compiled, samples / t_compiled, t_compile
 
 
+def scipy_stopped_shuttle(control, draws: np.ndarray, rtol: float, atol: float):
+    """What a user writes instead of cdoc's replay of the shuttle entry: solve_ivp per
+    segment with the stop as a terminal event, u(tf) held past tf until it is met."""
+    from scipy.integrate import solve_ivp
+
+    rates, stop, x0 = shuttle_model()
+    segments = [control.segment(k) for k in range(len(control.breakpoints) - 1)]
+    held = segments[-1][0][:, -1]  # the last Radau point is the segment's end
+    end = segments[-1][2] + segments[-1][3]
+    event = lambda t, y, *args: stop(y)  # noqa: E731
+    event.terminal, event.direction = True, -1
+    thetas = []
+    for q in draws.T:
+        y = x0
+        for values, points, start, width in segments + [(None, None, end, end)]:
+            def rhs(t, y, values=values, points=points, start=start, width=width, q=q):
+                u = held if values is None else values @ lagrange_at(points, (t - start) / width)
+                return rates(y, u, q)
+
+            result = solve_ivp(rhs, (start, start + width), y, rtol=rtol, atol=atol,
+                               method="DOP853", events=event)
+            y = result.y[:, -1] if not result.t_events[0].size else result.y_events[0][0]
+            if result.t_events[0].size:
+                break
+        thetas.append(y[2])
+    return -np.array(thetas)
+
+
+def stopped_throughput(samples: int, baseline_samples: int):
+    """Draws per second of the shuttle entry's Monte-Carlo (one worker, compiled, step
+    choice included; the compile is the first run's and not counted) against the scipy
+    loop above; (ratio, ours, theirs, draws past the nominal tf, draws not ok)."""
+    with tempfile.TemporaryDirectory() as folder:
+        written = Path(folder) / "shuttle_reentry.yaml"
+        written.write_text((PUBLISHED / "shuttle_reentry.yaml").read_text()
+                           + "solver: {compile: always}\n")
+        ours = cdoc.load(written)
+        solved = ours.sweep([0.0])
+        ours.montecarlo(solved, samples=samples, seed=0, compile_cache=folder)
+        start = time.perf_counter()
+        result = ours.montecarlo(solved, samples=samples, seed=0, compile_cache=folder)
+        t_ours = time.perf_counter() - start
+    assert "compiled" in result.replay[0.0], result.notes
+    start = time.perf_counter()
+    reference = scipy_stopped_shuttle(solved.solutions[0].control,
+                                      result.draws[:, :baseline_samples], 1e-10, 1e-12)
+    t_base = time.perf_counter() - start
+    difference = np.max(np.abs(replayed_J(result, 0.0)[:baseline_samples] - reference))
+    assert difference < 1e-8, difference
+    late = int(np.sum(result.table["tf"] > solved.solutions[0].tf))
+    failed = int(np.sum(result.table["status"] != "ok"))
+    rate, theirs = samples / t_ours, baseline_samples / t_base
+    return rate / theirs, rate, theirs, late, failed
+
+
 def sweep_slope(name: str, counts: list[int]) -> tuple[float, list]:
     """Log-log slope of a whole `cdoc sweep` (solves, tables rewritten after each alpha,
     no figures) against the number of alphas: 1 is linear, nothing is redone per alpha."""
@@ -337,6 +392,17 @@ def jobs_speedup(name: str, samples: int) -> tuple[float, float, float]:
     t_two = time.perf_counter() - start
     assert one.table["J"].equals(two.table["J"])
     return t_one / t_two, t_one, t_two
+
+
+def shuttle_radius_iterations() -> tuple[float, int, int]:
+    """(IPOPT iterations of the shuttle entry written with its radius in feet over those
+    of the form scaled by hand, both scaled automatically; the two counts)."""
+    def iterations(name):
+        path = ROOT / "tests" / "problems" / f"{name}.yaml"
+        return cdoc.load(path).sweep([0.0]).solutions[0].iterations
+
+    radius, by_hand = iterations("shuttle_reentry_radius"), iterations("shuttle_reentry_scaled")
+    return radius / by_hand, radius, by_hand
 
 
 def scaling_iterations() -> tuple[float, int, int, str]:
@@ -434,6 +500,13 @@ def main() -> None:
     ratio, km, unit, written = scaling_iterations()
     add("scaling_iterations_orbit_raising_km", ratio, "km/nondim", "<= 2", ratio <= 2,
         f"{km} vs {unit} IPOPT iterations; as written (scaling: none): {written}")
+    ratio, radius, by_hand = shuttle_radius_iterations()
+    add("scaling_iterations_shuttle_radius", ratio, "radius/by hand", "<= 2", ratio <= 2,
+        f"{radius} vs {by_hand} IPOPT iterations (radius in ft against h, v, t scaled)")
+    ratio, rate, theirs, late, failed = stopped_throughput(2000 if args.quick else 20000, 10)
+    add("montecarlo_draws_per_s_shuttle_stop", rate, "draws/s", ">= 1000", rate >= 1000,
+        f"compiled, one worker; scipy events loop {theirs:.1f} draws/s ({ratio:.0f}x); "
+        f"{late} draws stop after the nominal tf, {failed} not ok")
     fitted, points = sweep_slope("zermelo", [10, 20, 40])
     add("sweep_time_slope_alphas_zermelo", fitted, "log-log", "<= 1.1", fitted <= 1.1,
         " ".join(f"{n}:{t:.2f}s" for n, t in points))
