@@ -87,7 +87,13 @@ def test_ringing_on_bounds_is_no_switch():
 # -- the desensitized minimum-time problem of issue 23 ----------------------------------
 
 def desensitized_optimum(alpha: float) -> tuple[float, float, float]:
-    """(J = tf, J_s, mu(t0)) of problems/published/desensitized_min_time.yaml from
+    """(J = tf, J_s, mu(t0)) of problems/published/desensitized_min_time.yaml (below)."""
+    _, tf, J_s, mu0 = pontryagin(alpha)
+    return tf, J_s, mu0
+
+
+def pontryagin(alpha: float) -> tuple[tuple[float, float], float, float, float]:
+    """((t1, t2), tf, J_s, mu(t0)) of problems/published/desensitized_min_time.yaml from
     Pontryagin's conditions on the augmented problem: u = +1 on [0, t1], the singular arc
     u = C / (tf - t)^4 with C = (tf - t2)^4 on [t1, t2], u = -1 on [t2, tf] (t1 = t2 is
     bang-bang); mu is then C / (tf - t)^2 on the arc and (tf - t)^2 after it. The three
@@ -125,7 +131,39 @@ def desensitized_optimum(alpha: float) -> tuple[float, float, float]:
                       constraints=[{"type": "eq", "fun": terminal},
                                    {"type": "ineq", "fun": lambda q: q[1] - q[0]}])
     assert result.success and np.max(np.abs(terminal(result.x))) < 1e-12
-    return float(result.x[2]), float(cost(result.x)), float(mu(0.0, *result.x))
+    t1, t2, tf = (float(value) for value in result.x)
+    return (t1, t2), tf, float(cost(result.x)), float(mu(0.0, *result.x))
+
+
+def test_the_singular_arc_is_found_where_pontryagin_puts_it():
+    # At alpha = 2 the arc [t1, t2] opens between the bangs; at alpha = 0 there is a
+    # switch (smeared over a segment on this mesh) and no arc. The row names the arc; its
+    # ends are the last collocation points on a bound, so within one segment of t1, t2.
+    from cdoc_cli._numerics.singular import affine_controls, singular_arcs
+
+    study = study_of("desensitized_min_time", segments=30, degree=8, refine=False)
+    assert affine_controls(study.augmented) == [0]
+    bang, singular = study.sweep([0.0, 2.0])
+    assert "singular" not in bang.message
+    assert not singular_arcs(study.problem, bang, [0])
+    (t1, t2), tf, _, _ = pontryagin(2.0)
+    arcs = singular_arcs(study.problem, singular, [0])
+    assert len(arcs) == 1 and arcs[0].control == "u"
+    width = singular.tf / 30
+    assert abs(arcs[0].start - t1) < width and abs(arcs[0].end - t2) < width
+    assert f"singular arc (H linear in the control, the control inside its bounds): " \
+        f"{arcs[0].describe()}" in singular.message
+
+
+def test_a_control_inside_sines_is_never_singular():
+    # Zermelo's heading enters through sin and cos: H_uu is not zero, no arc is looked for
+    from conftest import ROOT
+
+    from cdoc_cli._numerics.singular import affine_controls
+
+    path = ROOT / "problems" / "zermelo.yaml"
+    study = Study(resolve(load_spec(path), Overrides(), str(path)), str(path))
+    assert affine_controls(study.augmented) == []
 
 
 def test_the_desensitized_optimum_is_what_pontryagin_says():

@@ -48,7 +48,7 @@ class Corner:
     at: float
 
 
-def _classes(values: np.ndarray, lower: float, upper: float) -> np.ndarray:
+def bound_classes(values: np.ndarray, lower: float, upper: float) -> np.ndarray:
     """+1 on the upper bound, -1 on the lower bound, 0 between."""
     classes = np.zeros(values.size, dtype=int)
     if np.isfinite(upper):
@@ -58,7 +58,7 @@ def _classes(values: np.ndarray, lower: float, upper: float) -> np.ndarray:
     return classes
 
 
-def _runs(classes: np.ndarray) -> list[tuple[int, int]]:
+def class_runs(classes: np.ndarray) -> list[tuple[int, int]]:
     """(first, last) index of each run of equal classes."""
     edges = np.flatnonzero(np.diff(classes)) + 1
     starts = np.concatenate([[0], edges])
@@ -70,10 +70,10 @@ def corners_of(times: np.ndarray, values: np.ndarray, lower: float, upper: float
                mesh: Mesh, polynomial) -> list[Corner]:
     """The switches of one value sampled at `times` (its collocation points) on `mesh`
     between its two bounds; `polynomial(t)` evaluates it between the points."""
-    classes = _classes(values, lower, upper)
+    classes = bound_classes(values, lower, upper)
     if not np.any(classes == 1) or not np.any(classes == -1):
         return []
-    runs = _runs(classes)
+    runs = class_runs(classes)
     segment = mesh.segment_of(times, right_closed=True)
     corners: list[Corner] = []
     middle = 0.5 * (lower + upper)

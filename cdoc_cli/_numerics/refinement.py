@@ -23,6 +23,7 @@ from .accuracy import DegreeCheck, control_excess, control_gaps
 from .collocation import Mesh
 from .corners import place_junctions
 from .refine import next_mesh
+from .singular import affine_controls, arcs_note, singular_arcs
 from .solution import Solution
 
 # mu(t0) is judged at this many times transcription.tolerance: IPOPT's own tolerance is a
@@ -46,6 +47,7 @@ class Refinement:
     def __init__(self, study: Study):
         self.study = study
         self._replays_of: dict[int, tuple[Solution, float]] = {}  # id -> (it, its replay)
+        self._affine = affine_controls(study.augmented)  # where singular arcs can be
 
     def _estimate(self, solution: Solution):
         """The scheme's error estimate of `solution` (Transcription.estimate)."""
@@ -321,10 +323,11 @@ class Refinement:
                 f"{tolerance:g})")
         problems += [why for why in (tangential_stop(problem, solution),
                                      early_stop(problem, solution)) if why]
+        singular = arcs_note(singular_arcs(problem, solution, self._affine))
         if problems:
-            return replace(solution, status="inaccurate",
-                           message="; ".join(problems + ([stopped] if stopped else [])))
-        return replace(solution, status="solved")
+            return replace(solution, status="inaccurate", message="; ".join(
+                problems + [why for why in (stopped, singular) if why]))
+        return replace(solution, status="solved", message=singular)
 
 
 def _adds_junctions(mesh: Mesh, before: Mesh) -> bool:
