@@ -232,6 +232,14 @@ def parse_with_names(text: str | int | float, symbols: Mapping[str, object]):
     return converter.convert(_parse(text)), converter.names
 
 
+TERMINAL_RELATIONS = ("==", "<=", ">=")  # what constraints.terminal accepts
+
+
+def relation_bounds(op: str) -> tuple[float, float]:
+    """(lower, upper) of lhs - rhs that the relation `lhs op rhs` asks for."""
+    return {"==": (0.0, 0.0), "<=": (-math.inf, 0.0), ">=": (0.0, math.inf)}[op]
+
+
 def split_relation(text: str, allowed: tuple[str, ...]) -> tuple[str, str, str]:
     """Split `lhs OP rhs` into its two sides and the operator, checking OP is allowed."""
     if not isinstance(text, str):

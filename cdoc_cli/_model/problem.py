@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import casadi as cs
 import numpy as np
 
-from .expr import split_relation, to_casadi
+from .expr import TERMINAL_RELATIONS, relation_bounds, split_relation, to_casadi
 
 if TYPE_CHECKING:
     from .spec import ProblemSpec
@@ -29,10 +29,13 @@ MAX_REPLAY_SPAN = 10.0  # a replay that has not stopped ends by t0 + 10 (tf - t0
 
 @dataclass(frozen=True)
 class TerminalConstraint:
-    """psi(x(tf), p, tf) = 0; `label` is the relation as the user wrote it."""
+    """lower <= psi(x(tf), p, tf) <= upper: an equality (both 0) or an inequality (one
+    of them infinite); `label` is the relation as the user wrote it."""
 
     label: str
     expression: cs.SX
+    lower: float = 0.0
+    upper: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -207,14 +210,13 @@ def build_problem(spec: ProblemSpec) -> Problem:
 
     terminal_constraints = []
     for text in spec.constraints.terminal:
-        left, _, right = split_relation(text, ("==",))
-        terminal_constraints.append(TerminalConstraint(text, sx(left) - sx(right)))
+        left, op, right = split_relation(text, TERMINAL_RELATIONS)
+        terminal_constraints.append(TerminalConstraint(text, sx(left) - sx(right),
+                                                       *relation_bounds(op)))
     path_constraints = []
     for text in spec.constraints.path:
         left, op, right = split_relation(text, ("<=", ">="))
-        g = sx(left) - sx(right)
-        low, high = (-np.inf, 0.0) if op == "<=" else (0.0, np.inf)
-        path_constraints.append(PathConstraint(text, g, low, high))
+        path_constraints.append(PathConstraint(text, sx(left) - sx(right), *relation_bounds(op)))
     state_specs = [spec.states[s] for s in states]
     control_specs = [spec.controls[c] for c in controls]
     return Problem(

@@ -36,7 +36,13 @@ from pydantic import (
 )
 
 from ..errors import InputError
-from .expr import RESERVED, ExpressionError, parse_with_names, split_relation
+from .expr import (
+    RESERVED,
+    TERMINAL_RELATIONS,
+    ExpressionError,
+    parse_with_names,
+    split_relation,
+)
 from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option
 from .yamlfile import read_yaml
@@ -238,8 +244,8 @@ class CostSpec(_Strict):
 
 class ConstraintsSpec(_Strict):
     terminal: list[str] = Field(default_factory=list)
-    """Equalities at tf, "lhs == rhs", in states, parameters, constants and t
-    (extension)."""
+    """Equalities or inequalities at tf, "lhs == rhs", "lhs <= rhs" or "lhs >= rhs", in
+    states, parameters, constants and t (extension)."""
     path: list[str] = Field(default_factory=list)
     """Inequalities along the path, "lhs <= rhs" or "lhs >= rhs", in states, controls,
     parameters, constants and t (extension)."""
@@ -931,7 +937,7 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
     for index, text in enumerate(spec.constraints.terminal):
         path = f"constraints.terminal[{index}]"
         try:
-            left, _, right = split_relation(text, ("==",))
+            left, _, right = split_relation(text, TERMINAL_RELATIONS)
         except ExpressionError as error:
             fail(path, str(error))
         parse(path, left, terminal, "terminal constraints may use states, parameters, "

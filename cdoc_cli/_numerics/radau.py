@@ -5,8 +5,8 @@ parameters, so a sweep re-solves the same object. Unknowns: the states z = [x, e
 (extra = lambda, mu for C-DOC) at the sum(d_k) + 1 state nodes and the controls at the
 sum(d_k) Radau points. Constraints: collocation Z D^T = h f(Z, U) at the Radau points, x(t0),
 x(tf) where fixed, the method's terminal conditions (lambda(tf) = dphi/dx,
-mu(tf) = dphi/dp for C-DOC), terminal equalities, path inequalities. In the bound modes
-alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
+mu(tf) = dphi/dp for C-DOC), terminal equalities and inequalities, path inequalities. In
+the bound modes alpha is the bound of the paper's Problem 1 (J_c <= D) or Problem 2 (J <= J_bar).
 
 Free junctions (`Mesh.free`, placed by `corners.place_junctions`) are unknowns too, after
 the controls: each is its breakpoint's time on the reference mesh, within 45 % of each
@@ -365,7 +365,7 @@ class RadauTranscription(Transcription):
         return cs.vertcat(*parts), lower, upper, labels
 
     def _user_constraints(self, Z, U, P):
-        """The problem's terminal equalities and path inequalities, as constraint parts
+        """The problem's terminal relations and path inequalities, as constraint parts
         (expression, lower, upper, labels)."""
         problem, mesh = self.problem, self.mesh
         points, tf = mesh.collocation_count, problem.tf
@@ -373,7 +373,8 @@ class RadauTranscription(Transcription):
         parts = []
         for constraint in problem.terminal_constraints:
             psi = cs.Function("psi", [problem.x, problem.p, problem.t], [constraint.expression])
-            parts.append((psi(x_final, P, self._T), np.zeros(1), np.zeros(1),
+            parts.append((psi(x_final, P, self._T), np.full(1, constraint.lower),
+                          np.full(1, constraint.upper),
                           [(f"terminal constraint {constraint.label}", tf)]))
         if problem.stop is not None:
             parts.append((problem.stop_function()(x_final, P, self._T), np.zeros(1),

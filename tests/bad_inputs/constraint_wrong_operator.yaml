@@ -17,4 +17,4 @@ cost:
 desensitize:
   weights: {p: 1.0}
   alpha: [0, 10]
-constraints: {terminal: ["x1 <= 1"]}
+constraints: {terminal: ["x1 < 1"]}
