@@ -36,6 +36,7 @@ class TerminalConstraint:
     expression: cs.SX
     lower: float = 0.0
     upper: float = 0.0
+    name: str = ""  # c1, c2, ...: constraints.path in order, then constraints.terminal
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class PathConstraint:
     expression: cs.SX
     lower: float
     upper: float
+    name: str = ""  # c1, c2, ...: constraints.path in order, then constraints.terminal
 
 
 @dataclass(frozen=True)
@@ -208,15 +210,17 @@ def build_problem(spec: ProblemSpec) -> Problem:
     for name, text in spec.definitions.items():  # in order: each may use those above
         symbols[name] = sx(text)
 
+    path_constraints = []
+    for index, text in enumerate(spec.constraints.path):
+        left, op, right = split_relation(text, ("<=", ">="))
+        path_constraints.append(PathConstraint(text, sx(left) - sx(right), *relation_bounds(op),
+                                               name=f"c{index + 1}"))
     terminal_constraints = []
-    for text in spec.constraints.terminal:
+    for index, text in enumerate(spec.constraints.terminal, start=len(path_constraints)):
         left, op, right = split_relation(text, TERMINAL_RELATIONS)
         terminal_constraints.append(TerminalConstraint(text, sx(left) - sx(right),
-                                                       *relation_bounds(op)))
-    path_constraints = []
-    for text in spec.constraints.path:
-        left, op, right = split_relation(text, ("<=", ">="))
-        path_constraints.append(PathConstraint(text, sx(left) - sx(right), *relation_bounds(op)))
+                                                       *relation_bounds(op),
+                                                       name=f"c{index + 1}"))
     state_specs = [spec.states[s] for s in states]
     control_specs = [spec.controls[c] for c in controls]
     return Problem(

@@ -87,7 +87,8 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
               for i, value in problem.initial_values.items()]
     lines += [f"  {name}(tf) = {value:g}" for name, value in zip(model.states, model.xf)
               if not np.isnan(value)]
-    lines += [f"  {constraint.label}  at tf" for constraint in model.terminal_constraints]
+    lines += [f"  {constraint.label}  at tf  ({constraint.name})"
+              for constraint in model.terminal_constraints]
     residual = problem.terminal_residual
     if problem.stop_factor is not None:
         lines += _stop_lines(problem)
@@ -98,7 +99,8 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
             value = _text(problem.extra[i] - residual[i])
             lines.append(f"  {name}(tf) = {value}")
     if model.path_constraints:
-        lines.append("path constraints: " + "; ".join(c.label for c in model.path_constraints))
+        lines.append("path constraints: " + "; ".join(f"{c.label} ({c.name})"
+                                                      for c in model.path_constraints))
     lines += ["", f"cost: J = {_text(model.terminal)} + integral of {_text(model.running)} dt"]
     lines.append(own.penalty)
     lines.append(f"alpha: {', '.join(f'{a:g}' for a in alphas)}")

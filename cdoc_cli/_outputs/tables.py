@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._numerics.solution import Solution
+from .._replay.violations import limits
 from .._studies.closedloop import ClosedLoopResult
 from .._studies.montecarlo import MonteCarlo
 from .._studies.study import Study
@@ -128,7 +129,9 @@ def trajectory_frame(study: Study, solutions: list[Solution],
 def montecarlo_frame(study: Study, result: MonteCarlo):
     """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final, status
     (`ok`, `nan_cost`, `diverged` or `no_stop`; J is empty where the draw did not replay);
-    with a free final time also `tf`, where each draw's replay ended."""
+    with a free final time also `tf`, where each draw's replay ended; then
+    violation_<limit>, the draw's largest excess over each path constraint and terminal
+    inequality (_replay/violations.py)."""
     import pandas as pd
 
     problem = study.problem
@@ -141,10 +144,12 @@ def montecarlo_frame(study: Study, result: MonteCarlo):
         data.update({f"{s}_final": result.x_final[alpha][i] for i, s in enumerate(problem.states)})
         data["tf"] = result.t_final[alpha]
         data["status"] = result.status[alpha]
+        data.update({f"violation_{name}": excess
+                     for name, excess in result.violation.get(alpha, {}).items()})
         frames.append(pd.DataFrame(data))
     free = ["tf"] if problem.free_time else []  # each draw's stop time
     columns = ["alpha", "sample", *problem.parameters, "J", *[f"{s}_final" for s in problem.states],
-               *free, "status"]
+               *free, "status", *[f"violation_{limit.name}" for limit in limits(problem)]]
     if not frames:
         return pd.DataFrame(columns=columns)
     return pd.concat(frames, ignore_index=True)[columns]
@@ -160,7 +165,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     J_std, J_p95 are then conditional on replaying, while J_p50_all and J_p95_all count
     every draw, a censored one at +inf. With a free final time, tf_mean and tf_std are
     the spread of the draws' stop times, and the draws that never stopped are counted
-    (draws_no_stop, no_stop_fraction).
+    (draws_no_stop, no_stop_fraction). Last, per path constraint and terminal inequality,
+    violated_<limit> and violation_max_<limit>.
     """
     import pandas as pd
 
@@ -203,6 +209,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
             row["replay"] = result.replay.get(solution.alpha)
         row["status"] = solution.status
+        row.update(_violation_columns(result.violation.get(solution.alpha, {})))
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
@@ -210,19 +217,35 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     if study.problem.free_time:
         columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction"]
     columns += ["J_p50_all", "J_p95_all"]
+    for limit in limits(study.problem):
+        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _violation_columns(violation: dict[str, np.ndarray]) -> dict[str, float]:
+    """violated_<name> (the share of the draws that replayed whose path or final state
+    breaks the limit) and violation_max_<name> (the largest excess), per limit."""
+    row = {}
+    for name, excess in violation.items():
+        replayed = excess[np.isfinite(excess)]
+        if replayed.size:
+            row[f"violated_{name}"] = float(np.mean(replayed > 0))
+            row[f"violation_max_{name}"] = float(np.max(replayed))
+    return row
 
 
 def closedloop_frame(study: Study, result: ClosedLoopResult):
     """One row per (alpha, sample), on the open loop's draws: alpha, sample, <parameters>,
-    J, <state>_final, effort, track, miss_<state>, sat_time, status (docs/closed-loop.md)."""
+    J, <state>_final, effort, track, miss_<state>, sat_time, status, violation_<limit>
+    (docs/closed-loop.md)."""
     import pandas as pd
 
     problem = study.problem
     samples = result.draws.shape[1]
     columns = ["alpha", "sample", *problem.parameters, "J",
                *[f"{s}_final" for s in problem.states], "effort", "track",
-               *[f"miss_{s}" for s in problem.states], "sat_time", "status"]
+               *[f"miss_{s}" for s in problem.states], "sat_time", "status",
+               *[f"violation_{limit.name}" for limit in limits(problem)]]
     frames = []
     for alpha in result.alphas:
         one = result.per_alpha[alpha]
@@ -233,6 +256,7 @@ def closedloop_frame(study: Study, result: ClosedLoopResult):
         data.update(effort=one.effort, track=one.track)
         data.update({f"miss_{s}": one.miss[i] for i, s in enumerate(problem.states)})
         data.update(sat_time=one.sat_time, status=one.status)
+        data.update({f"violation_{name}": excess for name, excess in one.violation.items()})
         frames.append(pd.DataFrame(data))
     if not frames:
         return pd.DataFrame(columns=columns)
@@ -252,6 +276,8 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                *[f"mu0_cl_{q}" for q in problem.parameters], "effort_mean", "track_mean",
                *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
                "draws_saturated", "draws_ok", "draws_failed", "status", "message"]
+    for limit in limits(problem):
+        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}"]
     rows = []
     for solution in solutions:
         row: dict[str, Any] = {"alpha": solution.alpha, "samples": result.draws.shape[1],
@@ -265,6 +291,7 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                        J_std_linear=float(np.sqrt(np.sum(one.mu0**2 * variance))))
             row.update({f"mu0_cl_{q}": float(one.mu0[i])
                         for i, q in enumerate(problem.parameters)})
+            row.update(_violation_columns(one.violation))
             if J.size:
                 miss = one.miss[:, ok]
                 row.update(J_mean=float(np.mean(J)),

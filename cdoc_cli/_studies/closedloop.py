@@ -18,6 +18,8 @@ from .._model.spec import ProblemSpec
 from .._numerics import deadline
 from .._numerics.control_signal import ControlSignal
 from .._numerics.solution import Solution
+from .._replay.simulate import Replayer
+from .._replay.violations import ViolationCheck, limits
 from ..lifetime import end_with_parent
 from .montecarlo import (
     CHUNK,
@@ -51,6 +53,8 @@ class ClosedLoopAlpha:
     gain_times: np.ndarray  # (T,)
     gains: np.ndarray  # (T, m, n)
     message: str = ""  # why the law could not be designed
+    # limit name -> (S,) each draw's largest excess over it (_replay/violations.py)
+    violation: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -107,9 +111,13 @@ def _closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarr
     values = {name: joined(name) for name in ("effort", "track", "sat_time")}
     for array in (J, *values.values()):
         array[bad] = np.nan
+    violation = {}
+    if limits(problem):
+        check = ViolationCheck(problem, Replayer(problem), law, x0)
+        violation = check.in_chunks(draws, x_final, np.full(samples, law.tf), ~bad, CHUNK)
     return ClosedLoopAlpha(J=J, x_final=x_final, miss=joined("miss"), status=status,
                            J_nominal=float(nominal.J[0]), mu0=mu0, gain_times=times,
-                           gains=gains, **values)
+                           gains=gains, violation=violation, **values)
 
 
 def closed_loop(study: Study, solutions: list[Solution], draws: np.ndarray, jobs: int = 1,

@@ -24,6 +24,7 @@ from .._replay.fastreplay import TOLERANCE as FAST_TOLERANCE
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
 from .._replay.limits import TrustRegion
 from .._replay.simulate import Replayer
+from .._replay.violations import ViolationCheck, limits
 from ..lifetime import end_with_parent
 
 if TYPE_CHECKING:
@@ -138,10 +139,13 @@ def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.
     J, x_final, t_final = draws_out.J, draws_out.x_final, draws_out.t_final
     status = draw_status(J, x_final, draws_out.failed | region.outside(x_final),
                          draws_out.no_stop)
+    check = ViolationCheck(problem, adaptive, control, x0) if limits(problem) else None
+    violation = {} if check is None else check.in_chunks(draws, x_final, t_final,
+                                                         status == DRAW_OK, CHUNK)
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
     return (J, x_final, float(nominal[0]), ADAPTIVE if fast is None else fast.label,
-            status, t_final, why)
+            status, t_final, why, violation)
 
 
 SPOT_CHECKS = 2  # draws of an alpha the adaptive replay confirms: the lowest and highest J
@@ -248,6 +252,8 @@ class MonteCarlo:
     status: dict[float, np.ndarray]  # alpha -> (S,) per draw: ok, nan_cost, diverged, no_stop
     t_final: dict[float, np.ndarray]  # alpha -> (S,) where each replay ended
     notes: list[str] = field(default_factory=list)  # why a wanted compile did not happen
+    # alpha -> limit name -> (S,) each draw's largest excess over it (violations.py)
+    violation: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
@@ -298,7 +304,8 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       replay={a: r[3] for a, r in zip(alphas, results)},
                       status={a: r[4] for a, r in zip(alphas, results)},
                       t_final={a: r[5] for a, r in zip(alphas, results)},
-                      notes=sorted({r[6] for r in results if r[6]}))
+                      notes=sorted({r[6] for r in results if r[6]}),
+                      violation={a: r[7] for a, r in zip(alphas, results)})
 
 
 def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:
