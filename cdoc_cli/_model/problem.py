@@ -37,6 +37,7 @@ class TerminalConstraint:
     lower: float = 0.0
     upper: float = 0.0
     name: str = ""  # c1, c2, ...: constraints.path in order, then constraints.terminal
+    margin: float = 0.0  # k: the limit holds by k first-order standard deviations
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class PathConstraint:
     lower: float
     upper: float
     name: str = ""  # c1, c2, ...: constraints.path in order, then constraints.terminal
+    margin: float = 0.0  # k: the limit holds by k first-order standard deviations
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,7 @@ class Problem:
     feedback: FeedbackWeights | None = None  # the tracking law of closed-loop replays
     # Var p_q of the Monte-Carlo distribution: (high - low)^2 / 12 uniform, std^2 normal
     parameter_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dispersion: dict[str, float] = field(default_factory=dict)  # state -> 3 sigma at tf
     # the file's `scale:` of each state and control, NaN where the NLP scales it itself
     state_scale: np.ndarray | None = None
     control_scale: np.ndarray | None = None
@@ -211,16 +214,18 @@ def build_problem(spec: ProblemSpec) -> Problem:
         symbols[name] = sx(text)
 
     path_constraints = []
-    for index, text in enumerate(spec.constraints.path):
-        left, op, right = split_relation(text, ("<=", ">="))
-        path_constraints.append(PathConstraint(text, sx(left) - sx(right), *relation_bounds(op),
-                                               name=f"c{index + 1}"))
+    for limit in spec.constraints.path_limits():
+        left, op, right = split_relation(limit.constraint, ("<=", ">="))
+        path_constraints.append(PathConstraint(limit.constraint, sx(left) - sx(right),
+                                               *relation_bounds(op), name=str(limit.name),
+                                               margin=limit.margin))
     terminal_constraints = []
-    for index, text in enumerate(spec.constraints.terminal, start=len(path_constraints)):
-        left, op, right = split_relation(text, TERMINAL_RELATIONS)
-        terminal_constraints.append(TerminalConstraint(text, sx(left) - sx(right),
+    for limit in spec.constraints.terminal_limits():
+        left, op, right = split_relation(limit.constraint, TERMINAL_RELATIONS)
+        terminal_constraints.append(TerminalConstraint(limit.constraint, sx(left) - sx(right),
                                                        *relation_bounds(op),
-                                                       name=f"c{index + 1}"))
+                                                       name=str(limit.name),
+                                                       margin=limit.margin))
     state_specs = [spec.states[s] for s in states]
     control_specs = [spec.controls[c] for c in controls]
     return Problem(
@@ -244,6 +249,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         tf_upper=spec.time.final_upper, replay_limit=spec.time.replay_limit,
         stop=sx(spec.time.stop) if spec.time.stop is not None else None,
         feedback=_feedback(spec, states, controls),
+        dispersion=dict(spec.constraints.dispersion),
         parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]),
         state_scale=np.array([_value(s.scale) for s in state_specs]),
         control_scale=np.array([_value(c.scale) for c in control_specs]))

@@ -30,10 +30,10 @@ def nonsmooth_notes(spec: ProblemSpec) -> list[str]:
             decided.add(name)
     expressions += [(f"dynamics.{name}", text) for name, text in spec.dynamics.items()]
     expressions += [("cost.running", spec.cost.running), ("cost.terminal", spec.cost.terminal)]
-    expressions += [(f"constraints.path[{i}]", text)
-                    for i, text in enumerate(spec.constraints.path)]
-    expressions += [(f"constraints.terminal[{i}]", text)
-                    for i, text in enumerate(spec.constraints.terminal)]
+    expressions += [(f"constraints.path[{i}]", limit.constraint)
+                    for i, limit in enumerate(spec.constraints.path_limits())]
+    expressions += [(f"constraints.terminal[{i}]", limit.constraint)
+                    for i, limit in enumerate(spec.constraints.terminal_limits())]
     notes = []
     for path, text in expressions:
         if not isinstance(text, str):

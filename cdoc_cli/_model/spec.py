@@ -242,13 +242,45 @@ class CostSpec(_Strict):
     """L(x, u, p, t)."""
 
 
+class LimitSpec(_Strict):
+    """A constraint with a name or a margin (extension; docs/robust-constraints.md)."""
+
+    constraint: str
+    """The relation, as in the plain form ("lhs <= rhs", "lhs >= rhs"; at tf also
+    "lhs == rhs")."""
+    name: str | None = Field(default=None, max_length=MAX_IDENTIFIER)
+    """The constraint's name in the Monte-Carlo's columns (default c1, c2, ...: the path
+    constraints in order, then the terminal ones)."""
+    margin: float = Field(default=0.0, ge=0.0)
+    """k: the limit must hold by k first-order standard deviations of g under the
+    parameters' distribution (`montecarlo`): g + k sigma_g <= rhs."""
+
+
 class ConstraintsSpec(_Strict):
-    terminal: list[str] = Field(default_factory=list)
+    terminal: list[str | LimitSpec] = Field(default_factory=list)
     """Equalities or inequalities at tf, "lhs == rhs", "lhs <= rhs" or "lhs >= rhs", in
-    states, parameters, constants and t (extension)."""
-    path: list[str] = Field(default_factory=list)
+    states, parameters, constants and t (extension), or {constraint, name, margin}."""
+    path: list[str | LimitSpec] = Field(default_factory=list)
     """Inequalities along the path, "lhs <= rhs" or "lhs >= rhs", in states, controls,
-    parameters, constants and t (extension)."""
+    parameters, constants and t (extension), or {constraint, name, margin}."""
+    dispersion: dict[str, float] = Field(default_factory=dict)
+    """state -> d: three first-order standard deviations of the state at tf at most d
+    (extension; docs/robust-constraints.md)."""
+
+    def path_limits(self) -> list[LimitSpec]:
+        """Every path constraint as a LimitSpec, named (c1, c2, ... by default)."""
+        return _named(self.path, 0)
+
+    def terminal_limits(self) -> list[LimitSpec]:
+        """Every terminal constraint as a LimitSpec, named after the path ones."""
+        return _named(self.terminal, len(self.path))
+
+
+def _named(entries: list[str | LimitSpec], offset: int) -> list[LimitSpec]:
+    limits = [LimitSpec(constraint=e) if isinstance(e, str) else e for e in entries]
+    return [limit if limit.name is not None else
+            limit.model_copy(update={"name": f"c{offset + index + 1}"})
+            for index, limit in enumerate(limits)]
 
 
 class _DesensitizeBase(_Strict):
@@ -801,6 +833,9 @@ def nlp_size(spec: ProblemSpec) -> tuple[int, int]:
     before anything is allocated."""
     n, m, l = len(spec.states), len(spec.controls), len(spec.parameters)
     extra = METHODS[spec.desensitize.method].extra_states(n, l)
+    limits = [*spec.constraints.path_limits(), *spec.constraints.terminal_limits()]
+    if spec.constraints.dispersion or any(limit.margin > 0 for limit in limits):
+        extra += n * l  # S = dx/dp of the margins
     nz = n + extra
     t = spec.transcription
     points = t.segments * t.degree
@@ -934,24 +969,62 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
         weight, _ = parse(f"desensitize.weights.{name}", text, weights,
                           "a weight may use t and constants only")
         _check_weight(spec, f"desensitize.weights.{name}", cs.SX(weight), weights, fail)
-    for index, text in enumerate(spec.constraints.terminal):
+    for index, limit in enumerate(spec.constraints.terminal_limits()):
         path = f"constraints.terminal[{index}]"
         try:
-            left, _, right = split_relation(text, TERMINAL_RELATIONS)
+            left, op, right = split_relation(limit.constraint, TERMINAL_RELATIONS)
         except ExpressionError as error:
             fail(path, str(error))
+        if op == "==" and limit.margin > 0:
+            fail(f"{path}.margin", "a margin needs an inequality (<= or >=): every perturbed "
+                 "flight misses an equality")
         parse(path, left, terminal, "terminal constraints may use states, parameters, "
               "constants and t")
         parse(path, right, terminal, "terminal constraints may use states, parameters, "
               "constants and t")
-    for index, text in enumerate(spec.constraints.path):
+    for index, limit in enumerate(spec.constraints.path_limits()):
         path = f"constraints.path[{index}]"
         try:
-            left, _, right = split_relation(text, ("<=", ">="))
+            left, _, right = split_relation(limit.constraint, ("<=", ">="))
         except ExpressionError as error:
             fail(path, str(error))
         parse(path, left, everything)
         parse(path, right, everything)
+    _check_limit_names(spec, fail)
+    for state, bound in spec.constraints.dispersion.items():
+        if state not in spec.states:
+            fail(f"constraints.dispersion.{state}", f"'{state}' is not a state "
+                 f"({', '.join(spec.states)})")
+        if not bound > 0:
+            fail(f"constraints.dispersion.{state}", f"must be > 0, got {bound:g}")
+
+
+def _check_limit_names(spec: ProblemSpec, fail) -> None:
+    """Constraint names: identifiers, each once; a margin or dispersion needs spreads."""
+    seen: dict[str, str] = {}
+    entries = [(f"constraints.path[{i}]", limit)
+               for i, limit in enumerate(spec.constraints.path_limits())]
+    entries += [(f"constraints.terminal[{i}]", limit)
+                for i, limit in enumerate(spec.constraints.terminal_limits())]
+    for path, limit in entries:
+        name = str(limit.name)
+        if not IDENTIFIER.fullmatch(name):
+            fail(f"{path}.name", "a name must be an identifier (letters, digits, _)")
+        if name in seen:
+            fail(f"{path}.name", f"'{name}' already names {seen[name]}")
+        seen[name] = path
+        if limit.margin > 0 and not spec.parameters:
+            fail(f"{path}.margin", "a margin needs uncertain parameters (none are declared)")
+        if limit.margin > 0 and path.startswith("constraints.terminal") and \
+                spec.time.stop is not None:
+            fail(f"{path}.margin", "a terminal margin with time.stop is not supported: the "
+                 "final state's spread would need the stop's dt/dp (a path margin works)")
+    if spec.constraints.dispersion and spec.time.stop is not None:
+        fail("constraints.dispersion", "a dispersion with time.stop is not supported: the "
+             "final state's spread would need the stop's dt/dp")
+    if spec.constraints.dispersion and not spec.parameters:
+        fail("constraints.dispersion", "a dispersion needs uncertain parameters (none are "
+             "declared)")
 
 
 def _check_weight(spec: ProblemSpec, path: str, weight: cs.SX, symbols, fail) -> None:

@@ -7,6 +7,7 @@ import numpy as np
 
 from .._model.desensitize import Desensitized
 from .._model.formulations import METHODS, ShowText
+from .._model.margins import sensitivity_names
 from .._numerics.collocation import Mesh
 from ..errors import printable
 from .notation import write
@@ -77,8 +78,14 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     lines += [f"  {name}' = {_text(model.f[i])}" for i, name in enumerate(model.states)]
     lines += [f"  {q}' = 0" for q in model.parameters]
     lines.append(f"{method.title}:")
+    margins = set(sensitivity_names(model)) if problem.robust_path or \
+        problem.robust_terminal else set()
     lines += [f"  {name}' = {_text(problem.extra_dot[i])}"
-              for i, name in enumerate(problem.extra_names)]
+              for i, name in enumerate(problem.extra_names) if name not in margins]
+    if margins:
+        lines.append("sensitivities of the margins (S = dx/dp, S' = f_x S + f_p):")
+        lines += [f"  {name}' = {_text(problem.extra_dot[i])}"
+                  for i, name in enumerate(problem.extra_names) if name in margins]
     lines += ["", "boundary conditions:"]
     lines += [f"  {name}(t0) = {value:g}" for name, value in zip(model.states, model.x0)
               if not np.isnan(value)]
@@ -87,8 +94,10 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
               for i, value in problem.initial_values.items()]
     lines += [f"  {name}(tf) = {value:g}" for name, value in zip(model.states, model.xf)
               if not np.isnan(value)]
-    lines += [f"  {constraint.label}  at tf  ({constraint.name})"
+    lines += [f"  {constraint.label}  at tf  ({constraint.name}{_margin(constraint)})"
               for constraint in model.terminal_constraints]
+    lines += [f"  3 sigma of {state}(tf) <= {bound:g}  (dispersion)"
+              for state, bound in model.dispersion.items()]
     residual = problem.terminal_residual
     if problem.stop_factor is not None:
         lines += _stop_lines(problem)
@@ -99,8 +108,11 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
             value = _text(problem.extra[i] - residual[i])
             lines.append(f"  {name}(tf) = {value}")
     if model.path_constraints:
-        lines.append("path constraints: " + "; ".join(f"{c.label} ({c.name})"
+        lines.append("path constraints: " + "; ".join(f"{c.label} ({c.name}{_margin(c)})"
                                                       for c in model.path_constraints))
+    if problem.robust_path or problem.robust_terminal:
+        lines.append("margins: g + k sigma_g within the limit, sigma_g^2 = a Sigma a', "
+                     "a = g_x S + g_p (docs/robust-constraints.md)")
     lines += ["", f"cost: J = {_text(model.terminal)} + integral of {_text(model.running)} dt"]
     lines.append(own.penalty)
     lines.append(f"alpha: {', '.join(f'{a:g}' for a in alphas)}")
@@ -108,3 +120,7 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     lines.append(own.count)
     lines.append(f"transcription: hp Legendre-Gauss-Radau, {mesh.describe()}")
     return "\n".join(lines)
+
+
+def _margin(constraint) -> str:
+    return f", margin {constraint.margin:g} sigma" if constraint.margin > 0 else ""

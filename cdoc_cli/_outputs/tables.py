@@ -209,7 +209,8 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
             row["replay"] = result.replay.get(solution.alpha)
         row["status"] = solution.status
-        row.update(_violation_columns(result.violation.get(solution.alpha, {})))
+        row.update(_violation_columns(result.violation.get(solution.alpha, {}),
+                                      limits(study.problem)))
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
@@ -218,19 +219,24 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
         columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction"]
     columns += ["J_p50_all", "J_p95_all"]
     for limit in limits(study.problem):
-        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}"]
+        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}",
+                    f"violated_predicted_{limit.name}"]
     return pd.DataFrame(rows, columns=columns)
 
 
-def _violation_columns(violation: dict[str, np.ndarray]) -> dict[str, float]:
+def _violation_columns(violation: dict[str, np.ndarray], found: list) -> dict[str, float]:
     """violated_<name> (the share of the draws that replayed whose path or final state
-    breaks the limit) and violation_max_<name> (the largest excess), per limit."""
+    breaks the limit), violation_max_<name> (the largest excess) and
+    violated_predicted_<name> (1 - Phi(k) for its margin k, 0.5 without one: the normal
+    theory's share where the limit is ridden), per limit."""
     row = {}
-    for name, excess in violation.items():
-        replayed = excess[np.isfinite(excess)]
+    for limit in found:
+        excess = violation.get(limit.name)
+        replayed = excess[np.isfinite(excess)] if excess is not None else np.zeros(0)
         if replayed.size:
-            row[f"violated_{name}"] = float(np.mean(replayed > 0))
-            row[f"violation_max_{name}"] = float(np.max(replayed))
+            row[f"violated_{limit.name}"] = float(np.mean(replayed > 0))
+            row[f"violation_max_{limit.name}"] = float(np.max(replayed))
+        row[f"violated_predicted_{limit.name}"] = limit.predicted
     return row
 
 
@@ -277,7 +283,8 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
                "draws_saturated", "draws_ok", "draws_failed", "status", "message"]
     for limit in limits(problem):
-        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}"]
+        columns += [f"violated_{limit.name}", f"violation_max_{limit.name}",
+                    f"violated_predicted_{limit.name}"]
     rows = []
     for solution in solutions:
         row: dict[str, Any] = {"alpha": solution.alpha, "samples": result.draws.shape[1],
@@ -291,7 +298,7 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                        J_std_linear=float(np.sqrt(np.sum(one.mu0**2 * variance))))
             row.update({f"mu0_cl_{q}": float(one.mu0[i])
                         for i, q in enumerate(problem.parameters)})
-            row.update(_violation_columns(one.violation))
+            row.update(_violation_columns(one.violation, limits(problem)))
             if J.size:
                 miss = one.miss[:, ok]
                 row.update(J_mean=float(np.mean(J)),

@@ -13,6 +13,7 @@ nominal path rides its limit to IPOPT's tolerance.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as cs
@@ -37,6 +38,12 @@ class Limit:
     upper: float
     terminal: bool
     uses_control: bool
+    margin: float = 0.0  # k of the constraint's margin (margins.py)
+
+    @property
+    def predicted(self) -> float:
+        """1 - Phi(k): the share of normal draws beyond a limit ridden with margin k."""
+        return 0.5 * math.erfc(self.margin / math.sqrt(2.0))
 
     def excess(self, g: np.ndarray) -> np.ndarray:
         """How far g is outside [lower, upper] (0 inside, NaN where g is)."""
@@ -56,7 +63,8 @@ def limits(problem: Problem) -> list[Limit]:
                                [constraint.expression])
         found.append(Limit(constraint.name, constraint.label, function, constraint.lower,
                            constraint.upper, terminal=terminal,
-                           uses_control=_uses(constraint.expression, problem.u)))
+                           uses_control=_uses(constraint.expression, problem.u),
+                           margin=constraint.margin))
     return found
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from .._model.desensitize import desensitize
 from .._model.formulations import KEY_DEFAULTS, METHODS
 from .._model.freetime import check_free_time
+from .._model.margins import with_margins
 from .._model.problem import Problem, build_problem
 from .._model.smoothness import nonsmooth_notes
 from .._model.spec import ProblemSpec
@@ -68,7 +69,8 @@ class Study:
         self.source = source
         self.problem: Problem = build_problem(spec)
         self.method = METHODS[spec.desensitize.method]
-        self.augmented = desensitize(self.problem, self.method.name, method_settings(spec))
+        self.augmented = with_margins(desensitize(self.problem, self.method.name,
+                                                  method_settings(spec)))
         self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name) + \
             nonsmooth_notes(spec) + blind_cost_notes(self.problem, self.method.name)
         self.solver = solver_options(spec)

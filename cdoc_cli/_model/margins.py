@@ -1,0 +1,122 @@
+"""Limits that hold for the perturbed flights, to first order (docs/robust-constraints.md).
+
+A constraint with a margin k (`{constraint: "g <= b", margin: k}`) asks
+
+    g + k sigma_g <= b   (and g - k sigma_g >= b for ">="),
+
+with sigma_g(t) the first-order standard deviation of g along the path when p is drawn
+with covariance Sigma (the `montecarlo` distribution's variances):
+
+    sigma_g^2 = a Sigma a',   a = g_x S + g_p,   S = dx/dp,  S' = f_x S + f_p,  S(t0) = 0,
+
+the open-loop sensitivity of the solved control held fixed (g_u du/dp = 0). S joins the
+NLP's states (n l of them, `margin_d<s>_d<q>`) and the margin is posed without a square
+root, which has no derivative where sigma_g = 0 (at t0, where S = 0):
+
+    g <= b   and   k^2 a Sigma a' - (b - g)^2 <= 0,
+
+the same set, smooth everywhere. `constraints.dispersion: {s: d}` asks 3 sigma of s(tf)
+<= d: 9 S_s(tf) Sigma S_s(tf)' - d^2 <= 0.
+
+The cost does not depend on S, so with cdoc's co-state convention (the sensitivity of the
+cost for the solved control held fixed, no multipliers of constraints) the co-states of
+S are zero and lambda, mu keep their equations: a margin moves the optimum, not the
+meaning of mu.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as cs
+import numpy as np
+
+from .desensitize import Desensitized
+from .problem import Problem
+
+DISPERSION_SIGMAS = 3.0  # constraints.dispersion bounds 3 sigma of the final state
+
+
+def needs_margins(model: Problem) -> bool:
+    """Whether any constraint has a margin or a final state a dispersion bound."""
+    return bool(model.dispersion) or \
+        any(c.margin > 0 for c in model.path_constraints) or \
+        any(c.margin > 0 for c in model.terminal_constraints)
+
+
+def sensitivity_names(model: Problem) -> list[str]:
+    """The names of S = dx/dp's entries as states, column by column."""
+    return [f"margin_d{model.states[i]}_d{model.parameters[q]}" for q in range(model.l)
+            for i in range(model.n)]
+
+
+def with_margins(problem: Desensitized) -> Desensitized:
+    """The desensitized problem with S = dx/dp among its states and each margin's and
+    dispersion's smooth rows (<= 0) along the path and at tf; unchanged without any."""
+    model = problem.problem
+    if not needs_margins(model):
+        return problem
+    n, l = model.n, model.l
+    names = sensitivity_names(model)
+    S = cs.reshape(cs.vertcat(*[cs.SX.sym(name) for name in names]), n, l)
+    S_dot = cs.mtimes(cs.jacobian(model.f, model.x), S) + cs.jacobian(model.f, model.p)
+    Sigma = cs.diag(cs.DM(model.parameter_variance))
+    path, terminal = [], []
+    for constraint in model.path_constraints:
+        if constraint.margin > 0:
+            path += _margin_rows(constraint, model, S, Sigma)
+    for final in model.terminal_constraints:
+        if final.margin > 0:
+            terminal += _margin_rows(final, model, S, Sigma)
+    for state, bound in model.dispersion.items():
+        row = S[model.states.index(state), :]
+        variance = cs.mtimes([row, Sigma, row.T])
+        terminal.append((f"dispersion of {state}(tf): 3 sigma <= {bound:g}",
+                         DISPERSION_SIGMAS**2 * variance - bound**2))
+    offset = problem.extra.numel()
+    rates = cs.Function("sensitivity_rates", [model.x, cs.vec(S), model.u, model.p, model.t],
+                        [cs.vec(S_dot)])
+    return replace(
+        problem, extra=cs.vertcat(problem.extra, cs.vec(S)),
+        extra_dot=cs.vertcat(problem.extra_dot, cs.vec(S_dot)),
+        extra_names=[*problem.extra_names, *names],
+        initial_values={**problem.initial_values, **{offset + k: 0.0 for k in range(n * l)}},
+        guess_extra=_guess(problem, rates, model, offset),
+        robust_path=path, robust_terminal=terminal)
+
+
+def _margin_rows(constraint, model: Problem, S: cs.SX, Sigma: cs.DM) -> list[tuple[str, cs.SX]]:
+    """k^2 a Sigma a' - (room)^2 <= 0 per finite side of the constraint."""
+    g, k = constraint.expression, constraint.margin
+    a = cs.mtimes(cs.jacobian(g, model.x), S) + cs.jacobian(g, model.p)
+    variance = cs.mtimes([a, Sigma, a.T])
+    rows = []
+    for bound, room in ((constraint.upper, constraint.upper - g),
+                        (constraint.lower, g - constraint.lower)):
+        if np.isfinite(bound):
+            rows.append((f"{constraint.label} with {k:g} sigma ({constraint.name})",
+                         k**2 * variance - room**2))
+    return rows
+
+
+def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: int):
+    """The method's guess of its own added states, and S integrated from 0 along the
+    guessed path (x, u) = path(t)."""
+    own = problem.guess_extra
+
+    def guess(times, path):
+        from scipy.integrate import solve_ivp
+
+        base = own(times, path) if own is not None else np.zeros((offset, times.size))
+        count = model.n * model.l
+
+        def rhs(t, y):
+            x, u = path(t)
+            return np.asarray(rates(x, y, u, model.p0, t)).ravel()
+
+        onward = solve_ivp(rhs, (times[0], times[-1]), np.zeros(count), method="LSODA",
+                           dense_output=True, rtol=1e-8, atol=1e-10)
+        S = onward.sol(times) if onward.success else np.zeros((count, times.size))
+        return np.vstack([base, S])
+
+    return guess

@@ -1,0 +1,115 @@
+"""Limits with a margin (issue 36, items 2 and 3; docs/robust-constraints.md): g + k
+sigma_g within the limit, sigma_g the first-order spread of g along the path from S =
+dx/dp, and 3 sigma of a final state bounded by `constraints.dispersion`. Checked on an
+integrator x' = b u whose state is linear in b for a fixed control, so that the
+first-order spread is exact and every optimum is in closed form:
+
+    J = integral of u^2 / 2 -/+ x(1),  x(t) = b X(t),  X = integral of u,
+
+with b ~ N(1, 0.05^2): sigma_x(t) = 0.05 X(t), and a flight breaks x <= 0.3 exactly when
+b X(1) > 0.3."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from conftest import ROOT
+
+import cdoc_cli as cdoc
+
+SIGMA = 0.05
+BASE = yaml.safe_load((ROOT / "tests" / "problems" / "path_limit.yaml").read_text())
+
+
+def problem(path=(), terminal=(), dispersion=None, cost="-x", samples=400, tolerance=1e-9,
+            alpha=0.0):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["cost"]["terminal"] = cost
+    data["constraints"] = {"path": list(path), "terminal": list(terminal)}
+    if dispersion:
+        data["constraints"]["dispersion"] = dispersion
+    data["montecarlo"]["samples"] = samples
+    data["desensitize"]["alpha"] = [alpha]
+    data["transcription"] = {"tolerance": tolerance}
+    return cdoc.load(data)
+
+
+@pytest.mark.parametrize("k", [1.0, 2.0, 3.0])
+def test_a_path_margin_tightens_the_limit_by_k_sigma(k):
+    # x + k sigma_x = (1 + k sigma) X(t) <= 0.3: the optimum rides X(1) = 0.3 / (1 + k sigma)
+    solved = problem(path=[{"constraint": "x <= 0.3", "margin": k}]).solve()
+    reach = 0.3 / (1 + k * SIGMA)
+    assert solved.status == "solved"
+    assert solved.J == pytest.approx(reach**2 / 2 - reach, abs=1e-9)
+    # mu(t0) = dJ/db for the control held fixed = -X(1): the co-states keep their meaning
+    assert solved.mu0["b"] == pytest.approx(-reach, abs=1e-8)
+
+
+def test_without_a_margin_the_problem_is_as_before():
+    plain = problem(path=["x <= 0.3"]).solve()
+    named = problem(path=[{"constraint": "x <= 0.3", "name": "wall"}]).solve()
+    assert plain.J == named.J == pytest.approx(0.045 - 0.3, abs=1e-9)
+
+
+@pytest.mark.parametrize("k", [1.0, 2.0, 3.0])
+def test_the_draws_break_a_margin_k_limit_as_often_as_normal_theory_says(k):
+    samples = 6000
+    result = problem(path=[{"constraint": "x <= 0.3", "margin": k, "name": "wall"}],
+                     samples=samples).montecarlo()
+    row = result.summary.iloc[0]
+    predicted = 0.5 * math.erfc(k / math.sqrt(2))  # 1 - Phi(k)
+    assert row["violated_predicted_wall"] == pytest.approx(predicted, rel=1e-12)
+    # exactly the draws with b > 1 + k sigma (b X(1) > 0.3), and within three standard
+    # errors of 1 - Phi(k)
+    b = result.table["b"].to_numpy()
+    assert row["violated_wall"] == pytest.approx(np.mean(b > 1 + k * SIGMA + 1e-5), abs=2e-4)
+    assert abs(row["violated_wall"] - predicted) < 3 * math.sqrt(predicted * (1 - predicted)
+                                                                / samples)
+
+
+def test_a_margin_on_a_terminal_inequality():
+    # minimise integral u^2/2 + x(1) with x(1) - k sigma_x(1) >= 0.1: X(1) = 0.1 / (1 - k sigma)
+    solved = problem(terminal=[{"constraint": "x >= 0.1", "margin": 2.0}], cost="x").solve()
+    reach = 0.1 / (1 - 2.0 * SIGMA)
+    assert solved.J == pytest.approx(reach**2 / 2 + reach, abs=1e-9)
+
+
+def test_a_dispersion_bound_on_the_final_state():
+    # 3 sigma of x(1) = 3 * 0.05 X(1) <= 0.03: X(1) <= 0.2, J = 0.02 - 0.2
+    solved = problem(dispersion={"x": 0.03}).solve()
+    assert solved.J == pytest.approx(0.02 - 0.2, abs=1e-9)
+
+
+def test_margins_work_with_alpha():
+    # alpha mu^2 with mu(t) = -(X(1) - X(t)) b-free: the sweep solves, and the margin holds
+    solved = problem(path=[{"constraint": "x <= 0.3", "margin": 2.0}], alpha=1.0).solve()
+    assert solved.status == "solved"
+    path = solved.trajectory
+    reach = 0.3 / (1 + 2.0 * SIGMA)
+    assert path["x"].max() <= reach + 1e-8
+
+
+def test_the_costates_with_a_margin_match_finite_differences_of_the_replay():
+    checked = problem(path=[{"constraint": "x <= 0.3", "margin": 2.0}],
+                      tolerance=1e-8).check(tolerance=1e-5)
+    assert checked.passed, checked.table
+
+
+@pytest.mark.parametrize("entry, where, words", [
+    ({"terminal": [{"constraint": "x == 0.2", "margin": 1.0}]}, "constraints.terminal[0].margin",
+     "needs an inequality"),
+    ({"path": [{"constraint": "x <= 0.3", "name": "a"}, {"constraint": "x >= -1", "name": "a"}]},
+     "constraints.path[1].name", "already names"),
+    ({"dispersion": {"y": 0.1}}, "constraints.dispersion.y", "not a state"),
+    ({"path": [{"constraint": "x <= 0.3", "margin": -1.0}]}, "constraints.path", "margin"),
+])
+def test_bad_margins_are_refused_in_one_line(cli, tmp_path, entry, where, words):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["constraints"] = entry
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("show", path)
+    assert code == 2
+    assert where in err and words in err, err
+    assert len(err.strip().splitlines()) == 1, err
