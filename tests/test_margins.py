@@ -12,6 +12,7 @@ b X(1) > 0.3."""
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from conftest import ROOT
@@ -113,3 +114,74 @@ def test_bad_margins_are_refused_in_one_line(cli, tmp_path, entry, where, words)
     assert code == 2
     assert where in err and words in err, err
     assert len(err.strip().splitlines()) == 1, err
+
+
+def test_a_run_draws_the_limits_with_their_margin_band(tmp_path):
+    run = problem(path=[{"constraint": "x <= 0.3", "margin": 2.0, "name": "wall"}],
+                  samples=50).run(tmp_path / "out", montecarlo=True)
+    out = tmp_path / "out"
+    assert (out / "limits.png").stat().st_size > 10_000
+    summary = pd.read_csv(out / "montecarlo_summary.csv")
+    assert {"violated_wall", "violation_max_wall", "violated_predicted_wall"} <= \
+        set(summary.columns)
+    assert run.summary is not None
+
+
+def tracked(loop: str, samples: int = 2000):
+    """x <= 0.3 with margin 2 under TV-LQR tracking (Q = 10, R = 1), the margin's spread
+    the open loop's or the closed loop's."""
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 2.0, "name": "wall"}],
+                           "margin_loop": loop}
+    data["feedback"] = {"law": "tvlqr", "Q": {"x": 10.0}, "R": {"u": 1.0}}
+    data["montecarlo"]["samples"] = samples
+    data["transcription"] = {"tolerance": 1e-9}
+    return cdoc.load(data)
+
+
+@pytest.fixture(scope="module")
+def closed_margin():
+    problem = tracked("closed")
+    return problem, problem.solve()
+
+
+def test_a_closed_loop_margin_uses_the_tracked_sensitivity(closed_margin):
+    """S' = (A - B K) S + f_p with K from the Riccati states in the NLP: S(tf) against
+    central differences of cdoc's closed-loop replay of the solved control in b."""
+    from cdoc_cli._replay.closedloop import TVLQR
+
+    problem, solved = closed_margin
+    study, solution = problem.study, solved.solution
+    law = TVLQR(solution.control, study.problem, study.problem.feedback, solution.x0)
+    h = 1e-4
+    up, down = (law.replay(np.array([[1.0 + s * h]])).x_final[0, 0] for s in (1, -1))
+    assert solved.trajectory["margin_dx_db"].iloc[-1] == pytest.approx((up - down) / (2 * h),
+                                                                       abs=1e-8)
+
+
+def test_closed_and_open_loop_margins_compared(closed_margin):
+    problem, closed = closed_margin
+    open_loop = tracked("open").solve()
+    reach = 0.3 / (1 + 2.0 * SIGMA)
+    assert open_loop.J == pytest.approx(reach**2 / 2 - reach, abs=1e-9)
+    # the tracked flights spread less, so the closed-loop margin gives up less cost ...
+    assert closed.J < open_loop.J - 5e-3
+    assert closed.trajectory["x"].max() > reach + 0.01
+    # ... and its tracked flights break the limit about as often as 1 - Phi(2) says
+    row = problem.closed_loop().summary.iloc[0]
+    predicted = 0.5 * math.erfc(2.0 / math.sqrt(2))
+    assert row["violated_predicted_wall"] == pytest.approx(predicted)
+    assert abs(row["violated_wall"] - predicted) < 3 * math.sqrt(predicted * (1 - predicted)
+                                                                / 2000)
+    # while the same control flown open loop breaks it on about a fifth of the draws
+    assert problem.montecarlo().summary.iloc[0]["violated_wall"] > 0.1
+
+
+def test_a_closed_loop_margin_needs_the_feedback_block(cli, tmp_path):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 2.0}],
+                           "margin_loop": "closed"}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("show", path)
+    assert code == 2 and "constraints.margin_loop" in err and "feedback" in err

@@ -5,6 +5,7 @@ alpha the share of the draws that break it and the largest excess
 whose perturbed paths are in closed form (their headers)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from conftest import ROOT
@@ -92,3 +93,17 @@ def test_the_closed_loop_counts_the_violations_of_its_own_flights():
     row = result.summary.iloc[0]
     assert 0 < row["violation_max_c1"] < 0.5 * open_loop["violation_max_c1"]
     assert row["violated_c1"] == pytest.approx(np.mean(e1 > 1e-6))
+
+
+def test_the_batch_report_lists_the_limits_the_draws_break(cli, tmp_path):
+    config = tmp_path / "limits.yaml"
+    config.write_text(yaml.safe_dump({"jobs": 1, "plots": False, "overrides": {"samples": 40},
+                                      "problems": [{"file": str(PROBLEMS / "path_limit.yaml")}]}))
+    code, _, err = cli("batch", config, "--out", tmp_path / "b")
+    assert code == 0, err
+    report = (tmp_path / "b" / "report.md").read_text()
+    summary = pd.read_csv(tmp_path / "b" / "path_limit" / "montecarlo_summary.csv")
+    heading = report.index("Limits broken by the draws")
+    table = report[heading:].splitlines()[2:5]
+    assert "violated_c1" in table[0] and "violated_predicted_c2" in table[0]
+    assert f"{summary['violated_c1'][0]:.7g}" in table[2]

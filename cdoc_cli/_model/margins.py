@@ -32,6 +32,7 @@ import casadi as cs
 import numpy as np
 
 from .desensitize import Desensitized
+from .formulations.feedback import riccati
 from .problem import Problem
 
 DISPERSION_SIGMAS = 3.0  # constraints.dispersion bounds 3 sigma of the final state
@@ -51,44 +52,64 @@ def sensitivity_names(model: Problem) -> list[str]:
 
 
 def with_margins(problem: Desensitized) -> Desensitized:
-    """The desensitized problem with S = dx/dp among its states and each margin's and
-    dispersion's smooth rows (<= 0) along the path and at tf; unchanged without any."""
+    """The desensitized problem with S = dx/dp among its states (and, for a closed-loop
+    margin, the Riccati matrix of the `feedback` law) and each margin's and dispersion's
+    smooth rows (<= 0) along the path and at tf; unchanged without any."""
     model = problem.problem
     if not needs_margins(model):
         return problem
     n, l = model.n, model.l
     names = sensitivity_names(model)
     S = cs.reshape(cs.vertcat(*[cs.SX.sym(name) for name in names]), n, l)
-    S_dot = cs.mtimes(cs.jacobian(model.f, model.x), S) + cs.jacobian(model.f, model.p)
+    A, f_p = cs.jacobian(model.f, model.x), cs.jacobian(model.f, model.p)
+    law = None
+    if model.margin_loop == "closed":
+        assert model.feedback is not None, "a closed-loop margin needs the feedback block"
+        law = riccati(model, model.feedback, prefix="margin_P")
+        gain = law.K  # du/dp = -K S
+        S_dot = cs.mtimes(A - cs.mtimes(cs.jacobian(model.f, model.u), gain), S) + f_p
+    else:
+        gain = cs.SX(model.m, n)  # the open loop: du/dp = 0
+        S_dot = cs.mtimes(A, S) + f_p
     Sigma = cs.diag(cs.DM(model.parameter_variance))
     path, terminal = [], []
     for constraint in model.path_constraints:
         if constraint.margin > 0:
-            path += _margin_rows(constraint, model, S, Sigma)
+            path += _margin_rows(constraint, model, S, gain, Sigma)
     for final in model.terminal_constraints:
         if final.margin > 0:
-            terminal += _margin_rows(final, model, S, Sigma)
+            terminal += _margin_rows(final, model, S, gain, Sigma)
     for state, bound in model.dispersion.items():
         row = S[model.states.index(state), :]
         variance = cs.mtimes([row, Sigma, row.T])
         terminal.append((f"dispersion of {state}(tf): 3 sigma <= {bound:g}",
                          DISPERSION_SIGMAS**2 * variance - bound**2))
     offset = problem.extra.numel()
-    rates = cs.Function("sensitivity_rates", [model.x, cs.vec(S), model.u, model.p, model.t],
-                        [cs.vec(S_dot)])
+    riccati_states = law.upper if law is not None else cs.SX(0, 1)
+    riccati_rates = law.P_dot if law is not None else cs.SX(0, 1)
+    count = riccati_states.numel()
+    rates = cs.Function("margin_rates", [model.x, riccati_states, cs.vec(S), model.u,
+                                         model.p, model.t], [riccati_rates, cs.vec(S_dot)])
+    final_values = {} if law is None else \
+        {offset + k: float(value) for k, value in enumerate(law.final)}
     return replace(
-        problem, extra=cs.vertcat(problem.extra, cs.vec(S)),
-        extra_dot=cs.vertcat(problem.extra_dot, cs.vec(S_dot)),
-        extra_names=[*problem.extra_names, *names],
-        initial_values={**problem.initial_values, **{offset + k: 0.0 for k in range(n * l)}},
-        guess_extra=_guess(problem, rates, model, offset),
+        problem, extra=cs.vertcat(problem.extra, riccati_states, cs.vec(S)),
+        extra_dot=cs.vertcat(problem.extra_dot, riccati_rates, cs.vec(S_dot)),
+        extra_names=[*problem.extra_names, *(law.names if law is not None else []), *names],
+        initial_values={**problem.initial_values,
+                        **{offset + count + k: 0.0 for k in range(n * l)}},
+        final_values={**problem.final_values, **final_values},
+        guess_extra=_guess(problem, rates, model, offset, law),
         robust_path=path, robust_terminal=terminal)
 
 
-def _margin_rows(constraint, model: Problem, S: cs.SX, Sigma: cs.DM) -> list[tuple[str, cs.SX]]:
-    """k^2 a Sigma a' - (room)^2 <= 0 per finite side of the constraint."""
+def _margin_rows(constraint, model: Problem, S: cs.SX, gain: cs.SX,
+                 Sigma: cs.DM) -> list[tuple[str, cs.SX]]:
+    """k^2 a Sigma a' - (room)^2 <= 0 per finite side of the constraint, with
+    a = g_x S + g_u du/dp + g_p and du/dp = -gain S."""
     g, k = constraint.expression, constraint.margin
-    a = cs.mtimes(cs.jacobian(g, model.x), S) + cs.jacobian(g, model.p)
+    a = cs.mtimes(cs.jacobian(g, model.x), S) + cs.jacobian(g, model.p) - \
+        cs.mtimes([cs.jacobian(g, model.u), gain, S])
     variance = cs.mtimes([a, Sigma, a.T])
     rows = []
     for bound, room in ((constraint.upper, constraint.upper - g),
@@ -99,24 +120,59 @@ def _margin_rows(constraint, model: Problem, S: cs.SX, Sigma: cs.DM) -> list[tup
     return rows
 
 
-def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: int):
-    """The method's guess of its own added states, and S integrated from 0 along the
-    guessed path (x, u) = path(t)."""
+def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: int, law):
+    """The method's guess of its own added states, then along the guessed path
+    (x, u) = path(t) the Riccati matrix backwards from Qf (a closed-loop margin) and S
+    forwards from 0."""
     own = problem.guess_extra
 
     def guess(times, path):
         from scipy.integrate import solve_ivp
 
         base = own(times, path) if own is not None else np.zeros((offset, times.size))
-        count = model.n * model.l
+        count, sensitivities = (0 if law is None else law.final.size), model.n * model.l
+        riccati_path = None
+        if law is not None:
+            def backwards(t, y):
+                x, u = path(t)
+                return np.asarray(rates(x, y, np.zeros(sensitivities), u, model.p0,
+                                        t)[0]).ravel()
 
-        def rhs(t, y):
+            riccati_path = solve_ivp(backwards, (times[-1], times[0]), law.final,
+                                     method="LSODA", dense_output=True, rtol=1e-8, atol=1e-10)
+
+        def onward(t, y):
             x, u = path(t)
-            return np.asarray(rates(x, y, u, model.p0, t)).ravel()
+            P = riccati_path.sol(t) if riccati_path is not None else np.zeros(0)
+            return np.asarray(rates(x, P, y, u, model.p0, t)[1]).ravel()
 
-        onward = solve_ivp(rhs, (times[0], times[-1]), np.zeros(count), method="LSODA",
-                           dense_output=True, rtol=1e-8, atol=1e-10)
-        S = onward.sol(times) if onward.success else np.zeros((count, times.size))
-        return np.vstack([base, S])
+        forward = solve_ivp(onward, (times[0], times[-1]), np.zeros(sensitivities),
+                            method="LSODA", dense_output=True, rtol=1e-8, atol=1e-10)
+        ok = forward.success and (riccati_path is None or riccati_path.success)
+        if not ok:
+            return np.vstack([base, np.zeros((count + sensitivities, times.size))])
+        parts = [base] + ([riccati_path.sol(times)] if riccati_path is not None else [])
+        return np.vstack(parts + [forward.sol(times)])
 
     return guess
+
+
+def sigma_along(model: Problem, constraint, frame) -> np.ndarray | None:
+    """sigma_g of `constraint` at each row of a trajectory frame (one alpha's
+    trajectory.csv: t, states, controls and the margins' S columns), or None where the
+    frame has no S (no margins were solved)."""
+    names = sensitivity_names(model)
+    if not set(names) <= set(frame.columns):
+        return None
+    S = cs.SX.sym("S", model.n, model.l)
+    g = constraint.expression
+    a = cs.mtimes(cs.jacobian(g, model.x), S) + cs.jacobian(g, model.p)
+    variance = cs.mtimes([a, cs.diag(cs.DM(model.parameter_variance)), a.T])
+    rows = len(frame)
+    function = cs.Function("variance", [model.x, model.u, model.p, model.t, cs.vec(S)],
+                           [variance]).map(rows)
+    values = function(frame[list(model.states)].to_numpy().T,
+                      frame[list(model.controls)].to_numpy().T,
+                      np.tile(model.p0[:, None], (1, rows)), frame["t"].to_numpy()[None, :],
+                      frame[names].to_numpy().T)
+    return np.sqrt(np.maximum(np.asarray(values).ravel(), 0.0))

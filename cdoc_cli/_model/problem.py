@@ -102,6 +102,7 @@ class Problem:
     # Var p_q of the Monte-Carlo distribution: (high - low)^2 / 12 uniform, std^2 normal
     parameter_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
     dispersion: dict[str, float] = field(default_factory=dict)  # state -> 3 sigma at tf
+    margin_loop: str = "open"  # whose spread a margin bounds: the open loop or the feedback's
     # the file's `scale:` of each state and control, NaN where the NLP scales it itself
     state_scale: np.ndarray | None = None
     control_scale: np.ndarray | None = None
@@ -250,6 +251,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         stop=sx(spec.time.stop) if spec.time.stop is not None else None,
         feedback=_feedback(spec, states, controls),
         dispersion=dict(spec.constraints.dispersion),
+        margin_loop=spec.constraints.margin_loop,
         parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]),
         state_scale=np.array([_value(s.scale) for s in state_specs]),
         control_scale=np.array([_value(c.scale) for c in control_specs]))

@@ -266,6 +266,9 @@ class ConstraintsSpec(_Strict):
     dispersion: dict[str, float] = Field(default_factory=dict)
     """state -> d: three first-order standard deviations of the state at tf at most d
     (extension; docs/robust-constraints.md)."""
+    margin_loop: Literal["open", "closed"] = "open"
+    """Whose spread a margin bounds: the open loop's (the solved control held fixed) or the
+    closed loop's, tracked by the `feedback` law (extension)."""
 
     def path_limits(self) -> list[LimitSpec]:
         """Every path constraint as a LimitSpec, named (c1, c2, ... by default)."""
@@ -836,6 +839,8 @@ def nlp_size(spec: ProblemSpec) -> tuple[int, int]:
     limits = [*spec.constraints.path_limits(), *spec.constraints.terminal_limits()]
     if spec.constraints.dispersion or any(limit.margin > 0 for limit in limits):
         extra += n * l  # S = dx/dp of the margins
+        if spec.constraints.margin_loop == "closed":
+            extra += n * (n + 1) // 2  # and the feedback's Riccati matrix
     nz = n + extra
     t = spec.transcription
     points = t.segments * t.degree
@@ -1022,6 +1027,9 @@ def _check_limit_names(spec: ProblemSpec, fail) -> None:
     if spec.constraints.dispersion and spec.time.stop is not None:
         fail("constraints.dispersion", "a dispersion with time.stop is not supported: the "
              "final state's spread would need the stop's dt/dp")
+    if spec.constraints.margin_loop == "closed" and spec.feedback is None:
+        fail("constraints.margin_loop", "a closed-loop margin needs the feedback block "
+             "(feedback: {law: tvlqr, Q: ..., R: ...})")
     if spec.constraints.dispersion and not spec.parameters:
         fail("constraints.dispersion", "a dispersion needs uncertain parameters (none are "
              "declared)")

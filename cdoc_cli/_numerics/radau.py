@@ -415,6 +415,8 @@ class RadauTranscription(Transcription):
                 lbz[i, -1] = ubz[i, -1] = problem.xf[i]
         for index, value in self.augmented.initial_values.items():
             lbz[n + index, 0] = ubz[n + index, 0] = value
+        for index, value in self.augmented.final_values.items():
+            lbz[n + index, -1] = ubz[n + index, -1] = value
         lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
         ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
         final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])

@@ -78,12 +78,16 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     lines += [f"  {name}' = {_text(model.f[i])}" for i, name in enumerate(model.states)]
     lines += [f"  {q}' = 0" for q in model.parameters]
     lines.append(f"{method.title}:")
-    margins = set(sensitivity_names(model)) if problem.robust_path or \
-        problem.robust_terminal else set()
+    margins = set(sensitivity_names(model)) | {problem.extra_names[i] for i in
+                                               problem.final_values} \
+        if problem.robust_path or problem.robust_terminal else set()
     lines += [f"  {name}' = {_text(problem.extra_dot[i])}"
               for i, name in enumerate(problem.extra_names) if name not in margins]
     if margins:
-        lines.append("sensitivities of the margins (S = dx/dp, S' = f_x S + f_p):")
+        lines.append("sensitivities of the margins, closed loop (S = dx/dp, S' = (f_x - f_u K)"
+                     " S + f_p, K = R^-1 f_u' P, -P' = f_x'P + P f_x - P f_u R^-1 f_u' P + Q):"
+                     if model.margin_loop == "closed" else
+                     "sensitivities of the margins (S = dx/dp, S' = f_x S + f_p):")
         lines += [f"  {name}' = {_text(problem.extra_dot[i])}"
                   for i, name in enumerate(problem.extra_names) if name in margins]
     lines += ["", "boundary conditions:"]
@@ -94,6 +98,8 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
               for i, value in problem.initial_values.items()]
     lines += [f"  {name}(tf) = {value:g}" for name, value in zip(model.states, model.xf)
               if not np.isnan(value)]
+    lines += [f"  {problem.extra_names[i]}(tf) = {value:g}"
+              for i, value in problem.final_values.items()]
     lines += [f"  {constraint.label}  at tf  ({constraint.name}{_margin(constraint)})"
               for constraint in model.terminal_constraints]
     lines += [f"  3 sigma of {state}(tf) <= {bound:g}  (dispersion)"
@@ -111,8 +117,9 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
         lines.append("path constraints: " + "; ".join(f"{c.label} ({c.name}{_margin(c)})"
                                                       for c in model.path_constraints))
     if problem.robust_path or problem.robust_terminal:
+        closed = " - g_u K S" if model.margin_loop == "closed" else ""
         lines.append("margins: g + k sigma_g within the limit, sigma_g^2 = a Sigma a', "
-                     "a = g_x S + g_p (docs/robust-constraints.md)")
+                     f"a = g_x S{closed} + g_p (docs/robust-constraints.md)")
     lines += ["", f"cost: J = {_text(model.terminal)} + integral of {_text(model.running)} dt"]
     lines.append(own.penalty)
     lines.append(f"alpha: {', '.join(f'{a:g}' for a in alphas)}")

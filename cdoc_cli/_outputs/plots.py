@@ -375,6 +375,55 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
     return path
 
 
+def plot_limits(path: Path, title: str, panels: dict) -> Path:
+    """Each path constraint (a row, at most four) per alpha (a column): g = lhs - rhs
+    along the draws' replays (thin lines), the nominal path's (dashed black), its margin
+    band g +- k sigma_g where a margin was solved (shaded), and the limit (red)."""
+    shown = list(panels.items())[:4]
+    alphas = sorted({alpha for _, panel in shown for alpha in panel["alphas"]})
+    columns = max(1, len(alphas))
+    figure, axes = plt.subplots(len(shown), columns,
+                                figsize=(2.2 + 2.4 * columns, 1.2 + 2.2 * len(shown)),
+                                squeeze=False, sharex="col", sharey="row")
+    colours = _colours(alphas)
+    for row, (name, panel) in enumerate(shown):
+        k = panel["margin"]
+        for column, alpha in enumerate(alphas):
+            ax = axes[row, column]
+            one = panel["alphas"].get(alpha)
+            first = row == 0 and column == 0
+            if one is not None:
+                for j, g in enumerate(one["draws"]):
+                    ax.plot(one["t"], g, color=colours[alpha], alpha=0.35, linewidth=0.8,
+                            label="draws" if j == 0 and first else None)
+                ax.plot(one["t_nominal"], one["nominal"], color="k", linewidth=0.9,
+                        linestyle="--", label="nominal (p = p0)" if first else None)
+                if one["sigma"] is not None and k > 0:
+                    ax.fill_between(one["t_nominal"], one["nominal"] - k * one["sigma"],
+                                    one["nominal"] + k * one["sigma"], color="0.6",
+                                    alpha=0.35, linewidth=0,
+                                    label=f"nominal ± {k:g} σ (margin)" if first else None)
+            for bound in (panel["upper"], panel["lower"]):
+                if np.isfinite(bound):
+                    ax.axhline(bound, color="tab:red", linewidth=1.0,
+                               label="limit" if first and bound == panel["upper"] or
+                               first and not np.isfinite(panel["upper"]) else None)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(_alpha_label(alpha), fontsize="medium")
+            if row == len(shown) - 1:
+                ax.set_xlabel("t")
+            if column == 0:
+                margin = f", margin {k:g} σ" if k > 0 else ""
+                ax.set_ylabel(f"{_literal(panel['label'])}\n({name}{margin}): lhs − rhs",
+                              fontsize="small")
+    axes[0, 0].legend(fontsize="x-small")
+    figure.suptitle(f"{title}\nPath limits on perturbed flights (open loop)",
+                    fontsize="medium")
+    _save(figure, path)
+    return path
+
+
 def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, closed_summary,
                      gains: pd.DataFrame) -> list[Path]:
     """closedloop.png (the spread of J per alpha, open and closed loop on the same draws),

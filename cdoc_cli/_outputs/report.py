@@ -77,10 +77,12 @@ def batch_report(outcomes, root: Path, title: str) -> str:
         if outcome.summary is not None:
             lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,
                                                                MONTECARLO_COLUMNS)
+            lines += _violations(outcome.summary, "Limits broken by the draws")
         closed = getattr(outcome, "closed_summary", None)
         if closed is not None:
             lines += ["", "Closed loop (feedback):", ""] + markdown_table(
                 closed, CLOSED_LOOP_COLUMNS)
+            lines += _violations(closed, "Limits broken by the tracked flights")
         if outcome.failed:
             lines += ["", "Not solved:", ""]
             lines += [f"- alpha = {s.alpha:g}: {text(s.status)}" +
@@ -97,6 +99,17 @@ def batch_report(outcomes, root: Path, title: str) -> str:
                      for p in figures if p.is_relative_to(root)]
             lines += ["", "Figures: " + ", ".join(links)]
     return "\n".join(lines) + "\n"
+
+
+def _violations(summary, heading: str) -> list[str]:
+    """The violation columns of a summary (violated_<c>, violation_max_<c>,
+    violated_predicted_<c>; docs/robust-constraints.md) as a table, if it has any."""
+    columns = ["alpha"] + [c for c in summary.columns if c.startswith(("violated_",
+                                                                       "violation_max_"))]
+    if len(columns) == 1:
+        return []
+    return ["", f"{heading} (share of the draws, largest excess, 1 - Phi(margin)):", ""] + \
+        markdown_table(summary, columns)
 
 
 def _link(relative: str) -> str:

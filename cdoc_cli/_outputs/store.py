@@ -77,7 +77,7 @@ OUTPUT_NAMES = frozenset({
     "batch_summary.csv", "summary.png", "trajectories.png", "mu2.png", "controls.png",
     "montecarlo.png", "cost.png", "tradeoff.png", "montecarlo_trajectories.png",
     "compare.png", "frontier.png", "closedloop.csv", "closedloop_summary.csv", "gains.csv",
-    "closedloop.png", "effort.png", "gains.png",
+    "closedloop.png", "effort.png", "gains.png", "limits.png",
 })
 _STATUS = re.compile(r"[a-z][a-z_]{0,39}")  # solved, inaccurate, max_iter, ...
 _KEY = re.compile(r"[0-9a-f]{16}")

@@ -104,6 +104,22 @@ class ViolationCheck:
             result[limit.name][which] = excess
         return result
 
+    def path_values(self, t: np.ndarray, x: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
+        """name -> (S, T) each path constraint's g along replayed paths x (n, S, T) on the
+        grid t of `Replayer.trajectories`, the draws' parameters the columns of P."""
+        _, samples, count = x.shape
+        values = {limit.name: np.full((samples, count), np.nan) for limit in self.path_limits}
+        reference = self.law.reference(t)  # (m, T)
+        controls = any(limit.uses_control for limit in self.path_limits)
+        for j in range(count):
+            u = self._controls(reference[:, j], x[:, :, j], t[j]) if controls else \
+                np.zeros((self.problem.m, samples))
+            for limit in self.path_limits:
+                with np.errstate(invalid="ignore"):
+                    values[limit.name][:, j] = np.asarray(limit.function(
+                        x[:, :, j], u, P, np.full((1, samples), t[j]))).ravel()
+        return values
+
     def _controls(self, u_ref: np.ndarray, x: np.ndarray, t: float) -> np.ndarray:
         """The law's control (m, S) at t for the states x (n, S): at a breakpoint the
         segment that ends there (the path up to t is that segment's), past tf u(tf)."""
@@ -154,17 +170,7 @@ class ViolationCheck:
         boundaries = self.law.mesh.boundaries
         inside = ~np.isclose(t[:, None], boundaries[None, :], rtol=0.0,
                              atol=1e-12 * max(1.0, abs(boundaries[-1]))).any(axis=1)
-        _, samples, count = x.shape
-        values = {limit.name: np.full((samples, count), np.nan) for limit in self.path_limits}
-        reference = self.law.reference(t)  # (m, T)
-        controls = any(limit.uses_control for limit in self.path_limits)
-        for j in range(count):
-            u = self._controls(reference[:, j], x[:, :, j], t[j]) if controls else \
-                np.zeros((self.problem.m, samples))
-            for limit in self.path_limits:
-                with np.errstate(invalid="ignore"):
-                    values[limit.name][:, j] = np.asarray(limit.function(
-                        x[:, :, j], u, P, np.full((1, samples), t[j]))).ravel()
+        values = self.path_values(t, x, P)
         peaks, sizes = {}, {}
         for limit in self.path_limits:
             g = values[limit.name]

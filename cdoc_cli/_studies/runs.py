@@ -293,6 +293,46 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
     runs = [(s.alpha, s.control, s.x0) for s in solutions if s.converged]
     figures.draw(draw_paths, study.spec, runs, draws[:, :count],
                  folder.path("montecarlo_trajectories.png"), trajectory)
+    if study.problem.path_constraints and runs:
+        figures.draw(draw_limits, study.spec, runs, draws[:, :count],
+                     folder.path("limits.png"), trajectory)
+
+
+def draw_limits(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,
+                trajectory) -> Path:
+    """limits.png: each path constraint's g along the draws' replays, the nominal path's
+    and its margin band g +- k sigma_g (docs/robust-constraints.md); a figure worker's
+    task, as draw_paths."""
+    from .._model.margins import sigma_along
+    from .._outputs.plots import plot_limits
+    from .._replay.control_law import OpenLoop
+    from .._replay.simulate import Replayer
+    from .._replay.violations import ViolationCheck
+    from .montecarlo import _problem
+
+    problem = _problem(spec)
+    replayer = Replayer(problem, rtol=1e-8, atol=1e-10)  # for the eye
+    panels: dict[str, dict] = {c.name: {"label": c.label, "margin": c.margin,
+                                        "upper": c.upper, "lower": c.lower, "alphas": {}}
+                               for c in problem.path_constraints}
+    for alpha, control, x0 in runs:
+        law = OpenLoop(control)
+        check = ViolationCheck(problem, replayer, law, x0)
+        try:
+            t, x = replayer.trajectories(law, draws, x_start=x0)
+        except FloatingPointError:
+            t, x = _trajectories_each(replayer, law, x0, draws)
+        draws_g = check.path_values(t, x, draws[:, :x.shape[1]])
+        frame = trajectory[trajectory["alpha"] == alpha]
+        nominal = check.path_values(frame["t"].to_numpy(),
+                                    frame[list(problem.states)].to_numpy().T[:, None, :],
+                                    problem.p0.reshape(-1, 1))
+        for constraint in problem.path_constraints:
+            panels[constraint.name]["alphas"][alpha] = {
+                "t": t, "draws": draws_g[constraint.name], "t_nominal": frame["t"].to_numpy(),
+                "nominal": nominal[constraint.name][0],
+                "sigma": sigma_along(problem, constraint, frame)}
+    return plot_limits(path, problem.title, panels)
 
 
 def draw_paths(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,

@@ -15,11 +15,46 @@ draws, to first order in the spread (docs/closed-loop.md).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as cs
 import numpy as np
 
 from ..desensitize import Desensitized
-from ..problem import Problem
+from ..problem import FeedbackWeights, Problem
+
+
+@dataclass(frozen=True)
+class Riccati:
+    """The TV-LQR Riccati matrix P as states (its upper triangle), and the gain it makes."""
+
+    pairs: list[tuple[int, int]]  # (i, j), i <= j: the entries of P that are states
+    names: list[str]  # P_<a>_<b>
+    upper: cs.SX  # the states, in the order of pairs
+    P: cs.SX  # (n, n), symmetric, in those states
+    P_dot: cs.SX  # the states' rates, in the order of pairs
+    K: cs.SX  # (m, n) = R^-1 B' P
+    final: np.ndarray  # P(tf) = Qf, in the order of pairs
+
+
+def riccati(model: Problem, weights: FeedbackWeights, prefix: str = "P") -> Riccati:
+    """-P' = A'P + PA - P B R^-1 B'P + Q, P(tf) = Qf, along the problem's (x, u, p0, t)."""
+    n = model.n
+    pairs = [(i, j) for i in range(n) for j in range(i, n)]
+    names = [f"{prefix}_{model.states[i]}_{model.states[j]}" for i, j in pairs]
+    upper = cs.vertcat(*[cs.SX.sym(name) for name in names])
+    P = cs.SX(n, n)
+    for index, (i, j) in enumerate(pairs):
+        P[i, j] = upper[index]
+        P[j, i] = upper[index]
+    Q, R = cs.DM(weights.Q), cs.DM(weights.R)
+    R_inv = cs.DM(cs.inv(R))
+    A = cs.jacobian(model.f, model.x)
+    B = cs.jacobian(model.f, model.u)
+    K = cs.mtimes([R_inv, B.T, P])
+    P_dot = -(cs.mtimes(A.T, P) + cs.mtimes(P, A) - cs.mtimes([P, B, R_inv, B.T, P]) + Q)
+    return Riccati(pairs, names, upper, P, cs.vertcat(*[P_dot[i, j] for i, j in pairs]), K,
+                   np.array([float(weights.Qf[i, j]) for i, j in pairs]))
 
 
 def build(model: Problem, settings: dict) -> Desensitized:
@@ -29,22 +64,14 @@ def build(model: Problem, settings: dict) -> Desensitized:
     if weights is None:
         raise ValueError("desensitize.method feedback needs the feedback block")
     n, l = model.n, model.l
-    pairs = [(i, j) for i in range(n) for j in range(i, n)]
-    names = [f"P_{model.states[i]}_{model.states[j]}" for i, j in pairs]
-    upper = cs.vertcat(*[cs.SX.sym(name) for name in names])
-    P = cs.SX(n, n)
-    for index, (i, j) in enumerate(pairs):
-        P[i, j] = upper[index]
-        P[j, i] = upper[index]
+    law = riccati(model, weights)
+    pairs, names, upper, K = law.pairs, law.names, law.upper, law.K
     sensitivity_names = [f"S_{model.states[i]}_{model.parameters[q]}" for q in range(l)
                          for i in range(n)]
     S = cs.reshape(cs.vertcat(*[cs.SX.sym(name) for name in sensitivity_names]), n, l)
     Q, R, Qf = (cs.DM(weights.Q), cs.DM(weights.R), cs.DM(weights.Qf))
-    R_inv = cs.DM(cs.inv(R))
     A = cs.jacobian(model.f, model.x)
     B = cs.jacobian(model.f, model.u)
-    K = cs.mtimes([R_inv, B.T, P])
-    P_dot = -(cs.mtimes(A.T, P) + cs.mtimes(P, A) - cs.mtimes([P, B, R_inv, B.T, P]) + Q)
     S_dot = cs.mtimes(A - cs.mtimes(B, K), S) + cs.jacobian(model.f, model.p)
     Sigma = cs.diag(model.weights * cs.DM(model.parameter_variance))
     spread = cs.mtimes([S, Sigma, S.T])  # first-order covariance of the tracking error
@@ -52,7 +79,7 @@ def build(model: Problem, settings: dict) -> Desensitized:
     terminal = cs.trace(cs.mtimes(Qf, spread))
     extra = cs.vertcat(upper, cs.vec(S))
     rates = cs.Function("feedback_rates", [model.x, upper, cs.vec(S), model.u, model.p, model.t],
-                        [cs.vertcat(*[P_dot[i, j] for i, j in pairs]), cs.vec(S_dot)])
+                        [law.P_dot, cs.vec(S_dot)])
 
     def guess(times, path):
         """P integrated backwards from Qf and S forwards from 0 along the guessed path
@@ -62,13 +89,13 @@ def build(model: Problem, settings: dict) -> Desensitized:
 
         p0 = model.p0
         count = len(pairs)
-        final = np.array([float(Qf[i, j]) for i, j in pairs])
+        final = law.final
 
-        def riccati(t, y):
+        def backwards(t, y):
             x, u = path(t)
             return np.asarray(rates(x, y, np.zeros(n * l), u, p0, t)[0]).ravel()
 
-        backward = solve_ivp(riccati, (times[-1], times[0]), final, method="LSODA",
+        backward = solve_ivp(backwards, (times[-1], times[0]), final, method="LSODA",
                              dense_output=True, rtol=1e-8, atol=1e-10)
 
         def forward(t, y):
@@ -83,7 +110,7 @@ def build(model: Problem, settings: dict) -> Desensitized:
 
     return Desensitized(
         problem=model, method="feedback", extra=extra,
-        extra_dot=cs.vertcat(*[P_dot[i, j] for i, j in pairs], cs.vec(S_dot)),
+        extra_dot=cs.vertcat(law.P_dot, cs.vec(S_dot)),
         extra_names=[*names, *sensitivity_names], penalty=penalty,
         terminal_penalty=terminal,
         terminal_residual=upper - cs.vertcat(*[Qf[i, j] for i, j in pairs]),
