@@ -185,3 +185,78 @@ def test_a_closed_loop_margin_needs_the_feedback_block(cli, tmp_path):
     path.write_text(yaml.safe_dump(data))
     code, _, err = cli("show", path)
     assert code == 2 and "constraints.margin_loop" in err and "feedback" in err
+
+
+@pytest.mark.parametrize("k", [1.0, 3.0])
+def test_sigma_points_fly_the_limit_at_p0_plus_and_minus_k_sigma(k):
+    """margin_method: sigma-points asks the limit on the flights at b = 1 +- k sigma: for
+    x = b X the one at 1 + k sigma binds, the same optimum as the first order's."""
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": k}],
+                           "margin_method": "sigma-points"}
+    data["transcription"] = {"tolerance": 1e-9}
+    solved = cdoc.load(data).solve()
+    reach = 0.3 / (1 + k * SIGMA)
+    assert solved.J == pytest.approx(reach**2 / 2 - reach, abs=1e-9)
+    assert solved.mu0["b"] == pytest.approx(-reach, abs=1e-8)
+    flight = solved.trajectory[f"margin_x_at_b+{k:g}sigma"]
+    assert flight.iloc[-1] == pytest.approx(0.3, abs=1e-8)  # the flight that rides it
+
+
+def test_sigma_points_need_every_initial_state(cli, tmp_path):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["states"]["x"] = {"lower": -1.0}
+    data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 1.0}],
+                           "margin_method": "sigma-points"}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("show", path)
+    assert code == 2 and "constraints.margin_method" in err and "x has no initial" in err
+
+
+ROCKET = ROOT / "tests" / "problems" / "rocket_climb_limit.yaml"
+
+
+def rocket(margin: float, method: str = "linear"):
+    data = yaml.safe_load(ROCKET.read_text())
+    data["constraints"]["path"][0]["margin"] = margin
+    data["constraints"]["margin_method"] = method
+    return cdoc.load(data)
+
+
+@pytest.fixture(scope="module")
+def rocket_runs():
+    return {key: rocket(*key).montecarlo() for key in
+            [(0.0, "linear"), (3.0, "linear"), (3.0, "sigma-points")]}
+
+
+def test_on_a_nonlinear_problem_a_3_sigma_margin_keeps_the_draws_inside(rocket_runs):
+    """The rocket rides vy <= 0.4 (free tf, a stop, nonlinear in the thrust angle): about
+    half of the draws break it without a margin, a few per thousand with margin 3."""
+    rows = {key: result.summary.iloc[0] for key, result in rocket_runs.items()}
+    assert 0.4 < rows[0.0, "linear"]["violated_climb"] < 0.6
+    for key in [(3.0, "linear"), (3.0, "sigma-points")]:
+        assert rows[key]["status"] == "solved"
+        assert rows[key]["violated_climb"] < 0.005, key
+    # the price: a slightly longer flight, the same for both methods to 1e-6
+    assert rows[3.0, "linear"]["J_nominal"] > rows[0.0, "linear"]["J_nominal"] + 1e-3
+    assert rows[3.0, "linear"]["J_nominal"] == pytest.approx(
+        rows[3.0, "sigma-points"]["J_nominal"], abs=1e-6)
+
+
+def test_the_tightened_limit_is_ridden_where_the_nominal_one_was(rocket_runs):
+    from cdoc_cli._model.margins import sigma_along
+
+    plain = rocket_runs[0.0, "linear"].sweep.trajectories
+    tight = rocket_runs[3.0, "linear"].sweep.trajectories
+    model = rocket(3.0).study.problem
+    sigma = sigma_along(model, model.path_constraints[0], tight)
+    riding = plain["t"][plain["vy"] > 0.4 - 1e-5]
+    tightened = tight["t"][tight["vy"] + 3 * sigma > 0.4 - 1e-5]
+    assert len(riding) > 5 and len(tightened) > 5
+    # over the whole of the nominal limit's arc (0.63 to tf): the tightened one from
+    # earlier (0.48) to the same end
+    step = 0.01
+    assert tightened.min() < riding.min() + step < riding.max()
+    assert tightened.max() == pytest.approx(riding.max(), abs=step)
+    assert tightened.max() == pytest.approx(tight["t"].max(), abs=step)

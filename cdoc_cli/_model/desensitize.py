@@ -54,6 +54,8 @@ class Desensitized:
     terminal_residual: cs.SX  # == 0 at tf, in (x(tf), extra(tf), u(tf), p, t = tf)
     initial_values: dict[int, float] = field(default_factory=dict)  # extra index -> value
     final_values: dict[int, float] = field(default_factory=dict)  # extra index -> at tf
+    # extra index -> the state whose scale it takes (a copy of x flown at other p)
+    scale_like: dict[int, int] = field(default_factory=dict)
     counted_states: list[str] = field(default_factory=list)  # the method's state count
     stop_factor: cs.SX | None = None  # c of the stopping-condition adjoint (free tf, stop)
     stop_values: cs.SX | None = None  # [lambda; mu](tf) = [phi_x; phi_p] - c [s_x; s_p]

@@ -26,14 +26,14 @@ meaning of mu.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import casadi as cs
 import numpy as np
 
 from .desensitize import Desensitized
 from .formulations.feedback import riccati
-from .problem import Problem
+from .problem import PathConstraint, Problem, TerminalConstraint
 
 DISPERSION_SIGMAS = 3.0  # constraints.dispersion bounds 3 sigma of the final state
 
@@ -73,12 +73,16 @@ def with_margins(problem: Desensitized) -> Desensitized:
         S_dot = cs.mtimes(A, S) + f_p
     Sigma = cs.diag(cs.DM(model.parameter_variance))
     path, terminal = [], []
+    linear = model.margin_method == "linear"
     for constraint in model.path_constraints:
-        if constraint.margin > 0:
+        if constraint.margin > 0 and linear:
             path += _margin_rows(constraint, model, S, gain, Sigma)
     for final in model.terminal_constraints:
-        if final.margin > 0:
+        if final.margin > 0 and linear:
             terminal += _margin_rows(final, model, S, gain, Sigma)
+    points = SigmaPoints.of(model, gain) if not linear else SigmaPoints.none()
+    path += points.path
+    terminal += points.terminal
     for state, bound in model.dispersion.items():
         row = S[model.states.index(state), :]
         variance = cs.mtimes([row, Sigma, row.T])
@@ -92,15 +96,20 @@ def with_margins(problem: Desensitized) -> Desensitized:
                                          model.p, model.t], [riccati_rates, cs.vec(S_dot)])
     final_values = {} if law is None else \
         {offset + k: float(value) for k, value in enumerate(law.final)}
+    copies = offset + count + n * l  # where the sigma points' states start
     return replace(
-        problem, extra=cs.vertcat(problem.extra, riccati_states, cs.vec(S)),
-        extra_dot=cs.vertcat(problem.extra_dot, riccati_rates, cs.vec(S_dot)),
-        extra_names=[*problem.extra_names, *(law.names if law is not None else []), *names],
+        problem, extra=cs.vertcat(problem.extra, riccati_states, cs.vec(S), points.states),
+        extra_dot=cs.vertcat(problem.extra_dot, riccati_rates, cs.vec(S_dot), points.rates),
+        extra_names=[*problem.extra_names, *(law.names if law is not None else []), *names,
+                     *points.names],
         initial_values={**problem.initial_values,
-                        **{offset + count + k: 0.0 for k in range(n * l)}},
+                        **{offset + count + k: 0.0 for k in range(n * l)},
+                        **{copies + k: value for k, value in enumerate(points.initial)}},
         final_values={**problem.final_values, **final_values},
-        guess_extra=_guess(problem, rates, model, offset, law),
-        robust_path=path, robust_terminal=terminal)
+        guess_extra=_guess(problem, rates, model, offset, law, points.count),
+        robust_path=path, robust_terminal=terminal,
+        scale_like={**problem.scale_like,
+                    **{copies + k: k % n for k in range(points.states.numel())}})
 
 
 def _margin_rows(constraint, model: Problem, S: cs.SX, gain: cs.SX,
@@ -120,10 +129,11 @@ def _margin_rows(constraint, model: Problem, S: cs.SX, gain: cs.SX,
     return rows
 
 
-def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: int, law):
+def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: int, law,
+           copies: int = 0):
     """The method's guess of its own added states, then along the guessed path
-    (x, u) = path(t) the Riccati matrix backwards from Qf (a closed-loop margin) and S
-    forwards from 0."""
+    (x, u) = path(t) the Riccati matrix backwards from Qf (a closed-loop margin), S
+    forwards from 0, and each sigma point's flight as the guessed path itself."""
     own = problem.guess_extra
 
     def guess(times, path):
@@ -148,13 +158,78 @@ def _guess(problem: Desensitized, rates: cs.Function, model: Problem, offset: in
 
         forward = solve_ivp(onward, (times[0], times[-1]), np.zeros(sensitivities),
                             method="LSODA", dense_output=True, rtol=1e-8, atol=1e-10)
+        flights = np.vstack([np.column_stack([path(t)[0] for t in times])] * copies) \
+            if copies else np.zeros((0, times.size))
         ok = forward.success and (riccati_path is None or riccati_path.success)
         if not ok:
-            return np.vstack([base, np.zeros((count + sensitivities, times.size))])
+            return np.vstack([base, np.zeros((count + sensitivities, times.size)), flights])
         parts = [base] + ([riccati_path.sol(times)] if riccati_path is not None else [])
-        return np.vstack(parts + [forward.sol(times)])
+        return np.vstack(parts + [forward.sol(times), flights])
 
     return guess
+
+
+@dataclass(frozen=True)
+class SigmaPoints:
+    """The flights at p0 +- k sigma_q e_q, each parameter q and each margin k, with the
+    solved control (open loop) or tracked by the feedback law: their states, rates,
+    initial values (x(t0)) and the margins' rows g(X, u, p) within the limit on each."""
+
+    names: list[str]
+    states: cs.SX
+    rates: cs.SX
+    initial: list[float]
+    path: list[tuple[str, cs.SX]]
+    terminal: list[tuple[str, cs.SX]]
+    count: int = 0  # how many flights, n states each
+
+    @classmethod
+    def none(cls) -> SigmaPoints:
+        return cls([], cs.SX(0, 1), cs.SX(0, 1), [], [], [])
+
+    @classmethod
+    def of(cls, model: Problem, gain: cs.SX) -> SigmaPoints:
+        margins = sorted({c.margin for c in model.path_constraints if c.margin > 0} |
+                         {c.margin for c in model.terminal_constraints if c.margin > 0})
+        names: list[str] = []
+        states: list[cs.SX] = []
+        rates: list[cs.SX] = []
+        initial: list[float] = []
+        path: list[tuple[str, cs.SX]] = []
+        terminal: list[tuple[str, cs.SX]] = []
+        limits: list[tuple[PathConstraint | TerminalConstraint, list]] = [
+            *[(c, path) for c in model.path_constraints],
+            *[(c, terminal) for c in model.terminal_constraints]]
+        sigma = np.sqrt(model.parameter_variance)
+        for k in margins:
+            for q, parameter in enumerate(model.parameters):
+                for sign, side in ((1.0, "+"), (-1.0, "-")):
+                    tag = f"{parameter}{side}{k:g}sigma"
+                    X = cs.vertcat(*[cs.SX.sym(f"margin_{s}_at_{tag}") for s in model.states])
+                    shift = np.zeros(model.l)
+                    shift[q] = sign * k * sigma[q]
+                    p = model.p + cs.DM(shift)
+                    u = model.u - cs.mtimes(gain, X - model.x)  # gain 0: the open loop
+
+                    def flown(expression, X=X, u=u, p=p):
+                        return cs.substitute([expression], [model.x, model.u, model.p],
+                                             [X, u, p])[0]
+                    names += [f"margin_{s}_at_{tag}" for s in model.states]
+                    states.append(X)
+                    rates.append(flown(model.f))
+                    initial += [float(v) for v in model.x0]
+                    for constraint, rows in limits:
+                        if constraint.margin != k:
+                            continue
+                        g = flown(constraint.expression)
+                        label = f"{constraint.label} at {tag} ({constraint.name})"
+                        if np.isfinite(constraint.upper):
+                            rows.append((label, g - constraint.upper))
+                        if np.isfinite(constraint.lower):
+                            rows.append((label, constraint.lower - g))
+        return cls(names, cs.vertcat(*states) if states else cs.SX(0, 1),
+                   cs.vertcat(*rates) if rates else cs.SX(0, 1), initial, path, terminal,
+                   count=len(states))
 
 
 def sigma_along(model: Problem, constraint, frame) -> np.ndarray | None:

@@ -103,6 +103,7 @@ class Problem:
     parameter_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
     dispersion: dict[str, float] = field(default_factory=dict)  # state -> 3 sigma at tf
     margin_loop: str = "open"  # whose spread a margin bounds: the open loop or the feedback's
+    margin_method: str = "linear"  # first-order sigma_g, or the flights at p0 +- k sigma
     # the file's `scale:` of each state and control, NaN where the NLP scales it itself
     state_scale: np.ndarray | None = None
     control_scale: np.ndarray | None = None
@@ -252,6 +253,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
         feedback=_feedback(spec, states, controls),
         dispersion=dict(spec.constraints.dispersion),
         margin_loop=spec.constraints.margin_loop,
+        margin_method=spec.constraints.margin_method,
         parameter_variance=np.array([_variance(spec, spec.parameters[q]) for q in parameters]),
         state_scale=np.array([_value(s.scale) for s in state_specs]),
         control_scale=np.array([_value(c.scale) for c in control_specs]))

@@ -269,6 +269,9 @@ class ConstraintsSpec(_Strict):
     margin_loop: Literal["open", "closed"] = "open"
     """Whose spread a margin bounds: the open loop's (the solved control held fixed) or the
     closed loop's, tracked by the `feedback` law (extension)."""
+    margin_method: Literal["linear", "sigma-points"] = "linear"
+    """linear: g + k sigma_g within the limit, sigma_g to first order; sigma-points: the
+    limit holds on the flights at p0 +- k sigma_q of each parameter (extension)."""
 
     def path_limits(self) -> list[LimitSpec]:
         """Every path constraint as a LimitSpec, named (c1, c2, ... by default)."""
@@ -841,6 +844,8 @@ def nlp_size(spec: ProblemSpec) -> tuple[int, int]:
         extra += n * l  # S = dx/dp of the margins
         if spec.constraints.margin_loop == "closed":
             extra += n * (n + 1) // 2  # and the feedback's Riccati matrix
+        if spec.constraints.margin_method == "sigma-points":  # n per parameter, side, k
+            extra += n * 2 * l * len({limit.margin for limit in limits if limit.margin > 0})
     nz = n + extra
     t = spec.transcription
     points = t.segments * t.degree
@@ -1027,6 +1032,11 @@ def _check_limit_names(spec: ProblemSpec, fail) -> None:
     if spec.constraints.dispersion and spec.time.stop is not None:
         fail("constraints.dispersion", "a dispersion with time.stop is not supported: the "
              "final state's spread would need the stop's dt/dp")
+    if spec.constraints.margin_method == "sigma-points":
+        free = [name for name, state in spec.states.items() if state.initial is None]
+        if free:
+            fail("constraints.margin_method", "sigma-points fly copies of the states from "
+                 f"x(t0), which must be fixed: {', '.join(free)} has no initial value")
     if spec.constraints.margin_loop == "closed" and spec.feedback is None:
         fail("constraints.margin_loop", "a closed-loop margin needs the feedback block "
              "(feedback: {law: tvlqr, Q: ..., R: ...})")

@@ -151,6 +151,8 @@ class RadauTranscription(Transcription):
             sizes = self._costate_sizes(Z, U)
             z_scale[n:] = [near_unit(size) if np.isfinite(size) and size > 0 else 1.0
                            for size in sizes]
+        for index, state in self.augmented.scale_like.items():  # x flown at other p
+            z_scale[n + index], z_shift[n + index] = z_scale[state], z_shift[state]
         u_scale, u_shift = np.ones(problem.m), np.zeros(problem.m)
         for i in range(problem.m):
             u_scale[i], u_shift[i] = named_scale(
