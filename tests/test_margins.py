@@ -214,7 +214,7 @@ def test_sigma_points_need_every_initial_state(cli, tmp_path):
     assert code == 2 and "constraints.margin_method" in err and "x has no initial" in err
 
 
-ROCKET = ROOT / "tests" / "problems" / "rocket_climb_limit.yaml"
+ROCKET = ROOT / "problems" / "rocket_climb_limit.yaml"
 
 
 def rocket(margin: float, method: str = "linear"):
@@ -260,3 +260,29 @@ def test_the_tightened_limit_is_ridden_where_the_nominal_one_was(rocket_runs):
     assert tightened.min() < riding.min() + step < riding.max()
     assert tightened.max() == pytest.approx(riding.max(), abs=step)
     assert tightened.max() == pytest.approx(tight["t"].max(), abs=step)
+
+
+@pytest.mark.parametrize("method", ["costate", "sensitivity-matrix", "sensitivity-function",
+                                    "feedback"])
+def test_every_method_carries_a_margin(method):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 2.0}]}
+    data["desensitize"].update(method=method, alpha=[1.0])
+    data["feedback"] = {"law": "tvlqr", "Q": {"x": 1.0}, "R": {"u": 1.0}}
+    data["transcription"] = {"tolerance": 1e-8}
+    solved = cdoc.load(data).solve()
+    assert solved.status == "solved"
+    assert solved.trajectory["x"].max() <= 0.3 / (1 + 2.0 * SIGMA) + 1e-8
+
+
+def test_a_closed_loop_margin_keeps_mu_the_open_loop_sensitivity(closed_margin):
+    # J = integral u^2/2 - b X(1) for the solved control held fixed: dJ/db = -X(1)
+    _, solved = closed_margin
+    assert solved.mu0["b"] == pytest.approx(-solved.trajectory["x"].iloc[-1], abs=1e-8)
+
+
+def test_show_prints_the_margin_and_its_sensitivities(cli):
+    code, out, err = cli("show", ROCKET)  # a stop, too: the co-states' lines stay theirs
+    assert code == 0, err
+    assert "vy <= 0.4 (climb, margin 3 sigma)" in out
+    assert "margin_dvy_da' = " in out and "margin_dvy_da(t0) = 0" in out

@@ -41,8 +41,8 @@ def _stop_lines(problem: Desensitized) -> list[str]:
              f"  c = {_text(c)}"]
     values = problem.stop_values
     assert values is not None, "stop lines are written for a stopping condition only"
-    lines += [f"  {name}(tf) = {_text(values[i])}" for i, name in
-              enumerate(problem.extra_names)]
+    lines += [f"  {name}(tf) = {_text(values[i])}" for i, name in  # the co-states only
+              enumerate(problem.extra_names[:values.numel()])]
     return lines
 
 

@@ -1,8 +1,11 @@
+# yaml-language-server: $schema=../docs/problem.schema.json
 # problems/rocket_soft_target.yaml with a climb-rate limit vy <= 0.4 that the optimum
 # rides, and the thrust acceleration drawn normal, a ~ N(4, 0.1^2). Nonlinear in the
-# thrust angle, with a free final time ended by the stop x = 1. Measured
-# (tests/test_margins.py): with margin 0 about half of the draws break the limit (46.6 %
-# of 1,000), with margin 3 about 1 - Phi(3) = 0.13 % do (0.1 %).
+# thrust angle, with a free final time ended by the stop x = 1. The limit holds with a
+# margin of 3 first-order standard deviations (docs/robust-constraints.md), and
+# `cdoc montecarlo problems/rocket_climb_limit.yaml` counts the draws that break it:
+# 0.1 % of 1,000 (1 - Phi(3) = 0.13 %), where without the margin (margin: 0) 46.6 % do;
+# J 0.74602 against 0.74410 (tests/test_margins.py).
 format: 1
 name: rocket_climb_limit
 title: "Rocket to x = 1 under a climb-rate limit, uncertain thrust"
