@@ -6,7 +6,7 @@ benchmarks use nothing else. Every other module is internal. The names are impor
 first use, so `cdoc --version` does not pay for CasADi.
 """
 
-__version__ = "0.5.0"
+from ._version import __version__ as __version__  # re-exported
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
            "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 from ._model.spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
-from ._replay.control_law import ControlLaw, OpenLoop
+from ._numerics.control_law import ControlLaw, OpenLoop
 from .errors import InputError
 from .progress import Reporter
 
@@ -106,7 +106,7 @@ class Solved:
     @property
     def trajectory(self) -> pd.DataFrame:
         """trajectory.csv's rows of this alpha, without the alpha column."""
-        from ._outputs.tables import trajectory_frame
+        from ._studies.tables import trajectory_frame
 
         frame = trajectory_frame(self.problem.study, [self.solution]).to_frame()
         return frame.drop(columns="alpha")
@@ -159,13 +159,13 @@ class SweepResult:
 
     @cached_property
     def table(self):
-        from ._outputs.tables import sweep_frame
+        from ._studies.tables import sweep_frame
 
         return sweep_frame(self.problem.study, self.solutions).to_frame()
 
     @cached_property
     def trajectories(self):
-        from ._outputs.tables import trajectory_frame
+        from ._studies.tables import trajectory_frame
 
         return trajectory_frame(self.problem.study, self.solutions).to_frame()
 
@@ -395,7 +395,8 @@ class Problem:
         """What `cdoc show` prints: the augmented problem in the file's notation."""
         from ._outputs.describe import describe
 
-        return describe(self.study.augmented, self.study.mesh, self.spec.alphas)
+        return describe(self.study.augmented, self.study.mesh, self.spec.alphas,
+                        self.spec.transcription.method)
 
     # -- in memory ---------------------------------------------------------------------
 
@@ -439,8 +440,8 @@ class Problem:
         library kept there); without one it is interpreted. `control_law(solution)` gives
         the ControlLaw each alpha's control is applied by (default: OpenLoop)."""
         from ._model.spec import MAX_TABLE_CELLS
-        from ._outputs.tables import montecarlo_frame, montecarlo_summary
         from ._studies.montecarlo import montecarlo
+        from ._studies.tables import montecarlo_frame, montecarlo_summary
 
         if samples is not None:
             width = len(self.alphas) * (4 + len(self.parameters) + len(self.states))
@@ -466,8 +467,8 @@ class Problem:
         """Replay the solved controls of `sweep` (default: the file's sweep) tracked by
         the file's `feedback` law on the draws of `samples` and `seed` (the open loop's,
         by default the file's), on `jobs` local workers."""
-        from ._outputs.tables import closedloop_frame, closedloop_summary, gains_frame
         from ._studies.closedloop import closed_loop
+        from ._studies.tables import closedloop_frame, closedloop_summary, gains_frame
 
         if self.spec.feedback is None:
             raise InputError(self.source, "feedback", "required key is missing: a closed "
@@ -669,7 +670,7 @@ def diff(results: str | Path, baseline: str | Path, rtol: float = 1e-6,
     """Every table of two results (or batch) folders compared column by column, timing
     columns left out: what moved beyond atol + rtol |old|."""
     from ._outputs.regression import compare_folders
-    from ._outputs.safefs import UnsafePath
+    from .safefs import UnsafePath
 
     for name, folder in (("results", results), ("baseline", baseline)):
         if not isinstance(folder, (str, Path)):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import study, sweep
 
+from cdoc_cli._numerics.control_law import Clipped
 from cdoc_cli._replay.buffered import BufferedCall, dense
-from cdoc_cli._replay.control_law import Clipped
 
 
 def test_a_buffered_call_gives_the_numbers_of_a_call_and_its_defaults():

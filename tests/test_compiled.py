@@ -6,8 +6,8 @@ import pytest
 from conftest import ROOT
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.control_law import OpenLoop
 from cdoc_cli._replay.compiled import compiler
-from cdoc_cli._replay.control_law import OpenLoop
 from cdoc_cli._studies.montecarlo import draw_parameters, replay_alpha
 from cdoc_cli._studies.study import Study
 

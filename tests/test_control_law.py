@@ -13,8 +13,8 @@ from test_junctions import study_of
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
 from cdoc_cli._numerics.collocation import Mesh
+from cdoc_cli._numerics.control_law import Clipped, OpenLoop
 from cdoc_cli._numerics.control_signal import ControlSignal
-from cdoc_cli._replay.control_law import Clipped, OpenLoop
 from cdoc_cli._replay.simulate import CompiledReplay, Replayer
 from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
 from cdoc_cli._studies.study import Study

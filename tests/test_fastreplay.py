@@ -46,7 +46,7 @@ def test_every_alpha_on_one_mesh_replays_with_one_graph():
     # built afresh.
     import casadi as cs
 
-    from cdoc_cli._replay.control_law import Clipped, as_law
+    from cdoc_cli._numerics.control_law import Clipped, as_law
     from cdoc_cli._replay.fastreplay import _build
 
     s = study("zermelo")
@@ -90,7 +90,7 @@ def test_the_folded_replay_on_numpy_columns_gives_the_bits_of_a_call():
     # call on DMs; a function with a sparse output is called as usual.
     import casadi as cs
 
-    from cdoc_cli._replay.control_law import as_law
+    from cdoc_cli._numerics.control_law import as_law
     from cdoc_cli._replay.fastreplay import _on_columns
 
     s = study("zermelo")

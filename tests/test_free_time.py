@@ -8,12 +8,12 @@ import pytest
 from conftest import ROOT
 
 from cdoc_cli._model.spec import Overrides, load_spec, parse_spec, resolve
+from cdoc_cli._numerics.control_law import OpenLoop
 from cdoc_cli._numerics.control_signal import ControlSignal
-from cdoc_cli._outputs.tables import montecarlo_summary
-from cdoc_cli._replay.control_law import OpenLoop
 from cdoc_cli._replay.simulate import Replayer
 from cdoc_cli._studies.montecarlo import DRAW_NO_STOP, DRAW_OK, montecarlo, replay_alpha
 from cdoc_cli._studies.study import Study
+from cdoc_cli._studies.tables import montecarlo_summary
 from cdoc_cli._studies.verify import check_costates
 
 EXAMPLES = ["rocket_min_time", "rocket_soft_target"]

@@ -12,8 +12,8 @@ import pytest
 from conftest import ROOT
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
+from cdoc_cli._numerics.control_law import Clipped
 from cdoc_cli._numerics.refinement import Refinement
-from cdoc_cli._replay.control_law import Clipped
 from cdoc_cli._replay.gradient import CostGradient
 from cdoc_cli._replay.simulate import Replayer
 from cdoc_cli._studies.study import Study

@@ -133,7 +133,7 @@ def test_a_folded_c_too_large_gives_way_to_the_per_segment_c(tmp_path, monkeypat
 def _zermelo_tables():
     import pandas as pd
 
-    from cdoc_cli._outputs.tables import trajectory_frame
+    from cdoc_cli._studies.tables import trajectory_frame
 
     s = study("zermelo")
     frame = trajectory_frame(s, list(sweep("zermelo"))).to_frame()

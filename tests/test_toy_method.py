@@ -10,7 +10,7 @@ import yaml
 from conftest import PROBLEMS
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli._model.desensitize import Desensitized
+from cdoc_cli._model.augmented import Desensitized
 from cdoc_cli._model.formulations import METHODS, Method, ShowText, register
 
 

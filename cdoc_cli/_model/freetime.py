@@ -22,7 +22,7 @@ import casadi as cs
 import numpy as np
 
 from ..errors import InputError
-from .desensitize import Desensitized
+from .augmented import Desensitized
 
 PROBES = 5  # random points at which a rate is evaluated to see whether it is zero
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import casadi as cs
 import numpy as np
 
-from .desensitize import Desensitized
+from .augmented import Desensitized
 from .formulations.feedback import riccati
 from .problem import PathConstraint, Problem, TerminalConstraint
 

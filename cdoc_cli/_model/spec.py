@@ -45,6 +45,7 @@ from .expr import (
 )
 from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option
+from .schemes import SCHEMES
 from .yamlfile import read_yaml
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # used with fullmatch: no trailing newline
@@ -388,9 +389,24 @@ class FeedbackSpec(_Strict):
     """Clip the law's control at the controls' bounds."""
 
 
+def _registered_scheme(name: str) -> str:
+    """A scheme of the registry (schemes.SCHEMES, which a registered scheme joins)."""
+    if name not in SCHEMES:
+        known = list(SCHEMES)
+        raise ValueError(f"input should be {' or '.join(map(repr, known))}")
+    return name
+
+
+def _scheme_enum(schema: dict) -> None:
+    """The registry's schemes as the schema's enum (what an editor offers)."""
+    schema["enum"] = list(SCHEMES)
+
+
 class TranscriptionSpec(_Strict):
-    method: Literal["radau"] = "radau"
-    """hp Legendre-Gauss-Radau collocation."""
+    method: Annotated[str, AfterValidator(_registered_scheme)] = Field(
+        default="radau", json_schema_extra=_scheme_enum)
+    """The transcription scheme (schemes.SCHEMES): radau, hp Legendre-Gauss-Radau
+    collocation."""
     segments: int = Field(default=20, ge=1, le=20000)
     """Segments of the starting mesh."""
     degree: int = Field(default=4, ge=1, le=60)

@@ -31,7 +31,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import legendre
 
-from .._model.desensitize import Desensitized
+from .._model.augmented import Desensitized
 from .collocation import lagrange_matrix, radau_points, segment_basis
 from .solution import Solution
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .._model.desensitize import Desensitized
+from .._model.augmented import Desensitized
 
 PERIOD = 2 * np.pi
 SAME = 1e-10  # relative: the functions agree at u and u + 2 pi to about rounding

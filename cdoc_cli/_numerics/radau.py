@@ -32,10 +32,10 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from .._model.desensitize import Desensitized
-from .._replay.control_law import ControlLaw, OpenLoop
+from .._model.augmented import Desensitized
 from . import accuracy
 from .collocation import Mesh, lagrange_matrix
+from .control_law import ControlLaw, OpenLoop
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
 from .periodic import periodic_controls, unwrapped
 from .scaling import NlpScaling, named_scale, near_unit, row_scales

@@ -17,10 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._model.freetime import early_stop, tangential_stop
-from .._replay.control_law import Clipped
 from . import deadline
 from .accuracy import DegreeCheck, control_excess, control_gaps
 from .collocation import Mesh
+from .control_law import Clipped
 from .corners import place_junctions
 from .refine import next_mesh
 from .singular import affine_controls, arcs_note, singular_arcs

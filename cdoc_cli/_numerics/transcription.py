@@ -1,7 +1,7 @@
 """The transcription interface: what a study asks of a scheme that turns the desensitized
 problem on a mesh into an NLP, and the registry `transcription.method` chooses from.
 
-A scheme is one class implementing `Transcription` and one `TRANSCRIPTIONS` entry; IPOPT
+A scheme is one class implementing `Transcription` and one `schemes.SCHEMES` entry; IPOPT
 itself is driven by `nlp_policy.NlpPolicy`, which knows no scheme, and the refinement
 driver (`refinement`) asks the scheme only for these methods. cdoc has one scheme today,
 hp Legendre-Gauss-Radau collocation (`radau`).
@@ -13,10 +13,11 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from .._model.desensitize import Desensitized
-from .._replay.control_law import ControlLaw
+from .._model.augmented import Desensitized
+from .._model.schemes import SCHEMES
 from .accuracy import Accuracy
 from .collocation import Mesh
+from .control_law import ControlLaw
 from .nlp_policy import SolverOptions
 from .solution import Solution
 
@@ -79,17 +80,8 @@ class Transcription(ABC):
         """Whether the solution sits on a state or control bound or a path constraint."""
 
 
-def _radau():
-    from .radau import RadauTranscription
-
-    return RadauTranscription
-
-
-TRANSCRIPTIONS = {"radau": _radau}  # transcription.method -> the class, imported when used
-
-
 def transcribe(method: str, augmented: Desensitized, mesh: Mesh,
                solver: SolverOptions | None = None, mode: str = "penalty",
                graph: str = "SX") -> Transcription:
     """The `method` scheme's NLP of `augmented` on `mesh`."""
-    return TRANSCRIPTIONS[method]()(augmented, mesh, solver, mode=mode, graph=graph)
+    return SCHEMES[method].load()(augmented, mesh, solver, mode=mode, graph=graph)

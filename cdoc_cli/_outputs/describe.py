@@ -5,9 +5,10 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from .._model.desensitize import Desensitized
+from .._model.augmented import Desensitized
 from .._model.formulations import METHODS, ShowText
 from .._model.margins import sensitivity_names
+from .._model.schemes import SCHEMES
 from .._numerics.collocation import Mesh
 from ..errors import printable
 from .notation import write
@@ -59,7 +60,7 @@ def shared_show(problem: Desensitized) -> ShowText:
                           f"(n = {model.n}, l = {model.l}): " + ", ".join(problem.state_names))
 
 
-def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
+def describe(problem: Desensitized, mesh: Mesh, alphas: list[float], scheme: str = "radau") -> str:
     """States, added equations, boundary conditions, penalty, the state count and the
     mesh, for the sweep over `alphas`."""
     model = problem.problem
@@ -125,7 +126,7 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float]) -> str:
     lines.append(f"alpha: {', '.join(f'{a:g}' for a in alphas)}")
     lines.append("")
     lines.append(own.count)
-    lines.append(f"transcription: hp Legendre-Gauss-Radau, {mesh.describe()}")
+    lines.append(f"transcription: {SCHEMES[scheme].title} ({scheme}), {mesh.describe()}")
     return "\n".join(lines)
 
 

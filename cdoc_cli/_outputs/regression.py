@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import printable
-from .safefs import UnsafePath, kind, read_regular, walk_files
+from ..safefs import UnsafePath, kind, read_regular, walk_files
 
 # Rows of two tables are paired by these columns (and by order among equal ones); t is
 # compared as a value, so a table on another mesh shows its times moving.

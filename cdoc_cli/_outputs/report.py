@@ -53,7 +53,7 @@ def _cell(value) -> str:
 
 def batch_report(outcomes, root: Path, title: str) -> str:
     """The Markdown text of report.md for the outcomes of one batch run in `root`."""
-    from .. import __version__
+    from .._version import __version__
 
     failed = sum(len(o.failed) for o in outcomes)
     lines = [f"# {text(title)}", "",

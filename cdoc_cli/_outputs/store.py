@@ -42,11 +42,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .. import __version__
 from .._numerics.collocation import Mesh
 from .._numerics.solution import Solution
+from .._version import __version__
 from ..errors import InputError
-from .safefs import (
+from ..safefs import (
     READ_FLAGS,
     UnsafePath,
     check_inside,

@@ -33,8 +33,8 @@ import numpy as np
 
 from .._model.problem import FeedbackWeights, Problem
 from .._numerics import deadline
+from .._numerics.control_law import ControlLaw
 from .._numerics.control_signal import ControlSignal
-from .control_law import ControlLaw
 from .limits import Meter, TrustRegion
 from .simulate import ATOL, RTOL
 

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import casadi as cs
 
-from .._outputs.safefs import UnsafePath, read_regular
+from ..safefs import UnsafePath, read_regular
 
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: most of -O3's speed at a third of its time
 COMPILE_TIMEOUT = 120.0  # seconds; beyond it the compiler is killed, the replay interpreted

@@ -30,8 +30,8 @@ import numpy as np
 from .._model.problem import Problem
 from .._numerics import deadline
 from .._numerics.collocation import Mesh, lagrange_matrix, lagrange_symbolic, segment_basis
+from .._numerics.control_law import Control, ControlLaw, OpenLoop, as_law
 from .buffered import BufferedCall, MapsByColumns, dense
-from .control_law import Control, ControlLaw, OpenLoop, as_law
 from .simulate import Replay, Replayer
 
 GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)

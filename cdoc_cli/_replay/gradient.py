@@ -22,7 +22,7 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import lagrange_symbolic
-from .control_law import Control, ControlLaw, as_law
+from .._numerics.control_law import Control, ControlLaw, as_law
 
 
 class CostGradient:

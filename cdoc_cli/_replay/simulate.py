@@ -25,8 +25,8 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics.collocation import lagrange_symbolic
+from .._numerics.control_law import Control, ControlLaw, as_law
 from .buffered import BufferedCall, MapsByColumns
-from .control_law import Control, ControlLaw, as_law
 from .limits import Meter
 
 RTOL = 1e-11

@@ -20,7 +20,7 @@ import casadi as cs
 import numpy as np
 
 from .._model.problem import PathConstraint, Problem, TerminalConstraint
-from .control_law import ControlLaw
+from .._numerics.control_law import ControlLaw
 from .simulate import Replayer
 
 VIOLATION_FLOOR = 1e-6  # relative to max(1, |g|) along the nominal replay

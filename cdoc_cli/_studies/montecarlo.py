@@ -18,8 +18,8 @@ import numpy as np
 from .._model.problem import Problem, build_problem
 from .._model.spec import ProblemSpec
 from .._numerics import deadline
+from .._numerics.control_law import ControlLaw
 from .._numerics.solution import Solution
-from .._replay.control_law import ControlLaw
 from .._replay.fastreplay import TOLERANCE as FAST_TOLERANCE
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
 from .._replay.limits import TrustRegion

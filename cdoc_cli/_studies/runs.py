@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .. import __version__
+from .._model.schemes import SCHEMES
 from .._model.spec import ProblemSpec, method_variant
 from .._numerics.solution import Solution
 from .._outputs.figures import Figures, Under
@@ -35,6 +35,7 @@ from .._outputs.store import (
     solution_key,
     write_text,
 )
+from .._version import __version__
 from ..progress import Reporter
 from .montecarlo import MonteCarlo, draw_parameters, montecarlo
 from .study import Study
@@ -155,7 +156,7 @@ def _sweep_steps(folder: ResultsFolder, study: Study, options: RunOptions, repor
 def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> list[Solution]:
     """The continuation over the file's alphas, cached in the folder; sweep.csv rewritten
     after every alpha so a killed sweep keeps its rows."""
-    from .._outputs.tables import sweep_frame, write_csv
+    from .tables import sweep_frame, write_csv
 
     spec = study.spec
     alphas = sorted(set(spec.alphas))
@@ -198,7 +199,7 @@ def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
 
 def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
     """sweep.csv and trajectory.csv; returns the trajectory table (for the figures)."""
-    from .._outputs.tables import sweep_frame, trajectory_frame, write_csv
+    from .tables import sweep_frame, trajectory_frame, write_csv
 
     study, folder = outcome.study, outcome.folder
     sweep = sweep_frame(study, outcome.solutions, refined)
@@ -213,8 +214,8 @@ def write_sweep_tables(outcome: Outcome, refined: dict[float, Solution] | None):
 def replay_draws(outcome: Outcome, options: RunOptions, reporter: Reporter):
     """Each solved control on the file's draws: montecarlo.csv and its summary. Returns
     (the samples table, the draws)."""
-    from .._outputs.tables import montecarlo_frame, montecarlo_summary, write_csv
     from .._replay.compiled import cache_folder
+    from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
     study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
     spec = study.spec
@@ -243,8 +244,8 @@ def replay_closed_loop(outcome: Outcome, options: RunOptions, reporter: Reporter
                        figures: Figures) -> None:
     """Each solved control tracked by its feedback law on the file's draws (the open
     loop's): closedloop.csv, closedloop_summary.csv, gains.csv and their figures."""
-    from .._outputs.tables import closedloop_frame, closedloop_summary, gains_frame, write_csv
     from .closedloop import closed_loop
+    from .tables import closedloop_frame, closedloop_summary, gains_frame, write_csv
 
     study, folder, solutions = outcome.study, outcome.folder, outcome.solutions
     spec = study.spec
@@ -304,8 +305,8 @@ def draw_limits(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,
     and its margin band g +- k sigma_g (docs/robust-constraints.md); a figure worker's
     task, as draw_paths."""
     from .._model.margins import sigma_along
+    from .._numerics.control_law import OpenLoop
     from .._outputs.plots import plot_limits
-    from .._replay.control_law import OpenLoop
     from .._replay.simulate import Replayer
     from .._replay.violations import ViolationCheck
     from .montecarlo import _problem
@@ -420,6 +421,8 @@ def write_run_file(folder: ResultsFolder, spec: ProblemSpec, command: str,
         "alphas_solved": [s.alpha for s in solutions or [] if not s.from_cache],
         "alphas_reused": [s.alpha for s in solutions or [] if s.from_cache],
         "meshes": {float(s.alpha): s.mesh.record() for s in solutions or []},
+        "scheme": {"name": spec.transcription.method,
+                   "title": SCHEMES[spec.transcription.method].title},
         "levers": speed_levers(spec),
         "compile": {"setting": spec.solver.compile, "compiler": compiler(),
                     "cache": str(cache_folder()), "replays": replays},
@@ -498,7 +501,7 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
     import pandas as pd
 
     from .._outputs.report import batch_report
-    from .._outputs.tables import write_csv
+    from .tables import write_csv
 
     reporter = reporter or Reporter()
     specs = [study.spec for study in studies]
@@ -547,7 +550,7 @@ def run_compare(spec: ProblemSpec, methods: list[str], options: RunOptions,
     import pandas as pd
 
     from .._outputs.plots import plot_compare
-    from .._outputs.tables import write_csv
+    from .tables import write_csv
 
     variants = [method_variant(spec, method) for method in methods]
     root = options.out if options.out is not None else \
@@ -579,8 +582,8 @@ def run_frontier(spec: ProblemSpec, bound: str, points: int, options: RunOptions
     import pandas as pd
 
     from .._outputs.plots import plot_frontier
-    from .._outputs.tables import sweep_frame, write_csv
     from .frontier import bounds_from_sweep, solve_frontier
+    from .tables import sweep_frame, write_csv
 
     study = study if study is not None else Study(spec, source)
     root = options.out if options.out is not None else \
@@ -615,7 +618,7 @@ def run_check(spec: ProblemSpec, times: int, tol: float, options: RunOptions,
               reporter: Reporter, source: str, study: Study | None = None):
     """The sweep, then Theorem 1 at `times` times for every solved alpha; check.csv.
     Returns (table, sweep outcome)."""
-    from .._outputs.tables import write_csv
+    from .tables import write_csv
     from .verify import check_table
 
     tables = []

@@ -44,7 +44,7 @@ class Method:
     show: Callable[..., ShowText] | None = None  # for a callable builder: its show text
 
     def build(self, problem, settings: dict | None = None):
-        """The desensitized problem (desensitize.Desensitized) of `problem`."""
+        """The desensitized problem (augmented.Desensitized) of `problem`."""
         builder = self.builder
         if isinstance(builder, str):
             builder = importlib.import_module(f"{__name__}.{builder}").build

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-from ..desensitize import Desensitized
+from ..augmented import Desensitized
 from ..formulations import ShowText
 from ..problem import Problem
 

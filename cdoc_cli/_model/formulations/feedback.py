@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import casadi as cs
 import numpy as np
 
-from ..desensitize import Desensitized
+from ..augmented import Desensitized
 from ..problem import FeedbackWeights, Problem
 
 

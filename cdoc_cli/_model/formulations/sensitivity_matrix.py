@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-from ..desensitize import Desensitized, state_weights
+from ..augmented import Desensitized, state_weights
 from ..problem import Problem
 
 

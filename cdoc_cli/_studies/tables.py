@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 
 from .._numerics.solution import Solution
+from .._outputs.store import write_atomic
 from .._replay.violations import limits
-from .._studies.closedloop import ClosedLoopResult
-from .._studies.montecarlo import MonteCarlo
-from .._studies.study import Study
-from .store import write_atomic
+from .closedloop import ClosedLoopResult
+from .montecarlo import MonteCarlo
+from .study import Study
 
 FLOAT_FORMAT = "%.15g"
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .._numerics.control_signal import ControlSignal
+from .control_signal import ControlSignal
 
 
 class ControlLaw:
