@@ -45,6 +45,7 @@ from .expr import (
 )
 from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option
+from .laws import LAWS
 from .schemes import SCHEMES
 from .yamlfile import read_yaml
 
@@ -369,6 +370,12 @@ class MonteCarloSpec(_Strict):
     loop: Literal["open", "closed", "both"] = "open"
     """Replay each solved control open loop (montecarlo.csv), tracked by the feedback law
     (closedloop.csv, needs `feedback`), or both on the same draws (extension)."""
+    law: Annotated[str, AfterValidator(lambda name: _registered(name, LAWS))] = Field(
+        default="open", json_schema_extra=lambda schema: schema.update(enum=list(LAWS)))
+    """How the open-loop replays apply each solved control (laws.LAWS): open, the control as
+    it is, or hold, sampled at hold_samples equal steps and held (extension)."""
+    hold_samples: int = Field(default=20, ge=1, le=100_000)
+    """Steps of the zero-order hold over [t0, tf] (law: hold; extension)."""
 
 
 Weights = dict[str, Number] | list[list[Number]]
@@ -387,6 +394,13 @@ class FeedbackSpec(_Strict):
     """Terminal state weights >= 0, as Q (default 0)."""
     saturate: bool = True
     """Clip the law's control at the controls' bounds."""
+
+
+def _registered(name: str, registry: dict) -> str:
+    """A name of a registry (laws.LAWS, schemes.SCHEMES)."""
+    if name not in registry:
+        raise ValueError(f"input should be {' or '.join(map(repr, registry))}")
+    return name
 
 
 def _registered_scheme(name: str) -> str:

@@ -86,6 +86,42 @@ class OpenLoop(ControlLaw):
         return u_ref
 
 
+class Hold(OpenLoop):
+    """The solved control sampled at `samples` equal steps of [t0, tf] and held: u = u_ref(t_k)
+    on [t_k, t_k+1), as a digital controller applies it. The held signal is piecewise constant
+    on its own mesh (one point a segment), so every replay restarts at its jumps."""
+
+    def __init__(self, solved: ControlSignal, samples: int):
+        import numpy as np
+
+        from .collocation import Mesh
+
+        times = np.linspace(solved.t0, solved.tf, samples + 1)
+        mesh = Mesh(times, [1] * samples)
+        super().__init__(ControlSignal(mesh, solved(times[:-1])))
+        self.samples = samples
+        self.key: tuple = ("hold", samples)
+
+
+def open_loop(signal: ControlSignal, settings: Any = None) -> ControlLaw:
+    """montecarlo.law open: the solved control as it is."""
+    return OpenLoop(signal)
+
+
+def held(signal: ControlSignal, settings: Any) -> ControlLaw:
+    """montecarlo.law hold: the solved control held over montecarlo.hold_samples steps."""
+    return Hold(signal, settings.hold_samples)
+
+
+def law_label(law: ControlLaw) -> str:
+    """What montecarlo_summary.csv's `law` says was applied: open, hold N, or the key of a
+    law of the caller's."""
+    key = getattr(law, "key", ("law",))
+    if key == OpenLoop.key:
+        return "open"
+    return " ".join(str(part) for part in key[:2])
+
+
 Control = ControlSignal | ControlLaw  # what a replay takes: a law, or a signal (open loop)
 
 

@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._model.laws import LAWS
 from .._model.problem import Problem, build_problem
 from .._model.spec import ProblemSpec
 from .._numerics import deadline
-from .._numerics.control_law import ControlLaw
+from .._numerics.control_law import ControlLaw, law_label
 from .._numerics.solution import Solution
 from .._replay.fastreplay import TOLERANCE as FAST_TOLERANCE
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
@@ -254,6 +255,7 @@ class MonteCarlo:
     notes: list[str] = field(default_factory=list)  # why a wanted compile did not happen
     # alpha -> limit name -> (S,) each draw's largest excess over it (violations.py)
     violation: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
+    law: dict[float, str] = field(default_factory=dict)  # alpha -> the law applied (label)
 
     def failed_draws(self) -> dict[float, dict[str, int]]:
         """alpha -> {status: count} of the draws that did not replay, where any did not."""
@@ -288,9 +290,10 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
         jobs = 1  # less than a worker's start costs: replayed here
     parent = worker_parent(jobs, scheduler, len(solved))
     folder = None if scheduler is not None or compiled_in is None else str(compiled_in)
-    make_law = control_law if control_law is not None else study.transcription.control_law
+    make_law = control_law if control_law is not None else _file_law(study)
     n = study.problem.n
-    tasks = [(study.spec, make_law(s), draws, s.x0, parent, folder, s.Z[:n]) for s in solved]
+    laws = {s.alpha: make_law(s) for s in solved}
+    tasks = [(study.spec, laws[s.alpha], draws, s.x0, parent, folder, s.Z[:n]) for s in solved]
     results = []
     for result in run_tasks(replay_alpha, tasks, jobs, scheduler):
         results.append(result)
@@ -305,7 +308,16 @@ def montecarlo(study: Study, solutions: list[Solution], draws: np.ndarray, jobs:
                       status={a: r[4] for a, r in zip(alphas, results)},
                       t_final={a: r[5] for a, r in zip(alphas, results)},
                       notes=sorted({r[6] for r in results if r[6]}),
-                      violation={a: r[7] for a, r in zip(alphas, results)})
+                      violation={a: r[7] for a, r in zip(alphas, results)},
+                      law={a: law_label(laws[a]) for a in alphas})
+
+
+def _file_law(study: Study) -> Callable[[Solution], ControlLaw]:
+    """The law the file names (montecarlo.law; open: the transcription's own)."""
+    settings = study.spec.montecarlo
+    if settings.law == "open":
+        return study.transcription.control_law
+    return lambda solution: LAWS[settings.law].make(solution.control, settings)
 
 
 def reach_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str | None:

@@ -165,8 +165,10 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     J_std, J_p95 are then conditional on replaying, while J_p50_all and J_p95_all count
     every draw, a censored one at +inf. With a free final time, tf_mean and tf_std are
     the spread of the draws' stop times, and the draws that never stopped are counted
-    (draws_no_stop, no_stop_fraction). Last, per path constraint and terminal inequality,
-    violated_<limit> and violation_max_<limit>.
+    (draws_no_stop, no_stop_fraction). `law` is the law the replays applied (open, hold N,
+    or a caller's law's key; J_std_linear, the solved control's first order, is empty for
+    any but open). Last, per path constraint and terminal inequality, violated_<limit>,
+    violation_max_<limit> and violated_predicted_<limit>.
     """
     import pandas as pd
 
@@ -205,16 +207,21 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
                        J_p95=float(np.percentile(costs, 95)))
         if costs is not None:
             mu0 = solution.mu0
-            row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance)))
+            law = result.law.get(solution.alpha, "open")
+            # mu(t0) is the first order of the solved control as it is: for another law
+            # (a hold, a law of the caller's) it predicts nothing, and is left empty
+            row["J_std_linear"] = float(np.sqrt(np.sum(mu0**2 * variance))) \
+                if law == "open" else float("nan")
             row["J_replay_nominal"] = result.J_replay_nominal[solution.alpha]
             row["replay"] = result.replay.get(solution.alpha)
+            row["law"] = law
         row["status"] = solution.status
         row.update(_violation_columns(result.violation.get(solution.alpha, {}),
                                       limits(study.problem)))
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
-               "J_p95", "J_std_linear", "J_replay_nominal", "replay", "status", "draws_ok",
-               "draws_failed"]
+               "J_p95", "J_std_linear", "J_replay_nominal", "replay", "law", "status",
+               "draws_ok", "draws_failed"]
     if study.problem.free_time:
         columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction"]
     columns += ["J_p50_all", "J_p95_all"]
