@@ -286,3 +286,22 @@ def test_show_prints_the_margin_and_its_sensitivities(cli):
     assert code == 0, err
     assert "vy <= 0.4 (climb, margin 3 sigma)" in out
     assert "margin_dvy_da' = " in out and "margin_dvy_da(t0) = 0" in out
+
+
+def test_a_dispersion_at_a_stop_takes_the_stop_time_into_account():
+    """The rocket ends where x = 1: a draw's y(tf) moves with its own arrival time,
+    dy(tf)/da = S_y + y' dtf/da, dtf/da = -(S_x) / x'. Bounding 3 sigma of y(tf) to half
+    its free spread, the draws' own spread of y_final meets the bound (first order, 2,000
+    draws: to 5 %), where S_y(tf) alone would be far from it."""
+    data = yaml.safe_load(ROCKET.read_text())
+    data["constraints"] = {"dispersion": {"y": 0.0104}}
+    data["montecarlo"]["samples"] = 2000
+    data["transcription"] = {"tolerance": 1e-8}
+    result = cdoc.load(data).montecarlo()
+    solved = result.sweep[0.0]
+    assert solved.status == "solved"
+    finals = result.table[result.table["status"] == "ok"]["y_final"]
+    assert 3 * finals.std() == pytest.approx(0.0104, rel=0.05)
+    sigma_a = 0.1
+    fixed_time = 3 * sigma_a * abs(solved.trajectory["margin_dy_da"].iloc[-1])
+    assert abs(fixed_time - 0.0104) > 0.2 * 0.0104

@@ -41,7 +41,7 @@ class Desensitized:
     # (extra states, len(times)), path(t) -> (x, u); None: zero (the default)
     guess_extra: Callable[..., Any] | None = None
     # the margins' rows (margins.py), (label, expression <= 0): along the path in
-    # (z, u, p, t), at tf in (z(tf), p, t = tf)
+    # (z, u, p, t), at tf in (z(tf), u(tf), p, t = tf)
     robust_path: list[tuple[str, cs.SX]] = field(default_factory=list)
     robust_terminal: list[tuple[str, cs.SX]] = field(default_factory=list)
 

@@ -77,14 +77,15 @@ def with_margins(problem: Desensitized) -> Desensitized:
     for constraint in model.path_constraints:
         if constraint.margin > 0 and linear:
             path += _margin_rows(constraint, model, S, gain, Sigma)
+    S_final, dt_dp = _at_the_stop(model, S)
     for final in model.terminal_constraints:
         if final.margin > 0 and linear:
-            terminal += _margin_rows(final, model, S, gain, Sigma)
+            terminal += _margin_rows(final, model, S_final, gain, Sigma, dt_dp)
     points = SigmaPoints.of(model, gain) if not linear else SigmaPoints.none()
     path += points.path
     terminal += points.terminal
     for state, bound in model.dispersion.items():
-        row = S[model.states.index(state), :]
+        row = S_final[model.states.index(state), :]
         variance = cs.mtimes([row, Sigma, row.T])
         terminal.append((f"dispersion of {state}(tf): 3 sigma <= {bound:g}",
                          DISPERSION_SIGMAS**2 * variance - bound**2))
@@ -112,13 +113,28 @@ def with_margins(problem: Desensitized) -> Desensitized:
                     **{copies + k: k % n for k in range(points.states.numel())}})
 
 
-def _margin_rows(constraint, model: Problem, S: cs.SX, gain: cs.SX,
-                 Sigma: cs.DM) -> list[tuple[str, cs.SX]]:
+def _at_the_stop(model: Problem, S: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(dx(tf)/dp, dtf/dp) of a replay: S and 0 at a fixed tf; with a stop s(x, p, t) = 0
+    the draw ends where its own s vanishes, dtf/dp = -(s_x S + s_p) / sdot and
+    dx(tf)/dp = S + f dtf/dp, at tf with u(tf) (the stop's first order, as the co-states'
+    terminal conditions take it)."""
+    if model.stop is None:
+        return S, cs.SX(1, model.l)
+    s = model.stop
+    dt_dp = -(cs.mtimes(cs.jacobian(s, model.x), S) + cs.jacobian(s, model.p)) / \
+        model.stop_rate
+    return S + cs.mtimes(model.f, dt_dp), dt_dp
+
+
+def _margin_rows(constraint, model: Problem, S: cs.SX, gain: cs.SX, Sigma: cs.DM,
+                 dt_dp: cs.SX | None = None) -> list[tuple[str, cs.SX]]:
     """k^2 a Sigma a' - (room)^2 <= 0 per finite side of the constraint, with
-    a = g_x S + g_u du/dp + g_p and du/dp = -gain S."""
+    a = g_x S + g_u du/dp + g_p (+ g_t dtf/dp at a stop) and du/dp = -gain S."""
     g, k = constraint.expression, constraint.margin
     a = cs.mtimes(cs.jacobian(g, model.x), S) + cs.jacobian(g, model.p) - \
         cs.mtimes([cs.jacobian(g, model.u), gain, S])
+    if dt_dp is not None:
+        a = a + cs.mtimes(cs.jacobian(g, model.t), dt_dp)
     variance = cs.mtimes([a, Sigma, a.T])
     rows = []
     for bound, room in ((constraint.upper, constraint.upper - g),

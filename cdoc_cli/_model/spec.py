@@ -1056,12 +1056,9 @@ def _check_limit_names(spec: ProblemSpec, fail) -> None:
         if limit.margin > 0 and not spec.parameters:
             fail(f"{path}.margin", "a margin needs uncertain parameters (none are declared)")
         if limit.margin > 0 and path.startswith("constraints.terminal") and \
-                spec.time.stop is not None:
-            fail(f"{path}.margin", "a terminal margin with time.stop is not supported: the "
-                 "final state's spread would need the stop's dt/dp (a path margin works)")
-    if spec.constraints.dispersion and spec.time.stop is not None:
-        fail("constraints.dispersion", "a dispersion with time.stop is not supported: the "
-             "final state's spread would need the stop's dt/dp")
+                spec.time.stop is not None and spec.constraints.margin_method != "linear":
+            fail(f"{path}.margin", "a terminal margin with time.stop needs margin_method "
+                 "linear: the sigma points' flights end at the nominal tf, not at their stops")
     if spec.constraints.margin_method == "sigma-points":
         free = [name for name, state in spec.states.items() if state.initial is None]
         if free:

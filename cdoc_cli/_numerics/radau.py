@@ -397,10 +397,10 @@ class RadauTranscription(Transcription):
             parts.append((cs.vec(h(Z[:, 1:], U, cs.repmat(P, 1, points), times)),
                           np.full(points, -np.inf), np.zeros(points),
                           [(f"path constraint {label}", t) for t in mesh.collocation_times]))
-        for label, row in augmented.robust_terminal:
-            h = cs.Function("margin", [augmented.z, problem.p, problem.t], [row])
-            parts.append((h(Z[:, -1], P, self._T), np.full(1, -np.inf), np.zeros(1),
-                          [(f"terminal constraint {label}", tf)]))
+        for label, row in augmented.robust_terminal:  # at tf, u(tf) the last point's
+            h = cs.Function("margin", [augmented.z, problem.u, problem.p, problem.t], [row])
+            parts.append((h(Z[:, -1], U[:, -1], P, self._T), np.full(1, -np.inf),
+                          np.zeros(1), [(f"terminal constraint {label}", tf)]))
         return parts
 
     def _bounds(self) -> None:
