@@ -260,11 +260,13 @@ class Replayer:
         return y
 
     def trajectories(self, control: Control, P: np.ndarray, per_segment: int = 10,
-                     x_start: np.ndarray | None = None):
+                     x_start: np.ndarray | None = None, stops: np.ndarray | None = None):
         """(t, x) with x (n, S, len(t)): the states of every draw on the fine grid of the
         signal's mesh (`per_segment` points a segment and tf), from x_start (default
         x(t0)). With a stopping condition each draw's path ends at its stop (NaN after
-        it), the grid going on past tf, with u(tf) held, as far as the last stop."""
+        it), the grid going on past tf, with u(tf) held, as far as the last stop; `stops`
+        gives the draws' stop times where a replay already found them (else they are
+        found here)."""
         control = as_law(control)
         problem, mesh = self.problem, control.mesh
         P = self._columns(P)
@@ -274,7 +276,8 @@ class Replayer:
         pieces, times = [y[:-1, :, None]], [np.array([mesh.t0])]
         ends = None
         if self.stop is not None:
-            stops = self._run_to_stop(control, P, x_start, None).t_final
+            if stops is None:
+                stops = self._run_to_stop(control, P, x_start, None).t_final
             assert stops is not None
             ends = np.where(np.isfinite(stops), stops, problem.replay_end(mesh.tf))
             self._reset_budget(control)

@@ -88,7 +88,7 @@ class ViolationCheck:
         which = np.flatnonzero(ok)
         if not which.size:
             return result
-        peaks, _ = self._path_peaks(P[:, which])
+        peaks, _ = self._path_peaks(P[:, which], t_final[which])
         for limit in self.limits:
             if limit.terminal:
                 u_final = self._final_controls(x_final[:, which], t_final[which]) \
@@ -103,6 +103,10 @@ class ViolationCheck:
                 excess[excess <= self.floors[limit.name]] = 0.0
             result[limit.name][which] = excess
         return result
+
+    def _stops(self, stops: np.ndarray | None) -> np.ndarray | None:
+        """The draws' stop times (their t_final) where the problem has a stop."""
+        return None if stops is None or self.problem.stop is None else stops
 
     def path_values(self, t: np.ndarray, x: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
         """name -> (S, T) each path constraint's g along replayed paths x (n, S, T) on the
@@ -149,8 +153,8 @@ class ViolationCheck:
         return {limit.name: np.concatenate([part[limit.name] for part in parts])
                 for limit in self.limits}
 
-    def _path_peaks(self, P: np.ndarray) -> tuple[dict[str, np.ndarray],
-                                                  dict[str, np.ndarray]]:
+    def _path_peaks(self, P: np.ndarray, stops: np.ndarray | None = None
+                    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """For each path constraint, per draw (columns of P): the largest of g - upper and
         lower - g along the dense output (negative inside the limit), and the largest |g|;
         NaN for a draw whose replay fails."""
@@ -158,12 +162,13 @@ class ViolationCheck:
             return {}, {}
         try:
             t, x = self.replayer.trajectories(self.law, P, per_segment=PER_SEGMENT,
-                                              x_start=self.x0)
+                                              x_start=self.x0, stops=self._stops(stops))
         except (FloatingPointError, ValueError, OverflowError):
             if P.shape[1] == 1:  # the draw alone fails: it has no path
                 empty = {limit.name: np.full(1, np.nan) for limit in self.path_limits}
                 return empty, dict(empty)
-            parts = [self._path_peaks(P[:, [j]]) for j in range(P.shape[1])]
+            parts = [self._path_peaks(P[:, [j]], None if stops is None else stops[[j]])
+                     for j in range(P.shape[1])]
             names = [limit.name for limit in self.path_limits]
             return ({name: np.concatenate([part[0][name] for part in parts]) for name in names},
                     {name: np.concatenate([part[1][name] for part in parts]) for name in names})
