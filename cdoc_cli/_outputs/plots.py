@@ -33,6 +33,15 @@ def _literal(text: str) -> str:
     return text.replace("\\$", "$").replace("$", "\\$")
 
 
+def _fitted(title: str, figure) -> str:
+    """The title wrapped to the figure's width (about 11 characters an inch at the
+    suptitle's size), so that a long one is not cut at the edges."""
+    import textwrap
+
+    width = max(20, int(11 * figure.get_figwidth()))
+    return "\n".join(textwrap.wrap(title, width)) or title
+
+
 def _alpha_label(alpha: float) -> str:
     return f"α = {alpha:g}"
 
@@ -369,6 +378,7 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
             if column == 0:
                 ax.set_ylabel(state)
     axes[0, 0].legend(fontsize="x-small")
+    title = _fitted(title, figure)
     figure.suptitle(f"{title}\nMonte-Carlo simulations: the open-loop control of each α on "
                     "perturbed models", fontsize="medium")
     _save(figure, path)
@@ -418,7 +428,7 @@ def plot_limits(path: Path, title: str, panels: dict) -> Path:
                 ax.set_ylabel(f"{_literal(panel['label'])}\n({name}{margin}): lhs − rhs",
                               fontsize="small")
     axes[0, 0].legend(fontsize="x-small")
-    figure.suptitle(f"{title}\nPath limits on perturbed flights (open loop)",
+    figure.suptitle(f"{_fitted(title, figure)}\nPath limits on perturbed flights (open loop)",
                     fontsize="medium")
     _save(figure, path)
     return path
