@@ -67,7 +67,7 @@ def test_a_solved_row_has_mu0_within_the_tolerance(path, alpha):
     solution = study.solve(alpha)
     assert solution.status == "solved", solution.message
     assert solution.mu0_error.shape == (study.problem.l,)
-    assert np.all(solution.mu0_error <= study.tolerance)
+    assert np.all(solution.mu0_error <= study.settings.tolerance)
     law = Clipped(solution.control, study.problem.control_lower, study.problem.control_upper)
     reference = central_difference(study, law, solution.x0)
     # the finite difference's own error is about 1e-7 relative

@@ -4,14 +4,14 @@ The driver beside `refine.next_mesh` (where the next mesh goes) and the scheme's
 estimate (`Transcription.estimate`, how far off a solution is): it re-solves on finer
 meshes until the estimate meets the tolerance and J holds on degree + 2, tightens IPOPT's
 gap at active inequalities, keeps a polish only when it keeps the tolerance, and says
-`solved` only when every check holds (`judge`). It works through a `Study`'s problem,
-transcriptions and tolerance.
+`solved` only when every check holds (`judge`). It works to one frozen
+`RefinementSettings` and through a `Study`'s problem and transcriptions.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -41,11 +41,24 @@ EXCESS_FLOOR = 1e-9  # a control polynomial past its bound by more (relative) is
 JUNCTION_PASSES = 6  # passes of one alpha that may move its junctions (corners.py)
 
 
-class Refinement:
-    """Refines and judges the solutions of one study."""
+@dataclass(frozen=True)
+class RefinementSettings:
+    """What refinement must reach and within what (the file's `transcription` block)."""
 
-    def __init__(self, study: Study):
+    tolerance: float = 1e-6  # transcription.tolerance
+    refine: bool = True  # transcription.refine
+    max_refinements: int = 25  # transcription.max_refinements
+    max_seconds: float = 900.0  # transcription.max_seconds: the alpha's budget
+    max_nodes: int = 20_000  # transcription.max_nodes
+
+
+class Refinement:
+    """Refines and judges the solutions of one study, to its settings (by default the
+    study's own)."""
+
+    def __init__(self, study: Study, settings: RefinementSettings | None = None):
         self.study = study
+        self.settings = settings if settings is not None else study.settings
         self._replays_of: dict[int, tuple[Solution, float]] = {}  # id -> (it, its replay)
         self._affine = affine_controls(study.augmented)  # where singular arcs can be
 
@@ -65,15 +78,15 @@ class Refinement:
         started = time.monotonic() if started is None else started
         solution = self._tightened(solution)
         accuracy = self._estimate(solution)
-        stopped = "" if self.study.refine else "refinement is off"
+        stopped = "" if self.settings.refine else "refinement is off"
         check = None  # the degree + 2 check of `solution`, once made
         junction_passes = 0
-        for _ in range(self.study.max_refinements if self.study.refine else 0):
+        for _ in range(self.settings.max_refinements if self.settings.refine else 0):
             errors = accuracy.errors
             if deadline.expired():
                 stopped = self._out_of_time(started)
                 break
-            if accuracy.estimate <= self.study.tolerance:
+            if accuracy.estimate <= self.settings.tolerance:
                 check = self.degree_check(solution)
                 if deadline.expired():  # the check itself may have spent the budget
                     stopped = self._out_of_time(started)
@@ -91,7 +104,7 @@ class Refinement:
                 junction_passes += 1
                 mesh: Mesh | None = placed
             else:
-                mesh = next_mesh(solution.mesh, errors, self.study.tolerance)
+                mesh = next_mesh(solution.mesh, errors, self.settings.tolerance)
             if mesh is None:
                 if check is not None:  # J moved, yet the two controls agree everywhere
                     stopped = "refinement stopped: the controls on degree + 2 agree " \
@@ -101,11 +114,11 @@ class Refinement:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            "the size limit")
                 break
-            if mesh.collocation_count > self.study.max_nodes:
+            if mesh.collocation_count > self.settings.max_nodes:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
-                           f"{self.study.max_nodes:,} nodes (transcription.max_nodes)")
+                           f"{self.settings.max_nodes:,} nodes (transcription.max_nodes)")
                 break
-            if deadline.expired() or time.monotonic() - started > self.study.max_seconds:
+            if deadline.expired() or time.monotonic() - started > self.settings.max_seconds:
                 stopped = self._out_of_time(started)
                 break
             # a refined mesh is usually solved once: cheap to build beats fast to evaluate
@@ -134,10 +147,10 @@ class Refinement:
             check = None
             self._report(solution, accuracy, started)
         else:  # shown only if the result is then not accurate
-            if self.study.refine:
-                stopped = f"refinement stopped after {self.study.max_refinements} refinements " \
+            if self.settings.refine:
+                stopped = f"refinement stopped after {self.settings.max_refinements} refinements " \
                     "(transcription.max_refinements)"
-        if check is None and accuracy.estimate <= self.study.tolerance:
+        if check is None and accuracy.estimate <= self.settings.tolerance:
             check = self.degree_check(solution)
         if not deadline.expired():
             solution, accuracy = self._kept(solution, accuracy, self._polished(solution))
@@ -150,7 +163,7 @@ class Refinement:
     def _out_of_time(self, started: float) -> str:
         spent = time.monotonic() - started
         return (f"refinement stopped: the alpha used {spent:.0f} s of its "
-                f"{self.study.max_seconds:g} s (transcription.max_seconds)")
+                f"{self.settings.max_seconds:g} s (transcription.max_seconds)")
 
     def _replayed(self, solution: Solution) -> float:
         """J of the control replayed on the nominal model as an actuator applies it, held
@@ -186,7 +199,7 @@ class Refinement:
         return difference / np.maximum(np.maximum(abs(solution.J), change), 1e-300)
 
     def _replays(self, solution: Solution, replayed: float) -> bool:
-        return abs(replayed - solution.J) <= self.study.tolerance * max(1.0, abs(solution.J))
+        return abs(replayed - solution.J) <= self.settings.tolerance * max(1.0, abs(solution.J))
 
     def _applied_excess(self, solution: Solution) -> np.ndarray | None:
         """None when the control held to its bounds replays J to the tolerance, or when
@@ -200,7 +213,7 @@ class Refinement:
         marked = excess > EXCESS_FLOOR
         if not marked.any():
             return None
-        return np.where(marked, 10.0 * self.study.tolerance, 0.0)
+        return np.where(marked, 10.0 * self.settings.tolerance, 0.0)
 
     def _report(self, solution: Solution, accuracy, started: float) -> None:
         """Tell the study's listener (Study.on_refinement) about a pass, once the alpha
@@ -209,7 +222,7 @@ class Refinement:
         spent = time.monotonic() - started
         if listener is not None and spent >= PROGRESS_AFTER:
             listener(f"alpha={solution.alpha:g}: refined to {solution.mesh.describe()}, "
-                     f"estimate {accuracy.estimate:.2g} (tolerance {self.study.tolerance:g}) "
+                     f"estimate {accuracy.estimate:.2g} (tolerance {self.settings.tolerance:g}) "
                      f"after {spent:.0f} s")
 
     def _kept(self, solution: Solution, accuracy, candidate: Solution):
@@ -219,7 +232,7 @@ class Refinement:
         if candidate is solution:
             return solution, accuracy
         after = self._estimate(candidate)
-        tolerance = self.study.tolerance
+        tolerance = self.settings.tolerance
         if after.estimate > tolerance >= accuracy.estimate:
             return solution, accuracy
         if after.estimate <= tolerance and \
@@ -237,7 +250,7 @@ class Refinement:
         tightened, a control pressed onto its bound overshoots it more between nodes, and
         refinement then chases that (Goddard's boundary arc)."""
         transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
-        scale = self.study.tolerance * max(1.0, abs(solution.J))
+        scale = self.settings.tolerance * max(1.0, abs(solution.J))
         if deadline.expired() or transcription.barrier_gap(solution) <= 0.5 * scale:
             return solution
         return transcription.tighten(solution, 0.1 * scale)
@@ -276,7 +289,7 @@ class Refinement:
         gaps = (transcription.barrier_gap(solution) +
                 self.study.transcription_on(mesh).barrier_gap(other)) / max(1.0, abs(solution.J))
         resolved = CHECK_SOLVER_TOLERANCES * self.study.solver.tol
-        if moved <= max(self.study.tolerance, resolved, gaps):
+        if moved <= max(self.settings.tolerance, resolved, gaps):
             return DegreeCheck(holds=True)
         return DegreeCheck(holds=False, errors=control_gaps(solution, other),
                            reason=f"J moves by {moved:.2g} (relative) on degree + 2, more "
@@ -293,7 +306,7 @@ class Refinement:
         holds on degree + 2 and the replay of the control on the nominal model, held to its
         bounds as an actuator would (`Clipped`), reproduces J to it; otherwise
         `inaccurate`, with the estimate and where it is worst."""
-        tolerance, problem = self.study.tolerance, self.study.problem
+        tolerance, problem = self.settings.tolerance, self.study.problem
         problems = []
         if accuracy.estimate > tolerance:
             problems.append(f"error estimate {accuracy.estimate:.2g} > tolerance "

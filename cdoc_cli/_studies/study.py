@@ -24,7 +24,7 @@ from .._model.spec import ProblemSpec
 from .._numerics import deadline
 from .._numerics.collocation import Mesh
 from .._numerics.nlp_policy import SolverOptions, check_ipopt_options
-from .._numerics.refinement import Refinement
+from .._numerics.refinement import Refinement, RefinementSettings
 from .._numerics.sequencing import first_solve
 from .._numerics.solution import Solution
 from .._numerics.transcription import Transcription, transcribe
@@ -74,13 +74,13 @@ class Study:
         self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name) + \
             nonsmooth_notes(spec) + blind_cost_notes(self.problem, self.method.name)
         self.solver = solver_options(spec)
-        self.tolerance = spec.transcription.tolerance
-        self.refine = spec.transcription.refine
-        self.max_refinements = spec.transcription.max_refinements
-        self.max_seconds = spec.transcription.max_seconds
+        given = spec.transcription
+        self.settings = RefinementSettings(
+            tolerance=given.tolerance, refine=given.refine,
+            max_refinements=given.max_refinements, max_seconds=given.max_seconds,
+            max_nodes=given.max_nodes)
         # told about each refinement pass of a long alpha (Refinement._report)
         self.on_refinement: Callable[[str], None] | None = None
-        self.max_nodes = spec.transcription.max_nodes
         self.scheme = spec.transcription.method
         self.transcription = transcribe(self.scheme, self.augmented, mesh or file_mesh(spec),
                                         self.solver)
@@ -177,7 +177,7 @@ class Study:
         error estimate meets the tolerance, then checked. Carries its dJ/dp and its error
         estimate."""
         started = time.monotonic()  # the alpha's budget, transcription.max_seconds
-        with deadline.within(self.max_seconds):  # asked by IPOPT at every iteration
+        with deadline.within(self.settings.max_seconds):  # asked by IPOPT at every iteration
             if warm is None:
                 solution = first_solve(self, alpha)  # through coarser meshes if large
             else:
@@ -200,7 +200,7 @@ class Study:
         """The CVODES replay that confirms a solved J (built once per study)."""
         if getattr(self, "_compiled_replay", None) is None:
             self._compiled_replay = CompiledReplay(
-                self.problem, rtol=min(1e-11, self.tolerance / 1000), atol=1e-14)
+                self.problem, rtol=min(1e-11, self.settings.tolerance / 1000), atol=1e-14)
         return self._compiled_replay
 
     @property
@@ -209,7 +209,7 @@ class Study:
         (built once per study)."""
         if getattr(self, "_cost_gradient", None) is None:
             self._cost_gradient = CostGradient(
-                self.problem, rtol=min(1e-11, self.tolerance / 1000), atol=1e-14)
+                self.problem, rtol=min(1e-11, self.settings.tolerance / 1000), atol=1e-14)
         return self._cost_gradient
 
     @property
