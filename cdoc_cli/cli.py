@@ -287,12 +287,22 @@ def _print_montecarlo(summary, console) -> None:
     columns = ["alpha", "samples", "draws_ok", "J_nominal", "J_mean", "J_std", "J_std_linear",
                "J_min", "J_max", *(["tf_mean", "tf_std"] if "tf_std" in summary.columns else [])]
     _print_summary(summary, columns, "Monte-Carlo", console)
+    _print_limits(summary, "Limits broken by the draws", console)
 
 
 def _print_closed_loop(summary, console) -> None:
     _print_summary(summary, ["alpha", "J_nominal", "J_mean", "J_std", "J_std_linear",
                              "effort_mean", "track_mean", "sat_time_mean", "draws_failed"],
                    "Closed loop (feedback)", console)
+    _print_limits(summary, "Limits broken by the tracked flights", console)
+
+
+def _print_limits(summary, title: str, console) -> None:
+    """The share of the draws that break each limit, the largest excess and 1 - Phi(k),
+    where the problem has limits (docs/robust-constraints.md)."""
+    columns = [c for c in summary.columns if c.startswith(("violated_", "violation_max_"))]
+    if columns:
+        _print_summary(summary, ["alpha", *columns], title, console)
 
 
 def _print_summary(summary, columns: list[str], title: str, console) -> None:

@@ -107,3 +107,18 @@ def test_the_batch_report_lists_the_limits_the_draws_break(cli, tmp_path):
     table = report[heading:].splitlines()[2:5]
     assert "violated_c1" in table[0] and "violated_predicted_c2" in table[0]
     assert f"{summary['violated_c1'][0]:.7g}" in table[2]
+
+
+def test_the_terminal_shows_the_limits_the_draws_break(cli, tmp_path):
+    code, out, err = cli("montecarlo", PROBLEMS / "path_limit.yaml", "--samples", "40",
+                         "--out", tmp_path / "o")
+    assert code == 0, err
+    assert "Limits broken by the draws" in out
+    assert "violated_c1" in out and "violated_predicted_c2" in out
+
+
+def test_a_problem_without_limits_shows_no_limits_table(cli, tmp_path):
+    code, out, err = cli("montecarlo", ROOT / "problems" / "lqr_b.yaml", "--samples", "10",
+                         "--alpha", "0", "--out", tmp_path / "o")
+    assert code == 0, err
+    assert "Monte-Carlo" in out and "Limits broken" not in out
