@@ -36,6 +36,14 @@ def problem(path=(), terminal=(), dispersion=None, cost="-x", samples=400, toler
     return cdoc.load(data)
 
 
+def shown(cli, tmp_path, data):
+    """`cdoc show` of the problem `data`, written to a file: (exit code, stderr)."""
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("show", path)
+    return code, err
+
+
 @pytest.mark.parametrize("k", [1.0, 2.0, 3.0])
 def test_a_path_margin_tightens_the_limit_by_k_sigma(k):
     # x + k sigma_x = (1 + k sigma) X(t) <= 0.3: the optimum rides X(1) = 0.3 / (1 + k sigma)
@@ -108,9 +116,7 @@ def test_the_costates_with_a_margin_match_finite_differences_of_the_replay():
 def test_bad_margins_are_refused_in_one_line(cli, tmp_path, entry, where, words):
     data = yaml.safe_load(yaml.safe_dump(BASE))
     data["constraints"] = entry
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data))
-    code, _, err = cli("show", path)
+    code, err = shown(cli, tmp_path, data)
     assert code == 2
     assert where in err and words in err, err
     assert len(err.strip().splitlines()) == 1, err
@@ -181,9 +187,7 @@ def test_a_closed_loop_margin_needs_the_feedback_block(cli, tmp_path):
     data = yaml.safe_load(yaml.safe_dump(BASE))
     data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 2.0}],
                            "margin_loop": "closed"}
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data))
-    code, _, err = cli("show", path)
+    code, err = shown(cli, tmp_path, data)
     assert code == 2 and "constraints.margin_loop" in err and "feedback" in err
 
 
@@ -208,9 +212,7 @@ def test_sigma_points_need_every_initial_state(cli, tmp_path):
     data["states"]["x"] = {"lower": -1.0}
     data["constraints"] = {"path": [{"constraint": "x <= 0.3", "margin": 1.0}],
                            "margin_method": "sigma-points"}
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data))
-    code, _, err = cli("show", path)
+    code, err = shown(cli, tmp_path, data)
     assert code == 2 and "constraints.margin_method" in err and "x has no initial" in err
 
 

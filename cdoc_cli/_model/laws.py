@@ -5,10 +5,11 @@ module and name, imported when first applied; `title` says what it applies."""
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from .registry import add, imported
 
 
 @dataclass(frozen=True)
@@ -21,10 +22,7 @@ class Law:
 
     def make(self, signal: Any, settings: Any) -> Any:
         """The law applied to the solved control `signal`."""
-        factory = self.source
-        if isinstance(factory, str):
-            module, _, name = factory.partition(":")
-            factory = getattr(importlib.import_module(module), name)
+        factory = imported(self.source) if isinstance(self.source, str) else self.source
         return factory(signal, settings)
 
 
@@ -38,7 +36,4 @@ LAWS: dict[str, Law] = {law.name: law for law in (
 
 def register(law: Law) -> Law:
     """Add a law to the registry (a file already validated keeps its law)."""
-    if law.name in LAWS:
-        raise ValueError(f"a law named {law.name!r} is already registered")
-    LAWS[law.name] = law
-    return law
+    return add(LAWS, law.name, law, "law")

@@ -9,10 +9,11 @@ and one `register(Scheme(...))`.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from .registry import add, imported
 
 
 @dataclass(frozen=True)
@@ -25,10 +26,7 @@ class Scheme:
 
     def load(self) -> Any:
         """The scheme's Transcription class."""
-        if callable(self.source):
-            return self.source()
-        module, _, name = self.source.partition(":")
-        return getattr(importlib.import_module(module), name)
+        return self.source() if callable(self.source) else imported(self.source)
 
 
 SCHEMES: dict[str, Scheme] = {scheme.name: scheme for scheme in (
@@ -39,7 +37,4 @@ SCHEMES: dict[str, Scheme] = {scheme.name: scheme for scheme in (
 
 def register(scheme: Scheme) -> Scheme:
     """Add a scheme to the registry (a file already validated keeps its scheme)."""
-    if scheme.name in SCHEMES:
-        raise ValueError(f"a scheme named {scheme.name!r} is already registered")
-    SCHEMES[scheme.name] = scheme
-    return scheme
+    return add(SCHEMES, scheme.name, scheme, "scheme")

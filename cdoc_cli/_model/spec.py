@@ -46,6 +46,7 @@ from .expr import (
 from .formulations import KEY_DEFAULTS, KEYS, METHODS
 from .ipopt_options import check_option as check_ipopt_option
 from .laws import LAWS
+from .registry import enum_of, known
 from .schemes import SCHEMES
 from .yamlfile import read_yaml
 
@@ -301,20 +302,6 @@ class _DesensitizeBase(_Strict):
         return alpha
 
 
-def _registered_method(name: str) -> str:
-    """A method of the registry (methods.METHODS, which a registered method joins)."""
-    if name not in METHODS:
-        known = list(METHODS)
-        raise ValueError(f"input should be {', '.join(map(repr, known[:-1]))} or "
-                         f"{known[-1]!r}")
-    return name
-
-
-def _method_enum(schema: dict) -> None:
-    """The registry's methods as the schema's enum (what an editor offers)."""
-    schema["enum"] = list(METHODS)
-
-
 def _method_key_field(key) -> tuple:
     """The schema of a method's key (desensitize.KEYS), by its kind."""
     kind = {"state weights": dict[str, Number], "flag": bool}[key.kind]
@@ -346,8 +333,8 @@ if TYPE_CHECKING:
 else:
     DesensitizeSpec = create_model(
         "DesensitizeSpec", __base__=_DesensitizeFields,
-        method=(Annotated[str, AfterValidator(_registered_method)],
-                Field(default="costate", json_schema_extra=_method_enum,
+        method=(Annotated[str, AfterValidator(lambda name: known(METHODS, name))],
+                Field(default="costate", json_schema_extra=enum_of(METHODS),
                       description="The desensitization: costate (the paper's C-DOC), "
                       "sensitivity-matrix or sensitivity-function (extension).")),
         weights=(dict[str, Expression],
@@ -370,8 +357,8 @@ class MonteCarloSpec(_Strict):
     loop: Literal["open", "closed", "both"] = "open"
     """Replay each solved control open loop (montecarlo.csv), tracked by the feedback law
     (closedloop.csv, needs `feedback`), or both on the same draws (extension)."""
-    law: Annotated[str, AfterValidator(lambda name: _registered(name, LAWS))] = Field(
-        default="open", json_schema_extra=lambda schema: schema.update(enum=list(LAWS)))
+    law: Annotated[str, AfterValidator(lambda name: known(LAWS, name))] = Field(
+        default="open", json_schema_extra=enum_of(LAWS))
     """How the open-loop replays apply each solved control (laws.LAWS): open, the control as
     it is, or hold, sampled at hold_samples equal steps and held (extension)."""
     hold_samples: int = Field(default=20, ge=1, le=100_000)
@@ -396,29 +383,9 @@ class FeedbackSpec(_Strict):
     """Clip the law's control at the controls' bounds."""
 
 
-def _registered(name: str, registry: dict) -> str:
-    """A name of a registry (laws.LAWS, schemes.SCHEMES)."""
-    if name not in registry:
-        raise ValueError(f"input should be {' or '.join(map(repr, registry))}")
-    return name
-
-
-def _registered_scheme(name: str) -> str:
-    """A scheme of the registry (schemes.SCHEMES, which a registered scheme joins)."""
-    if name not in SCHEMES:
-        known = list(SCHEMES)
-        raise ValueError(f"input should be {' or '.join(map(repr, known))}")
-    return name
-
-
-def _scheme_enum(schema: dict) -> None:
-    """The registry's schemes as the schema's enum (what an editor offers)."""
-    schema["enum"] = list(SCHEMES)
-
-
 class TranscriptionSpec(_Strict):
-    method: Annotated[str, AfterValidator(_registered_scheme)] = Field(
-        default="radau", json_schema_extra=_scheme_enum)
+    method: Annotated[str, AfterValidator(lambda name: known(SCHEMES, name))] = Field(
+        default="radau", json_schema_extra=enum_of(SCHEMES))
     """The transcription scheme (schemes.SCHEMES): radau, hp Legendre-Gauss-Radau
     collocation."""
     segments: int = Field(default=20, ge=1, le=20000)

@@ -348,6 +348,27 @@ def plot_frontier(path: Path, title: str, frontier: pd.DataFrame, sweep: pd.Data
     return path
 
 
+def _small_multiples(rows: int, alphas: int):
+    """(figure, axes (rows, columns)): a row per quantity, a column per alpha, sharing t
+    down a column and the quantity's axis along a row."""
+    columns = max(1, alphas)
+    return plt.subplots(rows, columns, figsize=(2.2 + 2.4 * columns, 1.2 + 2.2 * rows),
+                        squeeze=False, sharex="col", sharey="row")
+
+
+def _label_panel(ax, row: int, column: int, rows: int, alpha: float, ylabel: str,
+                 size: str | None = None) -> None:
+    """A small multiple's grid and labels: alpha over the top row, t under the bottom one,
+    the quantity beside the first column."""
+    ax.grid(alpha=0.3)
+    if row == 0:
+        ax.set_title(_alpha_label(alpha), fontsize="medium")
+    if row == rows - 1:
+        ax.set_xlabel("t")
+    if column == 0:
+        ax.set_ylabel(ylabel, **({"fontsize": size} if size else {}))
+
+
 def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
                                  nominal: pd.DataFrame) -> Path:
     """State trajectories of some Monte-Carlo draws (as the paper's LQR figures): a row
@@ -355,10 +376,7 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
     readable), thin lines for the draws, the nominal solution dashed in black."""
     shown = list(states)[:4]
     alphas = sorted(paths)
-    columns = max(1, len(alphas))
-    figure, axes = plt.subplots(len(shown), columns,
-                                figsize=(2.2 + 2.4 * columns, 1.2 + 2.2 * len(shown)),
-                                squeeze=False, sharex="col", sharey="row")
+    figure, axes = _small_multiples(len(shown), len(alphas))
     colours = _colours(alphas)
     for row, state in enumerate(shown):
         for column, alpha in enumerate(alphas):
@@ -370,13 +388,7 @@ def plot_montecarlo_trajectories(path: Path, title: str, states, paths: dict,
             frame = nominal[nominal["alpha"] == alpha]
             ax.plot(frame["t"], frame[state], color="k", linewidth=0.9, linestyle="--",
                     label="nominal (p = p0)" if row == 0 and column == 0 else None)
-            ax.grid(alpha=0.3)
-            if row == 0:
-                ax.set_title(_alpha_label(alpha), fontsize="medium")
-            if row == len(shown) - 1:
-                ax.set_xlabel("t")
-            if column == 0:
-                ax.set_ylabel(state)
+            _label_panel(ax, row, column, len(shown), alpha, state)
     axes[0, 0].legend(fontsize="x-small")
     title = _fitted(title, figure)
     figure.suptitle(f"{title}\nMonte-Carlo simulations: the open-loop control of each α on "
@@ -391,10 +403,7 @@ def plot_limits(path: Path, title: str, panels: dict) -> Path:
     band g +- k sigma_g where a margin was solved (shaded), and the limit (red)."""
     shown = list(panels.items())[:4]
     alphas = sorted({alpha for _, panel in shown for alpha in panel["alphas"]})
-    columns = max(1, len(alphas))
-    figure, axes = plt.subplots(len(shown), columns,
-                                figsize=(2.2 + 2.4 * columns, 1.2 + 2.2 * len(shown)),
-                                squeeze=False, sharex="col", sharey="row")
+    figure, axes = _small_multiples(len(shown), len(alphas))
     colours = _colours(alphas)
     for row, (name, panel) in enumerate(shown):
         k = panel["margin"]
@@ -418,15 +427,9 @@ def plot_limits(path: Path, title: str, panels: dict) -> Path:
                     ax.axhline(bound, color="tab:red", linewidth=1.0,
                                label="limit" if first and bound == panel["upper"] or
                                first and not np.isfinite(panel["upper"]) else None)
-            ax.grid(alpha=0.3)
-            if row == 0:
-                ax.set_title(_alpha_label(alpha), fontsize="medium")
-            if row == len(shown) - 1:
-                ax.set_xlabel("t")
-            if column == 0:
-                margin = f", margin {k:g} σ" if k > 0 else ""
-                ax.set_ylabel(f"{_literal(panel['label'])}\n({name}{margin}): lhs − rhs",
-                              fontsize="small")
+            margin = f", margin {k:g} σ" if k > 0 else ""
+            _label_panel(ax, row, column, len(shown), alpha,
+                         f"{_literal(panel['label'])}\n({name}{margin}): lhs − rhs", "small")
     axes[0, 0].legend(fontsize="x-small")
     figure.suptitle(f"{_fitted(title, figure)}\nPath limits on perturbed flights (open loop)",
                     fontsize="medium")

@@ -25,7 +25,7 @@ from .._replay.fastreplay import TOLERANCE as FAST_TOLERANCE
 from .._replay.fastreplay import choose_fast_replayer, probe_columns
 from .._replay.limits import TrustRegion
 from .._replay.simulate import Replayer
-from .._replay.violations import ViolationCheck, limits
+from .._replay.violations import ViolationCheck
 from ..lifetime import end_with_parent
 
 if TYPE_CHECKING:
@@ -140,9 +140,9 @@ def _replay_alpha(spec: ProblemSpec, law: ControlLaw, draws: np.ndarray, x0: np.
     J, x_final, t_final = draws_out.J, draws_out.x_final, draws_out.t_final
     status = draw_status(J, x_final, draws_out.failed | region.outside(x_final),
                          draws_out.no_stop)
-    check = ViolationCheck(problem, adaptive, control, x0) if limits(problem) else None
-    violation = {} if check is None else check.in_chunks(draws, x_final, t_final,
-                                                         status == DRAW_OK, CHUNK)
+    check = ViolationCheck(problem, adaptive, control, x0)  # replays only for path limits
+    violation = check.in_chunks(draws, x_final, t_final, status == DRAW_OK, CHUNK) \
+        if check.limits else {}
     J[status != DRAW_OK] = np.nan  # a failed draw has no cost to report
     t_final[status != DRAW_OK] = np.nan
     return (J, x_final, float(nominal[0]), ADAPTIVE if fast is None else fast.label,

@@ -173,6 +173,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     import pandas as pd
 
     variance = _sample_variance(result.draws)
+    found = limits(study.problem)
     rows = []
     for solution in solutions:
         row = {"alpha": solution.alpha, "samples": result.draws.shape[1],
@@ -216,8 +217,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
             row["replay"] = result.replay.get(solution.alpha)
             row["law"] = law
         row["status"] = solution.status
-        row.update(_violation_columns(result.violation.get(solution.alpha, {}),
-                                      limits(study.problem)))
+        row.update(_violation_columns(result.violation.get(solution.alpha, {}), found))
         rows.append(row)
     columns = ["alpha", "samples", "J_nominal", "J_mean", "J_std", "J_min", "J_max", "J_p05",
                "J_p95", "J_std_linear", "J_replay_nominal", "replay", "law", "status",
@@ -225,7 +225,7 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     if study.problem.free_time:
         columns += ["tf_mean", "tf_std", "draws_no_stop", "no_stop_fraction"]
     columns += ["J_p50_all", "J_p95_all"]
-    for limit in limits(study.problem):
+    for limit in found:
         columns += [f"violated_{limit.name}", f"violation_max_{limit.name}",
                     f"violated_predicted_{limit.name}"]
     return pd.DataFrame(rows, columns=columns)
@@ -289,7 +289,8 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                *[f"mu0_cl_{q}" for q in problem.parameters], "effort_mean", "track_mean",
                *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
                "draws_saturated", "draws_ok", "draws_failed", "status", "message"]
-    for limit in limits(problem):
+    found = limits(problem)
+    for limit in found:
         columns += [f"violated_{limit.name}", f"violation_max_{limit.name}",
                     f"violated_predicted_{limit.name}"]
     rows = []
@@ -305,7 +306,7 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                        J_std_linear=float(np.sqrt(np.sum(one.mu0**2 * variance))))
             row.update({f"mu0_cl_{q}": float(one.mu0[i])
                         for i, q in enumerate(problem.parameters)})
-            row.update(_violation_columns(one.violation, limits(problem)))
+            row.update(_violation_columns(one.violation, found))
             if J.size:
                 miss = one.miss[:, ok]
                 row.update(J_mean=float(np.mean(J)),

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from ..registry import add
+
 
 @dataclass(frozen=True)
 class ShowText:
@@ -102,7 +104,4 @@ METHODS: dict[str, Method] = {method.name: method for method in (
 
 def register(method: Method) -> Method:
     """Add a method to the registry (a file already validated keeps its method)."""
-    if method.name in METHODS:
-        raise ValueError(f"a method named {method.name!r} is already registered")
-    METHODS[method.name] = method
-    return method
+    return add(METHODS, method.name, method, "method")
