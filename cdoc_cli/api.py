@@ -415,7 +415,7 @@ class Problem:
         if sequenced:
             from ._numerics.sequencing import first_solve
 
-            return first_solve(self.study, float(alpha))
+            return first_solve(self.study.nlps, float(alpha))
         return self.study.transcription.solve(float(alpha))
 
     def sweep(self, alphas=None, warm: bool = True) -> SweepResult:

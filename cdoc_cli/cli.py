@@ -278,7 +278,7 @@ def _print_sweep(run, console) -> None:
                       f"{solution.J_s:.8g}", f"{solution.sensitivity:.4g}",
                       *([f"{solution.tf:.8g}"] if free else []),
                       *[f"{v:.6g}" for v in mu0], f"{solution.error_estimate:.1e}",
-                      str(solution.mesh.collocation_count), str(solution.iterations),
+                      str(solution.layout.control_count), str(solution.iterations),
                       f"{solution.solve_s:.3f}")
     console.print(table)
 

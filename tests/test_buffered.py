@@ -49,10 +49,10 @@ def test_the_nominal_replay_gives_the_bits_of_one_call_a_segment():
     law = Clipped(solution.control, problem.control_lower, problem.control_upper)
     for p in (problem.p0, 1.1 * problem.p0):
         y = np.concatenate([solution.x0, [0.0]])
-        for k in range(law.mesh.segments):
+        for k in range(law.pieces.segments):
             values, radau, start, width = law.segment(k)
-            integrator = replay._integrator(int(law.mesh.degrees[k]), radau, law)
+            integrator = replay._integrator(radau, law)
             y = np.asarray(integrator(x0=y, p=np.concatenate([values.ravel(order="F"), p,
                                                               [start, width]]))["xf"]).ravel()
-        called = float(np.asarray(replay.phi(y[:-1], p, law.mesh.tf)).ravel()[0]) + y[-1]
+        called = float(np.asarray(replay.phi(y[:-1], p, law.pieces.tf)).ravel()[0]) + y[-1]
         assert replay.cost(law, p, solution.x0) == called

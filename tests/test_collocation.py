@@ -3,13 +3,9 @@
 import numpy as np
 import pytest
 
-from cdoc_cli._numerics.collocation import (
-    Mesh,
-    SegmentBasis,
-    differentiation_matrix,
-    quadrature_weights,
-    radau_points,
-)
+from cdoc_cli._numerics.lagrange import differentiation_matrix, quadrature_weights
+from cdoc_cli._numerics.mesh import Mesh
+from cdoc_cli._numerics.radau_basis import SegmentBasis, radau_layout, radau_points
 
 
 def test_tabulated_radau_points_and_weights():
@@ -56,12 +52,12 @@ def test_differentiation_matrix_rows_sum_to_zero():
 
 
 def test_mesh_evaluates_piecewise_polynomials_exactly():
-    mesh = Mesh.uniform(0.0, 2.0, 4, 3)
+    mesh = radau_layout(Mesh.uniform(0.0, 2.0, 4, 3))
     cubic = lambda t: 1 - t + 0.5 * t**2 - 0.25 * t**3  # noqa: E731
     nodes = cubic(mesh.node_times)[None, :]
     t = np.linspace(0, 2, 37)
     assert mesh.state_values(nodes, t)[0] == pytest.approx(cubic(t), abs=1e-12)
     quadratic = lambda t: 2 + t - t**2  # noqa: E731
     values = quadratic(mesh.collocation_times)[None, :]
-    assert mesh.control_values(values, t)[0] == pytest.approx(quadratic(t), abs=1e-12)
+    assert mesh.control(values)(t)[0] == pytest.approx(quadratic(t), abs=1e-12)
     assert mesh.quadrature.sum() == pytest.approx(2.0, rel=1e-14)

@@ -92,7 +92,7 @@ def test_auto_compiles_a_replay_whose_work_pays_for_the_compile(tmp_path, monkey
 
     spec, solution, draws = setup("zermelo", "auto")
     label = replay(spec, solution, draws, None)[3]  # gbs12x<substeps>, interpreted
-    work = draws.shape[1] * solution.mesh.collocation_count * int(label.split("x")[1])
+    work = draws.shape[1] * solution.layout.control_count * int(label.split("x")[1])
     monkeypatch.setattr(compiled_module, "AUTO_WORK", work)
     assert replay(spec, solution, draws, tmp_path)[3] == label + " compiled"
     monkeypatch.setattr(compiled_module, "AUTO_WORK", work + 1)
@@ -108,7 +108,8 @@ def test_the_compiled_source_holds_each_segment_once(tmp_path):
 
     spec, solution, _ = setup("zermelo", "always")
     study = Study(spec)
-    mesh = solution.mesh.__class__.uniform(study.mesh.t0, study.mesh.tf, 40, 4)
+    mesh = solution.layout.on(solution.mesh.__class__.uniform(study.mesh.t0, study.mesh.tf, 40,
+                                                               4)).pieces
     sizes = {}
     for symbolic in (cs.SX, cs.MX):
         generator = cs.CodeGenerator("replay.c")

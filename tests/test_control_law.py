@@ -12,9 +12,9 @@ from scipy.integrate import solve_ivp
 from test_junctions import study_of
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
-from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.control_law import Clipped, OpenLoop
-from cdoc_cli._numerics.control_signal import ControlSignal
+from cdoc_cli._numerics.control_signal import ControlSignal, Pieces
+from cdoc_cli._numerics.radau_basis import radau_points
 from cdoc_cli._replay.simulate import CompiledReplay, Replayer
 from cdoc_cli._studies.montecarlo import draw_parameters, montecarlo
 from cdoc_cli._studies.study import Study
@@ -56,7 +56,7 @@ def test_an_offset_law_is_the_shifted_polynomial(solved):
     with_law = montecarlo(study, [solution], draws,
                           control_law=lambda s: Offset(s.control, c))
     shifted = montecarlo(study, [solution], draws, control_law=lambda s: OpenLoop(
-        ControlSignal(s.mesh, s.U + c)))
+        ControlSignal(s.control.pieces, s.U + c)))
     plain = montecarlo(study, [solution], draws)
     a = with_law.J[0.0]
     assert np.all(np.isfinite(a))
@@ -64,7 +64,7 @@ def test_an_offset_law_is_the_shifted_polynomial(solved):
     assert np.max(np.abs(a - plain.J[0.0])) > 1e-3  # the law did something
     # the CVODES check and the adaptive reference see the same law
     p0, x0 = study.problem.p0, solution.x0
-    law, moved = Offset(solution.control, c), OpenLoop(ControlSignal(solution.mesh,
+    law, moved = Offset(solution.control, c), OpenLoop(ControlSignal(solution.control.pieces,
                                                                      solution.U + c))
     cvodes = CompiledReplay(study.problem)
     assert cvodes.cost(law, p0, x0) == pytest.approx(cvodes.cost(moved, p0, x0), rel=1e-9)
@@ -99,7 +99,7 @@ def test_a_law_travels_to_workers():
     spec = resolve(load_spec(path), Overrides(alpha=[0.0], segments=5), str(path))
     solution = Study(spec, str(path)).sweep([0.0])[0]
     law = pickle.loads(pickle.dumps(OpenLoop(solution.control)))
-    assert law.mesh == solution.mesh and np.array_equal(law.values, solution.U)
+    assert law.pieces == solution.control.pieces and np.array_equal(law.values, solution.U)
 
 
 def test_the_api_takes_a_law():
@@ -121,7 +121,7 @@ def test_the_nominal_check_replays_the_control_held_to_its_bounds():
     # bang_bang: x' = v, v' = b u, J = -x(2), |u| <= 1. A polynomial at u = 2 is applied as
     # u = 1: x(2) = 2 (J = -2), where the polynomial itself would give x(2) = 4.
     problem = study_of("bang_bang").problem
-    signal = ControlSignal(Mesh([0.0, 2.0], 2), np.array([[2.0, 2.0]]))
+    signal = ControlSignal(Pieces([0.0, 2.0], [radau_points(2)]), np.array([[2.0, 2.0]]))
     replay = CompiledReplay(problem, rtol=1e-12)
     clipped = Clipped(signal, problem.control_lower, problem.control_upper)
     assert replay.cost(clipped, problem.p0, np.zeros(2)) == pytest.approx(-2.0, abs=1e-10)

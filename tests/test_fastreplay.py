@@ -28,13 +28,18 @@ def test_fast_replay_agrees_with_adaptive_replay(name):
         assert x_final == pytest.approx(reference.x_final, rel=1e-8, abs=1e-9)
 
 
+def laid(s):
+    """The pieces of the controls solved on the study's mesh."""
+    return s.transcription.layout.pieces
+
+
 def test_the_order_of_the_fast_replay_is_twelve():
     # Halving the step divides the error by about 2^12 while it is above round-off.
     s = study("lqr_a_stable")
     solution = sweep("lqr_a_stable")[1]
     P = s.problem.p0.reshape(-1, 1) * np.array([[0.8, 1.2]])
     reference = Replayer(s.problem).run(solution.control, P).J
-    errors = [np.max(np.abs(FastReplayer(s.problem, s.mesh, k).run(solution.control, P).J
+    errors = [np.max(np.abs(FastReplayer(s.problem, laid(s), k).run(solution.control, P).J
                             - reference)) for k in (1, 2)]
     assert errors[0] > 1e-9
     assert 2**10 < errors[0] / errors[1] < 2**14
@@ -51,17 +56,17 @@ def test_every_alpha_on_one_mesh_replays_with_one_graph():
 
     s = study("zermelo")
     first, second = sweep("zermelo")[:2]
-    graphs = [FastReplayer(s.problem, s.mesh, 1, as_law(solution.control)).function
+    graphs = [FastReplayer(s.problem, laid(s), 1, as_law(solution.control)).function
               for solution in (first, second)]
     assert graphs[0] is graphs[1]
-    assert FastReplayer(s.problem, s.mesh, 2).function is not graphs[0]
-    assert FastReplayer(s.problem, s.mesh, 1).calls is not graphs[0]  # MX, not SX
+    assert FastReplayer(s.problem, laid(s), 2).function is not graphs[0]
+    assert FastReplayer(s.problem, laid(s), 1).calls is not graphs[0]  # MX, not SX
     clipped = Clipped(second.control, [-1.0], [1.0])
-    assert FastReplayer(s.problem, s.mesh, 1, clipped).function is not graphs[0]
+    assert FastReplayer(s.problem, laid(s), 1, clipped).function is not graphs[0]
     P = s.problem.p0.reshape(-1, 1) * np.array([[0.9, 1.1]])
     U = cs.DM(second.control.values.ravel(order="F"))
     x0 = cs.DM(s.problem.x0)
-    fresh = _build(s.problem, s.mesh, 1, as_law(second.control))
+    fresh = _build(s.problem, laid(s), 1, as_law(second.control))
     for shared, built in zip(graphs[1].map(2)(U, P, x0), fresh.map(2)(U, P, x0)):
         assert np.array_equal(np.asarray(shared), np.asarray(built))
 
@@ -73,7 +78,7 @@ def test_chunks_of_one_size_replay_with_one_map():
 
     s = study("zermelo")
     first, second = sweep("zermelo")[:2]
-    fast = FastReplayer(s.problem, s.mesh, 2)
+    fast = FastReplayer(s.problem, laid(s), 2)
     draws = draw_parameters(s.spec, 2 * FOLD_FROM, 5)
     chunks = [draws[:, :FOLD_FROM], draws[:, FOLD_FROM:]]
     J = np.concatenate([fast.run(first.control, chunk).J for chunk in chunks])
@@ -82,7 +87,7 @@ def test_chunks_of_one_size_replay_with_one_map():
     assert fast._mapped._maps[FOLD_FROM][1] is mapped
     fast.run(second.control, chunks[0])
     assert fast._mapped._maps[FOLD_FROM][1] is not mapped  # another control: another map
-    assert np.array_equal(FastReplayer(s.problem, s.mesh, 2).run(first.control, draws).J, J)
+    assert np.array_equal(FastReplayer(s.problem, laid(s), 2).run(first.control, draws).J, J)
 
 
 def test_the_folded_replay_on_numpy_columns_gives_the_bits_of_a_call():
@@ -96,7 +101,7 @@ def test_the_folded_replay_on_numpy_columns_gives_the_bits_of_a_call():
     s = study("zermelo")
     solution = sweep("zermelo")[1]
     draws = draw_parameters(s.spec, 7, 2)
-    fast = FastReplayer(s.problem, s.mesh, 2)
+    fast = FastReplayer(s.problem, laid(s), 2)
     mapped = fast._folded(as_law(solution.control), s.problem.x0).map(7)
     for got, want in zip(_on_columns(mapped, draws), mapped(cs.DM(draws)), strict=True):
         assert np.array_equal(got, np.asarray(want))
@@ -110,22 +115,24 @@ def test_the_folded_replay_on_numpy_columns_gives_the_bits_of_a_call():
 def test_a_stopped_replay_shares_its_graph_too():
     # With a stop (free final time) the stepped graph is the shared one as well.
     s = study("rocket_min_time")
-    graphs = [FastReplayer(s.problem, s.mesh, k).stepped.function for k in (1, 1, 2)]
+    graphs = [FastReplayer(s.problem, laid(s), k).stepped.function for k in (1, 1, 2)]
     assert graphs[0] is graphs[1] and graphs[2] is not graphs[0]
 
 
 def test_a_problem_keeps_a_bounded_number_of_replay_graphs():
     # Alphas refined to meshes of their own must not pile up graphs: the least recently
     # used go first, and a graph in use stays.
-    from cdoc_cli._numerics.collocation import Mesh
+    from cdoc_cli._numerics.mesh import Mesh
+    from cdoc_cli._numerics.radau_basis import radau_layout
     from cdoc_cli._replay.fastreplay import _GRAPHS, GRAPHS_KEPT
 
     s = study("lqr_a_stable")
-    kept = FastReplayer(s.problem, s.mesh, 1).function
+    kept = FastReplayer(s.problem, laid(s), 1).function
     for segments in range(2, GRAPHS_KEPT + 4):
-        other = FastReplayer(s.problem, Mesh.uniform(s.mesh.t0, s.mesh.tf, segments, 3), 1)
+        mesh = Mesh.uniform(s.mesh.t0, s.mesh.tf, segments, 3)
+        other = FastReplayer(s.problem, radau_layout(mesh).pieces, 1)
         assert other.function is not kept
-        assert FastReplayer(s.problem, s.mesh, 1).function is kept
+        assert FastReplayer(s.problem, laid(s), 1).function is kept
         assert len(_GRAPHS[id(s.problem)]) <= GRAPHS_KEPT
 
 

@@ -110,7 +110,7 @@ def test_a_replay_stops_at_the_first_zero_to_1e_10():
     solution = study.sweep([0.0])[0]
     assert solution.status == "solved" and solution.tf == pytest.approx(1.0, rel=1e-6)
     # u = 1 exactly on the solution's mesh, held past tf: x = p t reaches 1 at 1 / p
-    control = ControlSignal(solution.mesh, np.ones_like(solution.U))
+    control = ControlSignal(solution.control.pieces, np.ones_like(solution.U))
     p = np.array([[0.7, 1.3, 0.5, 1.0]])
     replay = Replayer(study.problem).run(control, p, solution.x0)
     assert np.allclose(replay.t_final, 1.0 / p[0], rtol=1e-10, atol=0)

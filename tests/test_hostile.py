@@ -533,7 +533,6 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
 
     monkeypatch.setattr(limits, "EVALUATIONS_BASE", 2_000)  # the mechanism, quickly
     monkeypatch.setattr(limits, "EVALUATIONS_PER_SEGMENT", 100)
-    from cdoc_cli._numerics.control_signal import ControlSignal
     from cdoc_cli._replay.simulate import Replayer
 
     problem = load({"name": "stiff", "time": {"final": 1.0},
@@ -544,7 +543,7 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
                     "cost": {"running": "u^2"}, "transcription": {"segments": 4}})
     study = problem.study
     mesh = study.mesh
-    control = ControlSignal(mesh, np.zeros((1, mesh.collocation_count)))
+    control = study.transcription.layout.control(np.zeros((1, mesh.points)))
     started = time.monotonic()
     replay, failed = Replayer(study.problem).run_each(control, np.array([[0.0, 1.0]]))
     assert time.monotonic() - started < 30
@@ -552,7 +551,6 @@ def test_a_replay_that_needs_endless_steps_is_stopped(tmp_path, monkeypatch):
 
 
 def test_a_replay_across_a_pole_of_the_cost_fails_fast():
-    from cdoc_cli._numerics.control_signal import ControlSignal
     from cdoc_cli._replay.simulate import Replayer
     from cdoc_cli.api import load
 
@@ -562,7 +560,7 @@ def test_a_replay_across_a_pole_of_the_cost_fails_fast():
                     "dynamics": {"x": "p + 0*u"}, "cost": {"running": "1/(x - 0.5)^2 + u^2"},
                     "transcription": {"segments": 20}})
     study = problem.study
-    control = ControlSignal(study.mesh, np.zeros((1, study.mesh.collocation_count)))
+    control = study.transcription.layout.control(np.zeros((1, study.mesh.points)))
     started = time.monotonic()
     replay, failed = Replayer(study.problem).run_each(control, np.array([[0.4, 0.6, 0.7]]))
     assert time.monotonic() - started < 30  # the steps collapse at x = 0.5: stopped there

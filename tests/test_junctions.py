@@ -11,8 +11,9 @@ from scipy.optimize import minimize
 from test_published import PUBLISHED
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
-from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.corners import place_junctions
+from cdoc_cli._numerics.mesh import Mesh
+from cdoc_cli._numerics.radau_basis import radau_layout
 from cdoc_cli._studies.study import Study
 
 
@@ -24,10 +25,10 @@ def study_of(name: str, **overrides) -> Study:
 def test_a_radau_point_on_a_breakpoint_keeps_the_control_of_the_segment_it_ends():
     # u = +1 on the first segment, -1 on the second: interpolated onto a finer mesh with
     # the same breakpoint, the Radau point at t = 1 (the first segment's last) stays +1.
-    mesh = Mesh([0.0, 1.0, 2.0], 3)
+    mesh = radau_layout(Mesh([0.0, 1.0, 2.0], 3))
     U = np.concatenate([np.ones(3), -np.ones(3)])[None, :]
     Z = np.zeros((1, mesh.node_count))
-    finer = Mesh([0.0, 1.0, 2.0], 5)
+    finer = radau_layout(Mesh([0.0, 1.0, 2.0], 5))
     _, values = mesh.interpolate(Z, U, finer)
     assert values[0, finer.points(0)] == pytest.approx([1.0] * 5, abs=1e-14)
     assert values[0, finer.points(1)] == pytest.approx([-1.0] * 5, abs=1e-14)
@@ -57,7 +58,7 @@ def test_refinement_puts_the_switch_on_a_junction_with_few_points():
     assert solution.J == pytest.approx(-1.2775, abs=1e-6)
     junctions = solution.mesh.boundaries[list(solution.mesh.free)]
     assert junctions == pytest.approx([1.15], abs=1e-6)
-    assert solution.mesh.collocation_count <= 90
+    assert solution.layout.control_count <= 90
 
 
 def test_minimum_fuel_gets_a_junction_on_each_switch():
@@ -69,7 +70,7 @@ def test_minimum_fuel_gets_a_junction_on_each_switch():
     assert solution.J == pytest.approx(2.0 * tau, abs=1e-6)
     junctions = solution.mesh.boundaries[list(solution.mesh.free)]
     assert junctions == pytest.approx([tau, 3.0 - tau], abs=1e-5)
-    assert solution.mesh.collocation_count <= 100
+    assert solution.layout.control_count <= 100
 
 
 def test_ringing_on_bounds_is_no_switch():
@@ -188,7 +189,7 @@ def test_the_desensitized_sweep_is_solved_to_its_tolerance():
     for solution in solutions[:2]:
         assert solution.mesh.boundaries[list(solution.mesh.free)] == \
             pytest.approx([1.0], abs=1e-5)
-        assert solution.mesh.collocation_count <= 260
+        assert solution.layout.control_count <= 260
 
 
 # -- a bound exit just after a breakpoint ------------------------------------------------

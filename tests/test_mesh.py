@@ -8,8 +8,9 @@ from test_optima import zermelo_analytic_x1
 
 from cdoc_cli._model.formulations import METHODS
 from cdoc_cli._model.spec import load_spec, method_variant
-from cdoc_cli._numerics.collocation import Mesh
 from cdoc_cli._numerics.control_signal import ControlSignal
+from cdoc_cli._numerics.mesh import Mesh
+from cdoc_cli._numerics.radau_basis import radau_layout
 from cdoc_cli._replay.simulate import Replayer
 from cdoc_cli._studies.study import Study
 
@@ -20,17 +21,17 @@ DEGREES = [6, 8, 7, 10, 9, 10, 7, 8, 6]
 
 @pytest.fixture(scope="module")
 def mixed():
-    return Mesh(BREAKPOINTS, DEGREES)
+    return radau_layout(Mesh(BREAKPOINTS, DEGREES))
 
 
 def test_a_mixed_mesh_counts_and_integrates_exactly(mixed):
-    assert mixed.segments == 9 and mixed.uniform_degree is None
+    assert mixed.mesh.segments == 9 and mixed.mesh.uniform_degree is None
     assert mixed.collocation_count == sum(DEGREES) and mixed.node_count == sum(DEGREES) + 1
     assert mixed.node_times[0] == 0.0 and mixed.node_times[-1] == 1.0
     assert np.all(np.diff(mixed.node_times) > 0)
     # Radau quadrature on each segment is exact to degree 2 d_k - 2 (>= 10 here).
     assert mixed.quadrature @ mixed.collocation_times**4 == pytest.approx(0.2, rel=1e-14)
-    assert "9 segments x degrees 6..10 = 71 collocation points" == mixed.describe()
+    assert "9 segments x degrees 6..10 = 71 collocation points" == mixed.mesh.describe()
 
 
 def test_mixed_mesh_polynomials_and_their_derivatives_are_exact(mixed):
@@ -47,7 +48,7 @@ def test_mixed_mesh_polynomials_and_their_derivatives_are_exact(mixed):
 
 
 def test_interpolation_onto_another_mesh_keeps_polynomials(mixed):
-    uniform = Mesh.uniform(0.0, 1.0, 6, 4)
+    uniform = radau_layout(Mesh.uniform(0.0, 1.0, 6, 4))
     quadratic = lambda t: np.vstack([2 + t - t**2, np.cos(0 * t)])  # noqa: E731
     Z = quadratic(mixed.node_times)
     U = quadratic(mixed.collocation_times)
@@ -65,25 +66,25 @@ def test_a_finer_mesh_raises_each_degree_or_splits_at_the_limit():
 
 def test_a_control_signal_is_its_polynomials_inside_and_held_beyond(mixed):
     values = np.vstack([mixed.collocation_times**2])
-    u = ControlSignal(mixed, values)
+    u = mixed.control(values)
     t = np.linspace(0, 1, 57)
     assert u(t)[0] == pytest.approx(t**2, abs=1e-12)  # degree 2 <= every d_k - 1
     assert u([-1.0, 2.0])[0] == pytest.approx([0.0, 1.0], abs=1e-12)  # u(t0), u(tf) held
     with pytest.raises(ValueError, match="71 values"):
-        ControlSignal(mixed, values[:, :-1])
+        ControlSignal(mixed.pieces, values[:, :-1])
 
 
 def test_a_signal_may_jump_at_a_breakpoint():
-    mesh = Mesh([0.0, 1.0, 2.0], [2, 2])
+    mesh = radau_layout(Mesh([0.0, 1.0, 2.0], [2, 2]))
     values = np.array([[1.0, 1.0, 5.0, 5.0]])  # 1 on the first segment, 5 on the second
-    u = ControlSignal(mesh, values)
+    u = mesh.control(values)
     assert u([0.5, 0.999999, 1.0, 1.5])[0] == pytest.approx([1, 1, 5, 5])
 
 
 @pytest.fixture(scope="module")
 def zermelo_on_mixed(mixed):
     spec = load_spec(PROBLEMS / "zermelo.yaml")
-    s = Study(spec, mesh=mixed)
+    s = Study(spec, mesh=mixed.mesh)
     return s, s.sweep([0.0, 100.0])
 
 
@@ -91,7 +92,7 @@ def test_zermelo_solves_on_a_mixed_mesh_and_replays_to_its_J(zermelo_on_mixed, m
     s, solutions = zermelo_on_mixed
     replayer = Replayer(s.problem)
     for solution in solutions:
-        assert solution.solved and solution.mesh is mixed
+        assert solution.solved and solution.mesh is mixed.mesh
         replayed = replayer.run(solution.control, s.problem.p0[:, None], solution.x0).J[0]
         assert replayed == pytest.approx(solution.J, abs=1e-9)
     # 71 points placed where the heading turns: the linear-tangent optimum to 1e-9.
@@ -127,8 +128,8 @@ def test_the_fine_grid_ends_on_each_breakpoint_exactly(zermelo_on_mixed):
     assert a + (b - a) * 10 / 10 > b
     s, solutions = zermelo_on_mixed
     control = solutions[0].control
-    mesh = Mesh([a, b], [control.mesh.degrees[0]])
-    moved = ControlSignal(mesh, control.values[:, :mesh.collocation_count])
+    mesh = radau_layout(Mesh([a, b], [control.pieces.nodes[0].size]))
+    moved = mesh.control(control.values[:, :mesh.collocation_count])
     replayer = Replayer(s.problem)
     t, x = replayer.trajectories(moved, s.problem.p0[:, None], per_segment=10)
     assert t[-1] == b and np.array_equal(t, Replayer.grid(moved))
@@ -140,7 +141,7 @@ class _Control:
 
     def __init__(self, mesh, law):
         self.mesh, self.law = mesh, law
-        self.U = law(mesh.collocation_times)[None, :]
+        self.U = law(radau_layout(mesh).collocation_times)[None, :]
 
     def control(self, t):
         return self.law(np.asarray(t))[None, :]
@@ -169,7 +170,7 @@ def test_control_gaps_keep_the_largest_when_every_gap_is_below_the_floor():
                       + 1e-6 * ((t > 0.1) & (t < 0.2)))
     gaps = control_gaps(smooth, nudged)
     assert np.flatnonzero(gaps).tolist() == [5]
-    assert gaps[5] == pytest.approx(1e-4 / (1 + np.sin(mesh.collocation_times).max()))
+    assert gaps[5] == pytest.approx(1e-4 / (1 + np.sin(radau_layout(mesh).collocation_times).max()))
 
 
 def test_a_control_leaving_its_bound_at_a_segment_start_counts_in_the_estimate():
@@ -191,7 +192,7 @@ def test_a_control_leaving_its_bound_at_a_segment_start_counts_in_the_estimate()
     transcription = problem.study.transcription
     solution = transcription.solve(0.0)
     before = transcription.estimate(solution).errors[0]
-    radau = solution.mesh.basis(0).radau  # (0, 1]: the start is not among them
+    radau = solution.layout.basis(0).radau  # (0, 1]: the start is not among them
     U = solution.U.copy()
     U[0, :4] = 1.0 - 2.0 * (radau - radau[0])  # on the bound at the first Radau point,
     # inside it at the others, past it before them (a falling line through them)

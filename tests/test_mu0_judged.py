@@ -13,7 +13,6 @@ from conftest import ROOT
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
 from cdoc_cli._numerics.control_law import Clipped
-from cdoc_cli._numerics.refinement import Refinement
 from cdoc_cli._replay.gradient import CostGradient
 from cdoc_cli._replay.simulate import Replayer
 from cdoc_cli._studies.study import Study
@@ -81,7 +80,7 @@ def test_a_row_whose_mu0_is_off_is_not_solved():
     row = study.augmented.mu_rows[0]
     Z = solution.Z.copy()
     Z[row, 0] *= 1 + 1e-4  # J, the states and the controls untouched
-    judge = Refinement(study)
+    judge = study.refinement()
     off = judge.judge(replace(solution, Z=Z), study.transcription.estimate(solution))
     assert off.status == "inaccurate"
     assert "mu_p(t0)" in off.message and "mu0_error_p" in off.message

@@ -28,7 +28,7 @@ def test_zermelo_alpha_zero_reproduces_linear_tangent_law():
     assert -solution.J == pytest.approx(zermelo_analytic_x1(), abs=1e-6)
     assert -solution.J == pytest.approx(ZERMELO_X1, abs=1e-6)
     # At the Radau points, where the NLP holds the control, to solver accuracy ...
-    t = s.mesh.collocation_times
+    t = s.transcription.layout.control_times
     assert solution.U[0] == pytest.approx(np.arctan(10.0 * (0.5 - t)), abs=1e-6)
     # ... and between them through the degree d-1 polynomial (extrapolated to each
     # segment's start, hence looser; the heading spans 2.7 rad).
@@ -66,7 +66,7 @@ def test_lqr_stationarity_u_equals_minus_b_lambda_over_R2(name):
     s = study(name)
     a, b = lqr_coefficients(name)
     solution = sweep(name)[0]
-    t = s.mesh.collocation_times
+    t = s.transcription.layout.control_times
     u = solution.controls_at(t)[0]
     lam = solution.states_at(t)[1]
     assert u == pytest.approx(-b * lam / s.spec.constants["R2"], abs=1e-6)

@@ -15,7 +15,6 @@ from scipy.optimize import fsolve
 from test_optima import zermelo_analytic_x1
 
 from cdoc_cli._model.spec import Overrides, load_spec, resolve
-from cdoc_cli._numerics.refinement import Refinement
 from cdoc_cli._studies.study import Study
 
 PUBLISHED = ROOT / "problems" / "published"
@@ -225,7 +224,7 @@ def test_the_degree_check_sees_a_switch_smeared_inside_a_segment():
     study = Study(spec, str(path))
     solution = study.transcription.solve(0.0)
     assert study.transcription.touches_an_inequality(solution)
-    check = Refinement(study).degree_check(solution)
+    check = study.refinement().degree_check(solution)
     assert not check.holds and "J moves by" in check.reason
     tau = (3.0 - math.sqrt(5.0)) / 2.0
     flagged = np.flatnonzero(check.errors)
@@ -241,7 +240,7 @@ def test_the_degree_check_is_skipped_where_no_inequality_is_active():
     study = Study(spec)
     solution = study.transcription.solve(0.0)
     assert not study.transcription.touches_an_inequality(solution)
-    assert Refinement(study).degree_check(solution).holds
+    assert study.refinement().degree_check(solution).holds
 
 
 def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
@@ -259,7 +258,7 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     w = np.asarray(solution.warm["x"]).ravel()
     par = np.concatenate([[0.0], transcription.problem.p0])
     flat = transcription.policy.flat(w, par, solution.warm["lam_g"])
-    controls = slice(transcription.nz * transcription.mesh.node_count, w.size)
+    controls = slice(transcription.nz * transcription.layout.node_count, w.size)
     assert flat[controls].all()
     assert transcription.polish(solution) is solution
     near = ROOT / "tests" / "problems" / "near_constraint.yaml"
@@ -268,7 +267,7 @@ def test_the_polish_keeps_the_bounds_of_a_direction_without_curvature():
     w = np.asarray(solution.warm["x"]).ravel()
     par = np.concatenate([[0.0], study.problem.p0])
     flat = study.transcription.policy.flat(w, par, solution.warm["lam_g"])
-    nz, nodes = study.transcription.nz, study.transcription.mesh.node_count
+    nz, nodes = study.transcription.nz, study.transcription.layout.node_count
     # x (row 0 of Z, stored node by node) has curvature at every collocation point; x(t0)
     # is fixed, and x(tf) carries no quadrature weight in Radau collocation
     assert not flat[nz:nz * (nodes - 1):nz].any()

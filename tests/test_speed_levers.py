@@ -9,7 +9,7 @@ import yaml
 from conftest import ROOT, riccati_cost, study, sweep
 from test_optima import zermelo_analytic_x1
 
-from cdoc_cli._numerics.collocation import Mesh
+from cdoc_cli._numerics.mesh import Mesh
 from cdoc_cli._numerics.nlp_policy import QAMD_ORDER, QAMD_VARIABLES, SolverOptions, ipopt_settings
 from cdoc_cli._numerics.sequencing import SEQUENCE_FROM, coarser, first_solve
 from cdoc_cli._outputs import figures as figure_workers
@@ -54,7 +54,7 @@ def test_a_coarser_mesh_keeps_every_fourth_breakpoint_and_the_highest_degree():
 def test_a_sequenced_first_solve_reaches_the_linear_tangent_optimum_in_fewer_iterations():
     s = study("zermelo", segments=120, degree=3)
     cold = s.transcription.solve(0.0)
-    sequenced = first_solve(s, 0.0)
+    sequenced = first_solve(s.nlps, 0.0)
     assert sequenced.status == cold.status == "solved"
     assert sequenced.iterations < cold.iterations
     # from the coarse optimum IPOPT stops with its barrier at about tol: within the
@@ -78,7 +78,7 @@ def test_the_folded_replay_gives_the_graphs_bits(name):
     s = study(name)
     solution = sweep(name)[-1]
     draws = draw_parameters(s.spec, FOLD_FROM, 5)
-    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    fast = FastReplayer(s.problem, solution.control.pieces, 1)
     folded = fast.run(solution.control, draws)
     whole = fast.function.map(draws.shape[1])(solution.control.values.ravel(order="F"),
                                               draws, s.problem.x0)
@@ -95,7 +95,7 @@ def _zermelo_replay_to_compile():
     s = study("zermelo")
     solution = sweep("zermelo")[1]
     draws = draw_parameters(s.spec, 300, 6)
-    fast = FastReplayer(s.problem, solution.control.mesh, 1)
+    fast = FastReplayer(s.problem, solution.control.pieces, 1)
     return s, solution, draws, fast, fast.run(solution.control, draws)
 
 
@@ -110,7 +110,7 @@ def test_the_compiled_folded_replay_gives_the_interpreted_bits(tmp_path):
     assert np.array_equal(fast.run(solution.control, draws).J, interpreted.J)
     other = sweep("zermelo")[0]  # another control: not the compiled one's
     assert np.array_equal(fast.run(other.control, draws).J,
-                          FastReplayer(s.problem, other.control.mesh, 1).run(
+                          FastReplayer(s.problem, other.control.pieces, 1).run(
                               other.control, draws).J)
 
 

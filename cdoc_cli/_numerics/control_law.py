@@ -26,11 +26,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from .control_signal import ControlSignal
+from .control_signal import ControlSignal, Pieces
 
 
 class ControlLaw:
-    """u = apply(u_ref(t), x, t) on the mesh of a solved control `signal`."""
+    """u = apply(u_ref(t), x, t) on the pieces of a solved control `signal`."""
 
     key: tuple = ("law",)
 
@@ -39,8 +39,8 @@ class ControlLaw:
 
     # what a replay reads of the reference signal, as ControlSignal gives it
     @property
-    def mesh(self):
-        return self.signal.mesh
+    def pieces(self):
+        return self.signal.pieces
 
     @property
     def t0(self) -> float:
@@ -67,13 +67,13 @@ class ControlLaw:
         raise NotImplementedError
 
     def on_segment(self, k: int | None):
-        """`apply` as segment k of the mesh sees it (k None: past tf). A law that jumps at
-        the breakpoints (a gain designed segment by segment) returns each segment's own,
+        """`apply` as segment k of the signal's pieces sees it (k None: past tf). A law that
+        jumps at the breakpoints (a gain designed segment by segment) returns each segment's own,
         so a replay never evaluates one segment's law at another's end."""
         return self.apply
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.mesh.describe()})"
+        return f"{type(self).__name__}({self.pieces.describe()})"
 
 
 class OpenLoop(ControlLaw):
@@ -89,16 +89,13 @@ class OpenLoop(ControlLaw):
 class Hold(OpenLoop):
     """The solved control sampled at `samples` equal steps of [t0, tf] and held: u = u_ref(t_k)
     on [t_k, t_k+1), as a digital controller applies it. The held signal is piecewise constant
-    on its own mesh (one point a segment), so every replay restarts at its jumps."""
+    on pieces of its own, so every replay restarts at its jumps."""
 
     def __init__(self, solved: ControlSignal, samples: int):
         import numpy as np
 
-        from .collocation import Mesh
-
         times = np.linspace(solved.t0, solved.tf, samples + 1)
-        mesh = Mesh(times, [1] * samples)
-        super().__init__(ControlSignal(mesh, solved(times[:-1])))
+        super().__init__(ControlSignal(Pieces.held(times), solved(times[:-1])))
         self.samples = samples
         self.key: tuple = ("hold", samples)
 

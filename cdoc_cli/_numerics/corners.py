@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collocation import Mesh
+from .mesh import Mesh
 
 ACTIVE = 1e-4  # a value this close to a bound (relative to 1 + |bound|) is on it
 MIN_ARC = 2  # collocation points on a bound that make an arc (one alone is ringing)
@@ -113,9 +113,10 @@ def _crossing(polynomial, start: float, end: float, level: float) -> float:
 def solution_corners(problem, solution) -> list[Corner]:
     """Every switch of the controls between their bounds, in time order."""
     mesh, corners = solution.mesh, []
+    times = solution.layout.control_times
     for i in range(problem.m):
         if np.isfinite(problem.control_lower[i]) and np.isfinite(problem.control_upper[i]):
-            corners += corners_of(mesh.collocation_times, solution.U[i],
+            corners += corners_of(times, solution.U[i],
                                   problem.control_lower[i], problem.control_upper[i], mesh,
                                   lambda t, i=i: solution.control(t)[i])
     return sorted(corners, key=lambda c: c.at)

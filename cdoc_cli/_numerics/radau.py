@@ -21,7 +21,7 @@ a solution's own mesh is the reference mesh stretched onto [t0, T]. A stopping c
 is imposed at T as a terminal equality s(x(T), p, T) = 0.
 
 IPOPT is driven by `nlp_policy.NlpPolicy`; this module builds the NLP, turns the policy's
-outcomes into `Solution`s and gives the scheme's error estimate (`accuracy.estimate`).
+outcomes into `Solution`s and gives the scheme's error estimate (`radau_accuracy.estimate`).
 """
 
 from __future__ import annotations
@@ -32,12 +32,15 @@ import casadi as cs
 import numpy as np
 
 from .._model.augmented import Desensitized
-from . import accuracy
-from .collocation import Mesh, lagrange_matrix
-from .control_law import ControlLaw, OpenLoop
+from . import radau_accuracy
+from .accuracy import Accuracy
+from .lagrange import lagrange_matrix
+from .mesh import Mesh
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
 from .nlp_scheme import NlpScheme
 from .periodic import periodic_controls, unwrapped
+from .radau_basis import RadauLayout, radau_layout
+from .refine import next_mesh
 from .scaling import NlpScaling, named_scale, near_unit, row_scales
 from .solution import Solution
 
@@ -49,6 +52,7 @@ class RadauTranscription(NlpScheme):
     """The hp Radau collocation NLP of one desensitized problem on one mesh."""
 
     GRAPHS = {"SX": cs.SX, "MX": cs.MX}
+    layout: RadauLayout
 
     def __init__(self, augmented: Desensitized, mesh: Mesh,
                  solver: SolverOptions | None = None, mode: str = "penalty",
@@ -67,6 +71,7 @@ class RadauTranscription(NlpScheme):
         self.problem = augmented.problem
         self.free_time = self.problem.free_time  # then T, the final time, ends the vector
         self.mesh = mesh
+        self.layout = radau_layout(mesh)
         self.solver_options = solver or SolverOptions()
         self.nz = augmented.z.numel()
         self.augmented_names = [*self.problem.states, *augmented.costate_names]
@@ -81,8 +86,8 @@ class RadauTranscription(NlpScheme):
     def _build(self) -> dict:
         problem, mesh = self.problem, self.mesh
         symbolic: Any = self.GRAPHS[self.graph]  # cs.SX or cs.MX
-        Z = symbolic.sym("Z", self.nz, mesh.node_count)
-        U = symbolic.sym("U", problem.m, mesh.collocation_count)
+        Z = symbolic.sym("Z", self.nz, self.layout.node_count)
+        U = symbolic.sym("U", problem.m, self.layout.collocation_count)
         alpha = symbolic.sym("alpha")
         P = symbolic.sym("P", problem.l)
         T = symbolic.sym("T") if self.free_time else None
@@ -95,7 +100,7 @@ class RadauTranscription(NlpScheme):
         constraints = [cs.vec(defects), residual]
         lower = [np.zeros(defects.numel() + residual.numel())]
         upper = [np.zeros(defects.numel() + residual.numel())]
-        labels = [(f"collocation of {names[i]}'", t) for t in mesh.collocation_times
+        labels = [(f"collocation of {names[i]}'", t) for t in self.layout.collocation_times
                   for i in range(self.nz)]
         labels += [(f"terminal condition of {name}", problem.tf)
                    for name in (names[problem.n:] if residual.numel() else [])]
@@ -116,8 +121,9 @@ class RadauTranscription(NlpScheme):
                                          part[0]))
                 rows += size
         self.constraint_labels = labels
-        self.variable_labels = ([(names[i], t) for t in mesh.node_times for i in range(self.nz)]
-                                + [(c, t) for t in mesh.collocation_times
+        self.variable_labels = ([(names[i], t) for t in self.layout.node_times
+                                 for i in range(self.nz)]
+                                + [(c, t) for t in self.layout.collocation_times
                                    for c in problem.controls])
         self.variable_labels += [(f"the free junction at breakpoint {j}", mesh.boundaries[j])
                                  for j in mesh.free]
@@ -162,17 +168,17 @@ class RadauTranscription(NlpScheme):
         horizon = near_unit(mesh.tf - mesh.t0)
         origin = mesh.t0 if horizon != 1.0 or abs(mesh.t0) > 10.0 else 0.0
         times = len(mesh.free) + int(self.free_time)
-        scale = np.concatenate([np.tile(z_scale, mesh.node_count),
-                                np.tile(u_scale, mesh.collocation_count),
+        scale = np.concatenate([np.tile(z_scale, self.layout.node_count),
+                                np.tile(u_scale, self.layout.collocation_count),
                                 np.full(times, horizon)])
-        shift = np.concatenate([np.tile(z_shift, mesh.node_count),
-                                np.tile(u_shift, mesh.collocation_count),
+        shift = np.concatenate([np.tile(z_shift, self.layout.node_count),
+                                np.tile(u_shift, self.layout.collocation_count),
                                 np.full(times, origin)])
         row_scale = np.ones(self.lbg.size)
-        defects = self.nz * mesh.collocation_count
+        defects = self.nz * self.layout.collocation_count
         # every defect and the method's terminal conditions in the units of their state
         # (leaving the co-states' rows as written lost the Goddard rocket's refinement)
-        row_scale[:defects] = np.tile(z_scale, mesh.collocation_count)
+        row_scale[:defects] = np.tile(z_scale, self.layout.collocation_count)
         residual = self._other_rows[0][0] - defects if self._other_rows else \
             self.lbg.size - defects
         if residual == self.nz - n:  # one terminal condition per extra state
@@ -205,7 +211,7 @@ class RadauTranscription(NlpScheme):
             cs.jacobian(augmented.extra_dot, extra)])
         terminal = cs.Function("terminal_gradient", [problem.x, problem.p, problem.t], [
             cs.jacobian(problem.terminal, problem.x), cs.jacobian(problem.terminal, problem.p)])
-        p0, times = problem.p0, mesh.collocation_times
+        p0, times = problem.p0, self.layout.collocation_times
         values = np.zeros(extra.numel())
         phi_x, phi_p = (np.asarray(v, dtype=float).ravel() for v in
                         terminal(Z[:n, -1], p0, mesh.tf))
@@ -236,11 +242,11 @@ class RadauTranscription(NlpScheme):
         free junctions where the mesh has some."""
         mesh = self.mesh
         if junctions is None:
-            self._steps = cs.DM(mesh.step_sizes()).T
-            self._collocation_times = mesh.collocation_times
-            self._quadrature = cs.DM(mesh.quadrature)
+            self._steps = cs.DM(self.layout.step_sizes()).T
+            self._collocation_times = self.layout.collocation_times
+            self._quadrature = cs.DM(self.layout.quadrature)
             return
-        points = mesh.collocation_count
+        points = self.layout.collocation_count
         breakpoints = [junctions[mesh.free.index(k)] if k in mesh.free else
                        cs.DM(mesh.boundaries[k]) for k in range(mesh.segments + 1)]
         breakpoints = cs.vertcat(*breakpoints)
@@ -249,7 +255,7 @@ class RadauTranscription(NlpScheme):
         start = np.zeros((points, mesh.segments + 1))  # tau_i = b_k + r_i (b_k+1 - b_k)
         weights = np.zeros(points)
         for k in range(mesh.segments):
-            rows, basis = np.arange(points)[mesh.points(k)], mesh.basis(k)
+            rows, basis = np.arange(points)[self.layout.points(k)], self.layout.basis(k)
             owner[rows, k] = 1.0
             start[rows, k] = 1.0 - basis.radau
             start[rows, k + 1] = basis.radau
@@ -262,13 +268,13 @@ class RadauTranscription(NlpScheme):
     def _defects(self, Z, U, P):
         """Collocation Z D^T - h f(Z, U) at the Radau points, and the running cost and
         penalty integrands there."""
-        mesh, nz = self.mesh, self.nz
-        nodes, points = mesh.node_count, mesh.collocation_count
+        nz = self.nz
+        nodes, points = self.layout.node_count, self.layout.collocation_count
         times = self._times(self._collocation_times)
         dynamics = self.augmented.dynamics_function().map(points)
         z_dot, running, penalty = dynamics(Z[:, 1:], U, cs.repmat(P, 1, points), times)
         h = self._steps * self._stretch()
-        rows, cols, values = mesh.differentiation()
+        rows, cols, values = self.layout.differentiation()
         D = cs.DM.triplet(rows.tolist(), cols.tolist(), cs.DM(values), points, nodes)
         return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
 
@@ -330,9 +336,9 @@ class RadauTranscription(NlpScheme):
             d = int(mesh.degrees[k])
             if d < 2:
                 continue
-            radau = mesh.basis(k).radau
+            radau = self.layout.basis(k).radau
             weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
-            own = U[:, mesh.points(k)]
+            own = U[:, self.layout.points(k)]
             parts.append(own[:, -1] - cs.mtimes(own[:, :-1], cs.DM(weights)))
             where = "tf" if k == mesh.segments - 1 else f"the junction at breakpoint {k + 1}"
             labels += [(f"u({where}) on its segment's polynomial ({c})",
@@ -357,8 +363,8 @@ class RadauTranscription(NlpScheme):
         rows = np.flatnonzero(bounded)
         parts, labels = [], []
         for k in mesh.free:
-            weights = mesh.basis(k).control_at(np.zeros(1))[0]  # (d,)
-            parts.append(cs.mtimes(U[rows.tolist(), mesh.points(k)], cs.DM(weights)))
+            weights = self.layout.basis(k).control_at(np.zeros(1))[0]  # (d,)
+            parts.append(cs.mtimes(U[rows.tolist(), self.layout.points(k)], cs.DM(weights)))
             labels += [(f"bounds of {problem.controls[i]} after the junction at breakpoint "
                         f"{k}", mesh.boundaries[k]) for i in rows]
         lower = np.tile(problem.control_lower[rows], len(parts))
@@ -368,8 +374,8 @@ class RadauTranscription(NlpScheme):
     def _user_constraints(self, Z, U, P):
         """The problem's terminal relations and path inequalities, as constraint parts
         (expression, lower, upper, labels)."""
-        problem, mesh = self.problem, self.mesh
-        points, tf = mesh.collocation_count, problem.tf
+        problem = self.problem
+        points, tf = self.layout.collocation_count, problem.tf
         x_final = Z[:problem.n, -1]
         parts = []
         for constraint in problem.terminal_constraints:
@@ -388,14 +394,14 @@ class RadauTranscription(NlpScheme):
             parts.append((cs.vec(g(x_nodes, U, cs.repmat(P, 1, points), times)),
                           np.full(points, constraint.lower), np.full(points, constraint.upper),
                           [(f"path constraint {constraint.label}", t)
-                           for t in mesh.collocation_times]))
+                           for t in self.layout.collocation_times]))
         augmented = self.augmented
         for label, row in augmented.robust_path:  # the margins' rows (margins.py), <= 0
             h = cs.Function("margin", [augmented.z, problem.u, problem.p, problem.t],
                             [row]).map(points)
             parts.append((cs.vec(h(Z[:, 1:], U, cs.repmat(P, 1, points), times)),
                           np.full(points, -np.inf), np.zeros(points),
-                          [(f"path constraint {label}", t) for t in mesh.collocation_times]))
+                          [(f"path constraint {label}", t) for t in self.layout.collocation_times]))
         for label, row in augmented.robust_terminal:  # at tf, u(tf) the last point's
             h = cs.Function("margin", [augmented.z, problem.u, problem.p, problem.t], [row])
             parts.append((h(Z[:, -1], U[:, -1], P, self._T), np.full(1, -np.inf),
@@ -403,10 +409,10 @@ class RadauTranscription(NlpScheme):
         return parts
 
     def _bounds(self) -> None:
-        problem, mesh = self.problem, self.mesh
+        problem = self.problem
         n = problem.n
-        lbz = np.full((self.nz, mesh.node_count), -np.inf)
-        ubz = np.full((self.nz, mesh.node_count), np.inf)
+        lbz = np.full((self.nz, self.layout.node_count), -np.inf)
+        ubz = np.full((self.nz, self.layout.node_count), np.inf)
         lbz[:n, :] = problem.state_lower[:, None]
         ubz[:n, :] = problem.state_upper[:, None]
         for i in range(n):
@@ -418,8 +424,8 @@ class RadauTranscription(NlpScheme):
             lbz[n + index, 0] = ubz[n + index, 0] = value
         for index, value in self.augmented.final_values.items():
             lbz[n + index, -1] = ubz[n + index, -1] = value
-        lbu = np.repeat(problem.control_lower[:, None], mesh.collocation_count, axis=1)
-        ubu = np.repeat(problem.control_upper[:, None], mesh.collocation_count, axis=1)
+        lbu = np.repeat(problem.control_lower[:, None], self.layout.collocation_count, axis=1)
+        ubu = np.repeat(problem.control_upper[:, None], self.layout.collocation_count, axis=1)
         final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])
         lower_j, upper_j = self._junction_bounds()
         self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), lower_j,
@@ -439,18 +445,18 @@ class RadauTranscription(NlpScheme):
     def initial_guess(self) -> np.ndarray:
         """The user's guesses: linear in time for pairs, co-states zero."""
         problem, mesh = self.problem, self.mesh
-        Z = np.zeros((self.nz, mesh.node_count))
-        fraction = (mesh.node_times - mesh.t0) / (mesh.tf - mesh.t0)
+        Z = np.zeros((self.nz, self.layout.node_count))
+        fraction = (self.layout.node_times - mesh.t0) / (mesh.tf - mesh.t0)
         for i, guess in enumerate(problem.state_guess):
             Z[i] = _profile(guess, fraction)
-        U = np.zeros((problem.m, mesh.collocation_count))
-        fraction_u = (mesh.collocation_times - mesh.t0) / (mesh.tf - mesh.t0)
+        U = np.zeros((problem.m, self.layout.collocation_count))
+        fraction_u = (self.layout.collocation_times - mesh.t0) / (mesh.tf - mesh.t0)
         for i, guess in enumerate(problem.control_guess):
             U[i] = np.clip(_profile(guess, fraction_u), problem.control_lower[i],
                            problem.control_upper[i])
         extra = self.augmented.guess_extra
         if extra is not None:  # the method's added states along the guessed path
-            nodes = mesh.node_times
+            nodes = self.layout.node_times
 
             def path(t):
                 share = np.array([(t - mesh.t0) / (mesh.tf - mesh.t0)])
@@ -476,7 +482,7 @@ class RadauTranscription(NlpScheme):
         target = self.mesh.rescaled(solution.tf) if self.free_time else self.mesh
         if solution.mesh == target:
             return self._vector(solution.Z, solution.U, solution.tf)
-        Z, U = solution.mesh.interpolate(solution.Z, solution.U, target)
+        Z, U = solution.layout.interpolate(solution.Z, solution.U, self.layout.on(target))
         return self._vector(Z, U, solution.tf)
 
     def _solution(self, alpha: float, par: np.ndarray, outcome: Outcome) -> Solution:
@@ -503,7 +509,8 @@ class RadauTranscription(NlpScheme):
                 "IPOPT stopped at its acceptable level, not at tol "
                 f"{self.solver_options.tol:g}: the optimum is not resolved to the tolerance",
                 message]))
-        return Solution(alpha=float(alpha), status=status, mesh=mesh, Z=Z, U=U, J=cost,
+        return Solution(alpha=float(alpha), status=status, layout=radau_layout(mesh), Z=Z,
+                        U=U, J=cost,
                         J_s=objective, sensitivity=sensitivity,
                         iterations=outcome.iterations, solve_s=outcome.solve_s,
                         functions_s=outcome.functions_s, n=self.problem.n,
@@ -519,7 +526,7 @@ class RadauTranscription(NlpScheme):
             if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(U))):
                 return U
             self._periodic = periodic_controls(self.augmented, Z[:, 1:], U, par[1:],
-                                               mesh.collocation_times)
+                                               radau_layout(mesh).collocation_times)
         problem = self.problem
         return unwrapped(U, self._periodic, problem.control_lower, problem.control_upper)
 
@@ -529,7 +536,7 @@ class RadauTranscription(NlpScheme):
         them by its bound relaxation); T within COLLAPSED of t0 leaves no horizon."""
         mesh = self.mesh
         if mesh.free:  # the junctions where the solve put them, held to their bounds
-            count = self.nz * mesh.node_count + self.problem.m * mesh.collocation_count
+            count = self._primal_count()
             lower, upper = self._junction_bounds()
             placed = w[count:count + len(mesh.free)]
             breakpoints = mesh.boundaries.copy()
@@ -547,26 +554,34 @@ class RadauTranscription(NlpScheme):
 
     def _primal_count(self) -> int:
         """The states' and controls' variables, first in the NLP vector."""
-        return self.nz * self.mesh.node_count + self.problem.m * self.mesh.collocation_count
+        return self.nz * self.layout.node_count + self.problem.m * self.layout.collocation_count
 
-    def estimate(self, solution: Solution) -> accuracy.Accuracy:
-        """The GPOPS-II estimate of every segment (accuracy.estimate) at the nominal p, of a
-        solution on any mesh."""
-        return accuracy.estimate(self.augmented, solution, self.problem.p0)
+    def estimate(self, solution: Solution) -> Accuracy:
+        """The GPOPS-II estimate of every segment (radau_accuracy.estimate) at the nominal
+        p, of a solution on any mesh."""
+        return radau_accuracy.estimate(self.augmented, solution, self.problem.p0)
 
-    def control_law(self, solution: Solution) -> ControlLaw:
-        """Open loop on the collocation polynomial of the solved controls."""
-        return OpenLoop(solution.control)
+    @classmethod
+    def layout_on(cls, mesh: Mesh) -> RadauLayout:
+        return radau_layout(mesh)
+
+    def refined_mesh(self, mesh: Mesh, errors: np.ndarray, tolerance: float) -> Mesh | None:
+        """The ph step of Patterson, Hager and Rao (refine.next_mesh)."""
+        return next_mesh(mesh, errors, tolerance)
+
+    def check_mesh(self, mesh: Mesh) -> Mesh:
+        """Every degree raised by 2 (Mesh.finer)."""
+        return mesh.finer()
 
     def constraint_values(self, w: np.ndarray, par: np.ndarray) -> np.ndarray:
         return self.policy.constraint_values(w, par)
 
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The NLP vector as (Z, U): vec(Z) then vec(U), column-major (CasADi's veccat)."""
-        count = self.nz * self.mesh.node_count
-        Z = w[:count].reshape((self.nz, self.mesh.node_count), order="F")
-        U = w[count:count + self.problem.m * self.mesh.collocation_count].reshape(
-            (self.problem.m, self.mesh.collocation_count), order="F")
+        count = self.nz * self.layout.node_count
+        Z = w[:count].reshape((self.nz, self.layout.node_count), order="F")
+        U = w[count:count + self.problem.m * self.layout.collocation_count].reshape(
+            (self.problem.m, self.layout.collocation_count), order="F")
         return Z, U
 
     def diagnose(self, w: np.ndarray, par: np.ndarray) -> str:
@@ -598,10 +613,10 @@ class RadauTranscription(NlpScheme):
 
     def check_guess(self) -> tuple[str, str] | None:
         """(YAML path, message) of the first expression that is not finite at the guess."""
-        problem, mesh = self.problem, self.mesh
+        problem = self.problem
         guess = self.initial_guess()
         Z, U = self._split(guess)
-        X, times = Z[:problem.n, 1:], mesh.collocation_times
+        X, times = Z[:problem.n, 1:], self.layout.collocation_times
         P = np.tile(problem.p0[:, None], (1, times.size))
         arguments = [problem.x, problem.u, problem.p, problem.t]
         checks = [(f"dynamics.{s}", problem.f[i]) for i, s in enumerate(problem.states)]

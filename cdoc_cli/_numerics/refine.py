@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .collocation import Mesh
+from .mesh import Mesh
 
 MIN_DEGREE = 3
 MAX_DEGREE = 12

@@ -5,34 +5,32 @@ estimate (`Transcription.estimate`, how far off a solution is): it re-solves on 
 meshes until the estimate meets the tolerance and J holds on degree + 2, tightens IPOPT's
 gap at active inequalities, keeps a polish only when it keeps the tolerance, and says
 `solved` only when every check holds (`judge`). It works to one frozen
-`RefinementSettings` and through a `Study`'s problem and transcriptions.
+`RefinementSettings`, on a scheme's NLPs (`transcription.Nlps`) and their moves, and
+judges against the nominal replays it is given (`Judges`): it knows neither a study nor
+a scheme.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._model.freetime import early_stop, tangential_stop
 from . import deadline
-from .accuracy import DegreeCheck, control_excess, control_gaps
-from .collocation import Mesh
-from .control_law import Clipped
-from .corners import place_junctions
-from .refine import next_mesh
+from .accuracy import DegreeCheck
+from .control_law import ControlLaw
+from .mesh import Mesh
 from .singular import affine_controls, arcs_note, singular_arcs
 from .solution import Solution
+from .transcription import Nlps
 
 # mu(t0) is judged at this many times transcription.tolerance: IPOPT's own tolerance is a
 # tenth of it, and the co-states' defects it leaves add up along the horizon into mu(t0)
 # (lqr_a_stable on 300 segments at alpha = 1: 1.7e-6 at tolerance 1e-6, the mesh exact)
 MU0_TOLERANCE = 10.0
-
-if TYPE_CHECKING:
-    from .._studies.study import Study
 
 PROGRESS_AFTER = 10.0  # seconds of one alpha's work after which each pass is reported
 MAX_REFINED_SIZE = 300_000  # NLP variables and constraints a refined mesh may reach
@@ -52,26 +50,38 @@ class RefinementSettings:
     max_nodes: int = 20_000  # transcription.max_nodes
 
 
-class Refinement:
-    """Refines and judges the solutions of one study, to its settings (by default the
-    study's own)."""
+@dataclass(frozen=True)
+class Judges:
+    """The nominal replays a solution is judged by: J and dJ/dp of a control law
+    replayed with parameters p from x(t0) (a study's CVODES replays)."""
 
-    def __init__(self, study: Study, settings: RefinementSettings | None = None):
-        self.study = study
-        self.settings = settings if settings is not None else study.settings
+    cost: Callable[[ControlLaw, np.ndarray, np.ndarray], float]
+    gradient: Callable[[ControlLaw, np.ndarray, np.ndarray], np.ndarray]
+
+
+class Refinement:
+    """Refines and judges solutions on a scheme's NLPs (`nlps`), to `settings`, against
+    `judges`; `listener` is told about each pass of a long alpha."""
+
+    def __init__(self, settings: RefinementSettings, nlps: Nlps, judges: Judges,
+                 listener: Callable[[str], None] | None = None):
+        self.settings, self.nlps, self.judges = settings, nlps, judges
+        self.scheme = nlps.first  # whose moves refine (any of its NLPs makes the same)
+        self.problem, self.augmented = nlps.problem, nlps.augmented
+        self.listener = listener
         self._replays_of: dict[int, tuple[Solution, float]] = {}  # id -> (it, its replay)
-        self._affine = affine_controls(study.augmented)  # where singular arcs can be
+        self._affine = affine_controls(nlps.augmented)  # where singular arcs can be
 
     def _estimate(self, solution: Solution):
         """The scheme's error estimate of `solution` (Transcription.estimate)."""
-        return self.study.transcription.estimate(solution)
+        return self.scheme.estimate(solution)
 
     def _polished(self, solution: Solution) -> Solution:
         """The solution with its untouched inequalities removed (Transcription.polish)."""
-        return self.study.transcription_on(self.study.nlp_mesh(solution)).polish(solution)
+        return self.nlps.of(solution).polish(solution)
 
     def refined(self, solution: Solution, started: float | None = None) -> Solution:
-        """Refine the mesh (Transcription.estimate, refine.next_mesh) until the estimate meets
+        """Refine the mesh (Transcription.estimate, .refined_mesh) until the estimate meets
         the tolerance and J stays put on degree + 2 (`degree_check`), a limit is
         reached (the alpha's budgets of time since `started`, a time.monotonic(), and of
         nodes), or a re-solve fails; then judge the result."""
@@ -98,13 +108,13 @@ class Refinement:
                     errors = excess  # refine where the polynomial passes its bounds
                 elif check.errors is not None:
                     errors = check.errors  # refine where the two controls differ most
-            placed = place_junctions(self.study.problem, solution) \
+            placed = self.scheme.junctions(solution) \
                 if junction_passes < JUNCTION_PASSES else solution.mesh
             if placed is not solution.mesh:  # switches moved onto junctions: solve there
                 junction_passes += 1
                 mesh: Mesh | None = placed
             else:
-                mesh = next_mesh(solution.mesh, errors, self.settings.tolerance)
+                mesh = self.scheme.refined_mesh(solution.mesh, errors, self.settings.tolerance)
             if mesh is None:
                 if check is not None:  # J moved, yet the two controls agree everywhere
                     stopped = "refinement stopped: the controls on degree + 2 agree " \
@@ -114,7 +124,7 @@ class Refinement:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            "the size limit")
                 break
-            if mesh.collocation_count > self.settings.max_nodes:
+            if self.scheme.points(mesh) > self.settings.max_nodes:
                 stopped = (f"refinement stopped: the next mesh ({mesh.describe()}) passes "
                            f"{self.settings.max_nodes:,} nodes (transcription.max_nodes)")
                 break
@@ -122,7 +132,7 @@ class Refinement:
                 stopped = self._out_of_time(started)
                 break
             # a refined mesh is usually solved once: cheap to build beats fast to evaluate
-            finer = self.study.transcription_on(self.study.reference(mesh), graph="MX").solve(
+            finer = self.nlps.on(self.nlps.reference(mesh), graph="MX").solve(
                 solution.alpha, warm=solution)
             if not finer.converged:
                 stopped = f"refinement stopped: the solve on {mesh.describe()} ended " \
@@ -167,14 +177,13 @@ class Refinement:
 
     def _replayed(self, solution: Solution) -> float:
         """J of the control replayed on the nominal model as an actuator applies it, held
-        to its bounds (`Clipped`); each solution replayed once (the loop, the polish and
-        tightening checks and the judgement ask again)."""
+        to its bounds (Transcription.replay_law); each solution replayed once (the loop,
+        the polish and tightening checks and the judgement ask again)."""
         known = self._replays_of.get(id(solution))
         if known is not None and known[0] is solution:
             return known[1]
-        problem = self.study.problem
-        applied = Clipped(solution.control, problem.control_lower, problem.control_upper)
-        replayed = self.study.nominal_replay.cost(applied, problem.p0, solution.x0)
+        applied = self.scheme.replay_law(solution)
+        replayed = self.judges.cost(applied, self.problem.p0, solution.x0)
         self._replays_of[id(solution)] = (solution, replayed)
         return replayed
 
@@ -184,12 +193,12 @@ class Refinement:
         error of J's first-order change for p_q moved by its size s_q = max(|p_q|, its
         standard deviation), relative to |J| or to that change, whichever is larger (free
         of units); empty for a method without co-states."""
-        rows = self.study.augmented.mu_rows
+        rows = self.augmented.mu_rows
         if not rows:
             return np.zeros(0)
-        problem = self.study.problem
-        applied = Clipped(solution.control, problem.control_lower, problem.control_upper)
-        gradient = self.study.cost_gradient.gradient(applied, problem.p0, solution.x0)
+        problem = self.problem
+        gradient = self.judges.gradient(self.scheme.replay_law(solution), problem.p0,
+                                        solution.x0)
         self._gradient = (solution, gradient)
         variance = problem.parameter_variance if problem.parameter_variance.size == \
             problem.l else np.zeros(problem.l)
@@ -209,16 +218,16 @@ class Refinement:
         still move J, as a bound exit just after a breakpoint does."""
         if self._replays(solution, self._replayed(solution)):
             return None
-        excess = control_excess(self.study.problem, solution)
+        excess = self.scheme.control_excess(solution)
         marked = excess > EXCESS_FLOOR
         if not marked.any():
             return None
         return np.where(marked, 10.0 * self.settings.tolerance, 0.0)
 
     def _report(self, solution: Solution, accuracy, started: float) -> None:
-        """Tell the study's listener (Study.on_refinement) about a pass, once the alpha
-        has taken PROGRESS_AFTER seconds: a long refinement is not silent."""
-        listener = self.study.on_refinement
+        """Tell the listener (a study's on_refinement) about a pass, once the alpha has
+        taken PROGRESS_AFTER seconds: a long refinement is not silent."""
+        listener = self.listener
         spent = time.monotonic() - started
         if listener is not None and spent >= PROGRESS_AFTER:
             listener(f"alpha={solution.alpha:g}: refined to {solution.mesh.describe()}, "
@@ -249,7 +258,7 @@ class Refinement:
         at 1e-6, Bryson-Denham 3.6e-7 at 1e-8). Below half, the solution stays as it is:
         tightened, a control pressed onto its bound overshoots it more between nodes, and
         refinement then chases that (Goddard's boundary arc)."""
-        transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
+        transcription = self.nlps.of(solution)
         scale = self.settings.tolerance * max(1.0, abs(solution.J))
         if deadline.expired() or transcription.barrier_gap(solution) <= 0.5 * scale:
             return solution
@@ -265,15 +274,15 @@ class Refinement:
         judging it ran to the size limit.) A switch or a junction of the control inside a
         segment is smeared by the polynomials without a state error the estimate sees; it
         shows here, because the other degree smears it differently."""
-        transcription = self.study.transcription_on(self.study.nlp_mesh(solution))
+        transcription = self.nlps.of(solution)
         if not transcription.touches_an_inequality(solution):
             return DegreeCheck(holds=True)
         if deadline.expired():
             return DegreeCheck(holds=False, reason="the check on degree + 2 was not made: "
                                "the alpha's budget (transcription.max_seconds) ran out",
                                errors=np.zeros(solution.mesh.segments))
-        mesh = self.study.reference(solution.mesh.finer())
-        other = self.study.transcription_on(mesh, graph="MX").solve(solution.alpha, warm=solution)
+        mesh = self.nlps.reference(self.scheme.check_mesh(solution.mesh))
+        other = self.nlps.on(mesh, graph="MX").solve(solution.alpha, warm=solution)
         if other.converged:
             other = self._tightened(other)
         if not other.converged:
@@ -287,18 +296,17 @@ class Refinement:
         # J holds no closer than IPOPT resolves it: its tolerance, and the duality gaps its
         # barrier leaves at the two interior points
         gaps = (transcription.barrier_gap(solution) +
-                self.study.transcription_on(mesh).barrier_gap(other)) / max(1.0, abs(solution.J))
-        resolved = CHECK_SOLVER_TOLERANCES * self.study.solver.tol
+                self.nlps.on(mesh).barrier_gap(other)) / max(1.0, abs(solution.J))
+        resolved = CHECK_SOLVER_TOLERANCES * self.nlps.solver.tol
         if moved <= max(self.settings.tolerance, resolved, gaps):
             return DegreeCheck(holds=True)
-        return DegreeCheck(holds=False, errors=control_gaps(solution, other),
+        return DegreeCheck(holds=False, errors=self.scheme.control_gaps(solution, other),
                            reason=f"J moves by {moved:.2g} (relative) on degree + 2, more "
                            "than the tolerance: the control switches or bends inside a "
                            "segment")
 
     def _too_large(self, mesh: Mesh) -> bool:
-        nz = self.study.transcription.nz
-        return nz * (2 * mesh.collocation_count + 1) > MAX_REFINED_SIZE
+        return self.scheme.unknowns(mesh) > MAX_REFINED_SIZE
 
     def judge(self, solution: Solution, accuracy, stopped: str = "",
                check: DegreeCheck | None = None) -> Solution:
@@ -306,15 +314,15 @@ class Refinement:
         holds on degree + 2 and the replay of the control on the nominal model, held to its
         bounds as an actuator would (`Clipped`), reproduces J to it; otherwise
         `inaccurate`, with the estimate and where it is worst."""
-        tolerance, problem = self.settings.tolerance, self.study.problem
+        tolerance, problem = self.settings.tolerance, self.problem
         problems = []
         if accuracy.estimate > tolerance:
             problems.append(f"error estimate {accuracy.estimate:.2g} > tolerance "
-                            f"{tolerance:g}, {accuracy.worst(solution, self.study.names)} on "
+                            f"{tolerance:g}, {accuracy.worst(solution, self.nlps.names)} on "
                             f"{solution.mesh.describe()}")
         elif check is not None and not check.holds:
             problems.append(f"{check.reason} on {solution.mesh.describe()}")
-        gap = self.study.transcription_on(self.study.nlp_mesh(solution)).barrier_gap(solution)
+        gap = self.nlps.of(solution).barrier_gap(solution)
         if gap > tolerance * max(1.0, abs(solution.J)):
             problems.append(f"IPOPT leaves J up to {gap:.2g} off the optimum of the NLP at "
                             "its active inequalities (its barrier and bound relaxation), "
@@ -328,7 +336,7 @@ class Refinement:
             np.all(np.isfinite(solution.mu0_error)) else None
         if worst is not None and solution.mu0_error[worst] > MU0_TOLERANCE * tolerance:
             q = problem.parameters[worst]
-            mu = solution.Z[self.study.augmented.mu_rows[worst], 0]
+            mu = solution.Z[self.augmented.mu_rows[worst], 0]
             problems.append(
                 f"mu_{q}(t0) = {mu:.10g} from the solve, {self._gradient[1][worst]:.10g} from "
                 f"the replayed control's sensitivity (mu0_error_{q} "

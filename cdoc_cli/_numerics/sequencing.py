@@ -13,15 +13,11 @@ build, 0.46 s on lqr_b's 200 x 4, for a solve of 0.03 s.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from .collocation import Mesh
+from .mesh import Mesh
 from .solution import Solution
-
-if TYPE_CHECKING:
-    from .._studies.study import Study
+from .transcription import Nlps
 
 SEQUENCE_FROM = 80  # segments from which a first solve starts from a coarser mesh
 SEQUENCE_FACTOR = 4  # the coarser mesh keeps every fourth breakpoint
@@ -38,19 +34,19 @@ def coarser(mesh: Mesh) -> Mesh | None:
     return Mesh(mesh.boundaries[keep], degrees)
 
 
-def first_solve(study: Study, alpha: float) -> Solution:
-    """The study's mesh solved at `alpha` with no solution to start from: through the
+def first_solve(nlps: Nlps, alpha: float) -> Solution:
+    """The first NLP's mesh solved at `alpha` with no solution to start from: through the
     coarser meshes where it is large (the NLP of each intermediate one built as an MX
     graph, cheap to build for a mesh solved once), from the guess otherwise."""
-    transcription = study.transcription
-    return _solved(study, transcription.mesh, alpha, transcription)
+    transcription = nlps.first
+    return _solved(nlps, transcription.mesh, alpha, transcription)
 
 
-def _solved(study: Study, mesh: Mesh, alpha: float, transcription=None) -> Solution:
-    transcription = transcription or study.transcription_on(mesh, graph="MX")
+def _solved(nlps: Nlps, mesh: Mesh, alpha: float, transcription=None) -> Solution:
+    transcription = transcription or nlps.on(mesh, graph="MX")
     coarse_mesh = coarser(mesh)
     if coarse_mesh is not None:
-        coarse = _solved(study, coarse_mesh, alpha)
+        coarse = _solved(nlps, coarse_mesh, alpha)
         if coarse.converged:  # the cold solver, from the coarse optimum
             started = transcription.solve(alpha, start=transcription.start_from(coarse))
             if started.converged:

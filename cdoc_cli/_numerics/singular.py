@@ -52,7 +52,7 @@ def affine_controls(augmented) -> list[int]:
 def singular_arcs(problem, solution, affine: list[int]) -> list[Arc]:
     """The arcs of `solution` where a control of `affine` is strictly inside its bounds."""
     mesh = solution.mesh
-    times = mesh.collocation_times
+    times = solution.layout.control_times
     horizon = float(mesh.tf - mesh.t0)
     segment = mesh.segment_of(times, right_closed=True)
     arcs = []

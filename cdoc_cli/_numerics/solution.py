@@ -6,8 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .collocation import Mesh
 from .control_signal import ControlSignal
+from .layout import Layout
+from .mesh import Mesh
 
 
 @dataclass(frozen=True)
@@ -17,9 +18,9 @@ class Solution:
 
     alpha: float
     status: str
-    mesh: Mesh  # the solution's own time grid
-    Z: np.ndarray  # (n + extra, nodes) states [x, extra] at the state nodes
-    U: np.ndarray  # (m, points) controls at the Radau points
+    layout: Layout  # the scheme's unknowns on the solution's own mesh
+    Z: np.ndarray  # (n + extra, nodes) states [x, extra] at layout.node_times
+    U: np.ndarray  # (m, points) controls at layout.control_times
     J: float
     J_s: float
     sensitivity: float
@@ -45,6 +46,11 @@ class Solution:
         return self.status == "solved"
 
     @property
+    def mesh(self) -> Mesh:
+        """The solution's own time grid."""
+        return self.layout.mesh
+
+    @property
     def tf(self) -> float:
         """The final time: fixed, or solved for (free final time)."""
         return self.mesh.tf
@@ -61,8 +67,8 @@ class Solution:
 
     @property
     def control(self) -> ControlSignal:
-        """The open-loop control u(t): the collocation polynomial of U on this mesh."""
-        return ControlSignal(self.mesh, self.U)
+        """The open-loop control u(t): the scheme's interpolant of U on this mesh."""
+        return self.layout.control(self.U)
 
     @property
     def x0(self) -> np.ndarray:
@@ -71,8 +77,8 @@ class Solution:
         return self.Z[:self.n, 0].copy()
 
     def states_at(self, t) -> np.ndarray:
-        """The augmented states [x, extra] at times t through the collocation polynomials."""
-        return self.mesh.state_values(self.Z, t)
+        """The augmented states [x, extra] at times t through the scheme's interpolant."""
+        return self.layout.state_values(self.Z, t)
 
     def controls_at(self, t) -> np.ndarray:
         return self.control(t)

@@ -9,7 +9,7 @@ from .._model.augmented import Desensitized
 from .._model.formulations import METHODS, ShowText
 from .._model.margins import sensitivity_names
 from .._model.schemes import SCHEMES
-from .._numerics.collocation import Mesh
+from .._numerics.mesh import Mesh
 from ..errors import printable
 from .notation import write
 

@@ -42,7 +42,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .._numerics.collocation import Mesh
+from .._numerics.layout import Layout
+from .._numerics.mesh import Mesh
 from .._numerics.solution import Solution
 from .._version import __version__
 from ..errors import InputError
@@ -595,9 +596,11 @@ class ResultsFolder:
     def _solution_name(self, alpha: float) -> str:
         return f"{CACHE}/{self.solution_key}/alpha_{float(alpha)!r}.npz"
 
-    def load_solution(self, alpha: float) -> Solution | None:
-        """The cached solution of `alpha`, or None: none cached, --force, or damaged (then
-        with a note; the caller recomputes it)."""
+    def load_solution(self, alpha: float, layout_on: Callable[[Mesh], Layout]
+                      ) -> Solution | None:
+        """The cached solution of `alpha`, its values laid out on its mesh by `layout_on`
+        (its scheme's), or None: none cached, --force, or damaged (then with a note; the
+        caller recomputes it)."""
         path = self.folder / self._solution_name(alpha)
         if self.force or kind(path) == "missing":
             return None
@@ -614,7 +617,8 @@ class ResultsFolder:
                 mesh = Mesh(data["breakpoints"], data["degrees"],
                             data["free"] if "free" in data.files else ())
                 return Solution(
-                    alpha=float(data["alpha"]), status=str(data["status"]), mesh=mesh,
+                    alpha=float(data["alpha"]), status=str(data["status"]),
+                    layout=layout_on(mesh),
                     Z=data["Z"], U=data["U"], J=float(data["J"]), J_s=float(data["J_s"]),
                     sensitivity=float(data["sensitivity"]),
                     iterations=int(data["iterations"]), solve_s=float(data["solve_s"]),

@@ -139,10 +139,10 @@ class TVLQR(ControlLaw):
         """u*(t) on segment k, (m, len(t)): its own polynomial, even at its ends."""
         values, _, start, width = self.signal.segment(k)
         s = (np.atleast_1d(np.asarray(t, dtype=float)) - start) / width
-        return values @ self.mesh.basis(k).control_at(s).T
+        return values @ self.pieces.basis(k, s).T
 
     def _pieces(self):
-        mesh = self.mesh
+        mesh = self.pieces
         return [(k, float(mesh.boundaries[k]), float(mesh.boundaries[k + 1]))
                 for k in range(mesh.segments)]
 
@@ -152,7 +152,7 @@ class TVLQR(ControlLaw):
 
         p0, x = self.problem.p0, self.x0.copy()
         pieces = []
-        meter = Meter(self.mesh.segments, "the nominal reference")
+        meter = Meter(self.pieces.segments, "the nominal reference")
         for k, a, b in self._pieces():
             tick = meter.segment(b - a)
 
@@ -194,8 +194,8 @@ class TVLQR(ControlLaw):
         if not np.all(np.isfinite(R_inv)) or np.max(np.abs(R_inv)) > RICCATI_LIMIT:
             raise FloatingPointError(f"R^-1 passes {RICCATI_LIMIT:g}: feedback.R is too small "
                                      "to compute gains from")
-        pieces: list = [None] * self.mesh.segments
-        meter = Meter(self.mesh.segments, "the Riccati integration")
+        pieces: list = [None] * self.pieces.segments
+        meter = Meter(self.pieces.segments, "the Riccati integration")
         for k, a, b in reversed(self._pieces()):
             tick = meter.segment(b - a)
 
@@ -276,7 +276,7 @@ class TVLQR(ControlLaw):
         if not isinstance(x, np.ndarray):
             raise TypeError("the tvlqr law is applied in numbers only (the adaptive "
                             "replay), not in a CasADi graph")
-        k = int(self.mesh.segment_of(np.array([float(t)]))[0])
+        k = int(self.pieces.segment_of(np.array([float(t)]))[0])
         return self.on_segment(k)(u_ref, x, t)
 
     # -- replays ------------------------------------------------------------------------
@@ -320,7 +320,7 @@ class TVLQR(ControlLaw):
                        np.zeros((3, samples))])  # [x; L; effort; track], (n + 3, S)
         shape = y.shape
         sat_time = np.zeros(samples)
-        meter = Meter(self.mesh.segments, "closed-loop replay")
+        meter = Meter(self.pieces.segments, "closed-loop replay")
         for k, a, b in self._pieces():
             tick = meter.segment(b - a)
 
@@ -353,9 +353,9 @@ class TVLQR(ControlLaw):
                 sat_time += self._outside(k, a, b, result.sol, shape)
             y = result.y[:, -1].reshape(shape)
         x_final = y[:n]
-        x_ref_final = self.x_ref(self.mesh.segments - 1, self.mesh.tf)
+        x_ref_final = self.x_ref(self.pieces.segments - 1, self.pieces.tf)
         e = x_final - x_ref_final[:, None]
-        phi = np.asarray(self._phi(x_final, P, self.mesh.tf)).reshape(-1)
+        phi = np.asarray(self._phi(x_final, P, self.pieces.tf)).reshape(-1)
         track = y[n + 2] + np.sum(e * (self.weights.Qf @ e), axis=0)
         return ClosedLoop(J=phi + y[n], x_final=x_final, effort=y[n + 1], track=track,
                           miss=e, sat_time=sat_time, failed=np.zeros(samples, dtype=bool))
@@ -408,7 +408,7 @@ class TVLQR(ControlLaw):
                              cs.jacobian(L, p)])
         y = np.zeros(n * l + l)
         p0 = problem.p0
-        meter = Meter(self.mesh.segments, "the closed-loop sensitivity")
+        meter = Meter(self.pieces.segments, "the closed-loop sensitivity")
         for k, a, b in self._pieces():
             tick = meter.segment(b - a)
 
@@ -430,9 +430,9 @@ class TVLQR(ControlLaw):
                                          f"{k}: {result.message}")
             y = result.y[:, -1]
         S_final = y[:n * l].reshape(n, l)
-        tf = self.mesh.tf
+        tf = self.pieces.tf
         phi = self._phi(x, p, t)
         grad = cs.Function("phi_grad", [x, p, t], [cs.jacobian(phi, x), cs.jacobian(phi, p)])
-        phi_x, phi_p = (np.asarray(v) for v in grad(self.x_ref(self.mesh.segments - 1, tf),
+        phi_x, phi_p = (np.asarray(v) for v in grad(self.x_ref(self.pieces.segments - 1, tf),
                                                     p0, tf))
         return (phi_x @ S_final + phi_p + y[n * l:][None, :]).ravel()

@@ -29,8 +29,9 @@ import numpy as np
 
 from .._model.problem import Problem
 from .._numerics import deadline
-from .._numerics.collocation import Mesh, lagrange_matrix, lagrange_symbolic, segment_basis
 from .._numerics.control_law import Control, ControlLaw, OpenLoop, as_law
+from .._numerics.control_signal import Pieces
+from .._numerics.lagrange import lagrange_matrix, lagrange_symbolic
 from .buffered import BufferedCall, MapsByColumns, dense
 from .simulate import Replay, Replayer
 
@@ -53,9 +54,10 @@ FOLDED_MAX_SOURCE = 500_000
 
 
 class FastReplayer:
-    """Fixed-step extrapolated replay of controls on one mesh, for many parameter columns."""
+    """Fixed-step extrapolated replay of controls on one signal's pieces, for many
+    parameter columns."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int,
+    def __init__(self, problem: Problem, mesh: Pieces, substeps: int,
                  law: type[ControlLaw] | ControlLaw = OpenLoop):
         """`law`: the control law whose apply the graph holds (default: open loop)."""
         self.problem, self.mesh, self.substeps = problem, mesh, substeps
@@ -108,9 +110,9 @@ class FastReplayer:
 
     @property
     def work(self) -> int:
-        """Evaluations of the extrapolated step a draw costs, in collocation points x
+        """Evaluations of the extrapolated step a draw costs, in control points x
         substeps (what `solver.compile: auto` weighs)."""
-        return self.mesh.collocation_count * self.substeps
+        return self.mesh.count * self.substeps
 
     @property
     def label(self) -> str:
@@ -165,7 +167,7 @@ class FastReplayer:
         blows up gives NaN or inf. `probe`: a few columns, on the graph that is cheaper to
         build (the same numbers)."""
         control = as_law(control)
-        if control.mesh != self.mesh:
+        if control.pieces != self.mesh:
             raise ValueError("this fast replay was built for another mesh")
         if control.key != self.law.key:
             raise ValueError(f"this fast replay was built for another control law "
@@ -219,7 +221,7 @@ _GRAPHS_LOCK = threading.Lock()
 GRAPHS_KEPT = 8
 
 
-def _graph(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
+def _graph(problem: Problem, mesh: Pieces, substeps: int, law, symbolic=cs.SX) -> cs.Function:
     """`_build`, remembered for the problem's lifetime (the same function, so the same
     numbers, for every control on that mesh under that law)."""
     return _remembered(problem, (mesh, substeps, law.key, symbolic.__name__),
@@ -244,27 +246,28 @@ def _remembered(problem: Problem, key: tuple, build) -> cs.Function:
     return graph
 
 
-def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> cs.Function:
+def _build(problem: Problem, mesh: Pieces, substeps: int, law, symbolic=cs.SX) -> cs.Function:
     """The replay of a control on `mesh`: (U, P, x0) -> (J, x(tf), the running cost). On
     SX symbols the segment functions are inlined (fastest interpreted); on MX they stay
     calls (compact C)."""
     n, m, l = problem.n, problem.m, problem.l
     rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
                       [cs.vertcat(problem.f, problem.running)])
-    segments: dict[int, list] = {}  # degree -> [(width, segment function)]
+    segments: dict[bytes, list] = {}  # the points' bytes -> [(width, segment function)]
 
     def segment_function(k: int) -> cs.Function:
-        """One segment function per degree and width; widths that differ by rounding only
-        (a linspace's intervals) share the first one's, which moves J by ~1e-16."""
-        d, width = int(mesh.degrees[k]), float(mesh.h[k])
-        for known, function in segments.setdefault(d, []):
+        """One segment function per set of points and width; widths that differ by
+        rounding only (a linspace's intervals) share the first one's, which moves J by
+        ~1e-16."""
+        nodes, width = mesh.nodes[k], float(mesh.h[k])
+        for known, function in segments.setdefault(nodes.tobytes(), []):
             if abs(known - width) <= 1e-12 * known:
                 return function
-        function = _segment_function(rhs, n, m, l, mesh.basis(k), width, substeps, law)
-        segments[d].append((width, function))
+        function = _segment_function(rhs, n, m, l, nodes, width, substeps, law)
+        segments[nodes.tobytes()].append((width, function))
         return function
 
-    U = symbolic.sym("U", m * mesh.collocation_count)
+    U = symbolic.sym("U", m * mesh.count)
     Pall = symbolic.sym("P", l)
     x0 = symbolic.sym("x0", n)
     y = cs.vertcat(x0, 0.0)
@@ -280,16 +283,20 @@ def _build(problem: Problem, mesh: Mesh, substeps: int, law, symbolic=cs.SX) -> 
 class _SteppedReplay:
     """The fixed-step replay with a stopping condition (see the module's docstring)."""
 
-    def __init__(self, problem: Problem, mesh: Mesh, substeps: int, law):
+    def __init__(self, problem: Problem, mesh: Pieces, substeps: int, law):
         self.problem, self.mesh, self.substeps, self.law = problem, mesh, substeps, law
+        if mesh.nodes[-1].size > 1 and mesh.nodes[-1][-1] != 1.0:
+            raise ValueError("a stopped replay holds u(tf), the signal's last value: its "
+                             "last point must be at tf")
         self.rhs = cs.Function("rhs", [problem.x, problem.u, problem.p, problem.t],
                                [cs.vertcat(problem.f, problem.running)])
         width = float(mesh.h[-1])
         extension = int(np.ceil(EXTENSION * (mesh.tf - mesh.t0) / width))
-        # pieces: (degree of the control basis, start, width, first control column)
-        self.pieces = [(int(mesh.degrees[k]), float(mesh.boundaries[k]), float(mesh.h[k]),
+        # pieces: (the control's points on [0, 1], start, width, first control column);
+        # past tf the last value u(tf), held (one point: a constant)
+        self.pieces = [(tuple(mesh.nodes[k]), float(mesh.boundaries[k]), float(mesh.h[k]),
                         int(mesh.offsets[k])) for k in range(mesh.segments)]
-        self.pieces += [(1, mesh.tf + i * width, width, mesh.collocation_count - 1)
+        self.pieces += [((1.0,), mesh.tf + i * width, width, mesh.count - 1)
                         for i in range(extension)]
         fractions = np.arange(substeps) / substeps
         self.times = np.concatenate([[mesh.t0]] + [start + w * (fractions + 1 / substeps)
@@ -298,29 +305,29 @@ class _SteppedReplay:
                                     lambda: self.graph(cs.SX))
         self.stop = problem.stop_function()
         self.phi = problem.terminal_function_of_time()
-        self._partials: dict[int, cs.Function] = {}
+        self._partials: dict[tuple, cs.Function] = {}
 
     def graph(self, symbolic) -> cs.Function:
         """(U, P, x0) -> the state at every substep boundary. On SX symbols the pieces'
         step functions are inlined (fastest interpreted); on MX they stay calls (compact
         C, what FastReplayer.compile compiles)."""
         n, m, l = self.problem.n, self.problem.m, self.problem.l
-        U = symbolic.sym("U", m, self.mesh.collocation_count)
+        U = symbolic.sym("U", m, self.mesh.count)
         P, x0 = symbolic.sym("P", l), symbolic.sym("x0", n)
         y, boundaries = cs.vertcat(x0, 0.0), [cs.vertcat(x0, 0.0)]
         steps: dict[tuple, cs.Function] = {}
-        for degree, start, w, first in self.pieces:
-            key = (degree, round(w, 12))
+        for nodes, start, w, first in self.pieces:
+            key = (nodes, round(w, 12))
             if key not in steps:
-                steps[key] = self._steps_function(degree, w)
-            values = U[:, first:first + degree]
+                steps[key] = self._steps_function(nodes, w)
+            values = U[:, first:first + len(nodes)]
             states = steps[key](y, values, P, start)
             boundaries += [states[:, j] for j in range(self.substeps)]
             y = states[:, -1]
         return cs.Function("stepped_replay", [cs.vec(U), P, x0], [cs.horzcat(*boundaries)])
 
-    def _f(self, degree: int, Uk, P, start, width):
-        radau = segment_basis(degree).radau  # degree 1 (the hold of u(tf)): [1], a constant
+    def _f(self, nodes: tuple, Uk, P, start, width):
+        radau = np.array(nodes)  # one point (the hold of u(tf)): a constant
         n = self.problem.n
 
         def f(state, s):
@@ -333,12 +340,12 @@ class _SteppedReplay:
             return self.rhs(state[:n], u, P, t)
         return f
 
-    def _steps_function(self, degree: int, width: float) -> cs.Function:
+    def _steps_function(self, nodes: tuple, width: float) -> cs.Function:
         """A piece of `width`: the state after each of its substeps, (n + 1, substeps)."""
         n, m, l = self.problem.n, self.problem.m, self.problem.l
-        y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, degree)
+        y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, len(nodes))
         P, start = cs.SX.sym("P", l), cs.SX.sym("start")
-        f = self._f(degree, Uk, P, start, width)
+        f = self._f(nodes, Uk, P, start, width)
         y, states = y0, []
         for j in range(self.substeps):
             y = _extrapolated_step(f, y, j / self.substeps, 1.0 / self.substeps, width)
@@ -346,34 +353,35 @@ class _SteppedReplay:
         return cs.Function("steps", [y0, Uk, P, start], [cs.horzcat(*states)])
 
     def compile_partials(self, folder, max_source: int | None) -> str:
-        """Compile the stop's Newton steps too (one function per piece degree): located
-        interpreted they were 60 % of the shuttle entry's draws. "" or why one is not."""
+        """Compile the stop's Newton steps too (one function per set of piece points):
+        located interpreted they were 60 % of the shuttle entry's draws. "" or why one is
+        not."""
         from .compiled import compiled
 
-        for degree in sorted({piece[0] for piece in self.pieces}):
-            function, why = compiled(self._partial(degree), folder, max_source)
+        for nodes in sorted({piece[0] for piece in self.pieces}):
+            function, why = compiled(self._partial(nodes), folder, max_source)
             if function is None:
                 return why
-            self._partials[degree] = function
+            self._partials[nodes] = function
         return ""
 
-    def _partial(self, degree: int) -> cs.Function:
+    def _partial(self, nodes: tuple) -> cs.Function:
         """(y0, Uk, P, start, width, s0, theta) -> (s, ds/dtheta, y, t): the step of
         theta / substeps of the piece from fraction s0, and the stop function there."""
-        if degree not in self._partials:
+        if nodes not in self._partials:
             n, m, l = self.problem.n, self.problem.m, self.problem.l
-            y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, degree)
+            y0, Uk = cs.SX.sym("y0", n + 1), cs.SX.sym("Uk", m, len(nodes))
             P, start, width = cs.SX.sym("P", l), cs.SX.sym("start"), cs.SX.sym("width")
             s0, theta = cs.SX.sym("s0"), cs.SX.sym("theta")
-            f = self._f(degree, Uk, P, start, width)
+            f = self._f(nodes, Uk, P, start, width)
             ds = theta / self.substeps
             y = _extrapolated_step(f, y0, s0, ds, width)
             t = start + width * (s0 + ds)
             g = self.stop(y[:n], P, t)
-            self._partials[degree] = cs.Function(
+            self._partials[nodes] = cs.Function(
                 "partial", [y0, cs.vec(Uk), P, start, width, s0, theta],
                 [g, cs.jacobian(g, theta), y, t])
-        return self._partials[degree]
+        return self._partials[nodes]
 
     def run(self, control: ControlLaw, P: np.ndarray, x0: np.ndarray) -> Replay:
         problem, n = self.problem, self.problem.n
@@ -406,12 +414,13 @@ class _SteppedReplay:
         return replay
 
     def _locate(self, control, P, Y, S, index, stopped, x_final, running, t_final):
-        """Newton on the fraction of the bracketing substep, per piece degree."""
+        """Newton on the fraction of the bracketing substep, per set of piece points."""
         K = self.substeps
         draws = np.flatnonzero(stopped)
         piece = index[draws] // K
-        for degree in sorted({self.pieces[k][0] for k in piece}):
-            group = draws[np.array([self.pieces[k][0] == degree for k in piece])]
+        for nodes in sorted({self.pieces[k][0] for k in piece}):
+            group = draws[np.array([self.pieces[k][0] == nodes for k in piece])]
+            degree = len(nodes)
             pieces = [self.pieces[k] for k in index[group] // K]
             s0 = (index[group] % K) / K
             Uk = np.column_stack([control.values[:, first:first + degree].ravel(order="F")
@@ -422,7 +431,7 @@ class _SteppedReplay:
             s_low, s_high = S[group, index[group]], S[group, index[group] + 1]
             low, high = np.zeros(group.size), np.ones(group.size)
             theta = np.clip(s_low / np.where(s_low != s_high, s_low - s_high, 1.0), 0, 1)
-            partial = self._partial(degree).map(group.size)
+            partial = self._partial(nodes).map(group.size)
             arguments = (y0, Uk, P[:, group], start, width, s0[None, :])
             for _ in range(NEWTON_STEPS):
                 g, dg, _, _ = (np.asarray(v) for v in partial(*arguments, theta[None, :]))
@@ -442,18 +451,18 @@ class _SteppedReplay:
             t_final[group] = t.ravel()
 
 
-def _segment_function(rhs: cs.Function, n: int, m: int, l: int, basis, width: float,
-                      substeps: int, law) -> cs.Function:
-    """One segment of `width` with the control basis `basis`, `substeps` GBS steps, the
+def _segment_function(rhs: cs.Function, n: int, m: int, l: int, nodes: np.ndarray,
+                      width: float, substeps: int, law) -> cs.Function:
+    """One segment of `width` with the control through `nodes`, `substeps` GBS steps, the
     control applied by `law`."""
     y0 = cs.SX.sym("y0", n + 1)
-    Uk = cs.SX.sym("Uk", m, basis.degree)
+    Uk = cs.SX.sym("Uk", m, nodes.size)
     P = cs.SX.sym("P", l)
     start = cs.SX.sym("start")
 
     def f(state, s):
         """The ODE and running cost at segment fraction s (a number)."""
-        control = cs.mtimes(Uk, cs.DM(basis.control_at(np.array([s]))[0]))
+        control = cs.mtimes(Uk, cs.DM(lagrange_matrix(nodes, np.array([s]))[0]))
         t = start + width * s
         return rhs(state[:n], law.apply(control, state[:n], t), P, t)
 
@@ -494,7 +503,7 @@ def choose_fast_replayer(problem: Problem, control: Control, probes: np.ndarray,
     when the adaptive replay fails on a probe: the fast one could not be checked where the
     draws are hardest (a fixed step goes unstable there and may still end finite)."""
     control = as_law(control)
-    mesh = control.mesh
+    mesh = control.pieces
     replay, failed = Replayer(problem).run_each(control, probes, x_start)
     reference = replay.J
     finite = ~failed & np.isfinite(reference)

@@ -21,22 +21,23 @@ from __future__ import annotations
 import numpy as np
 
 from .._model.problem import Problem
-from .._numerics.collocation import lagrange_symbolic
 from .._numerics.control_law import Control, ControlLaw, as_law
+from .._numerics.lagrange import lagrange_symbolic
 
 
 class CostGradient:
-    """J and dJ/dp of replayed controls of one problem (integrators built once per degree
-    and law)."""
+    """J and dJ/dp of replayed controls of one problem (integrators built once per set
+    of segment points and law)."""
 
     def __init__(self, problem: Problem, rtol: float = 1e-11, atol: float = 1e-14):
         self.problem, self.rtol, self.atol = problem, rtol, atol
         self._integrators: dict[tuple, object] = {}
         self._ends: dict[tuple, object] = {}
 
-    def _integrator(self, degree: int, radau: np.ndarray, law: ControlLaw):
-        key = (degree, law.key)
+    def _integrator(self, radau: np.ndarray, law: ControlLaw):
+        key = (radau.tobytes(), law.key)
         if key not in self._integrators:
+            degree = radau.size
             import casadi as cs
 
             problem = self.problem
@@ -86,19 +87,19 @@ class CostGradient:
     def gradient(self, control: Control, p: np.ndarray, x_start: np.ndarray) -> np.ndarray:
         """dJ/dp of the control replayed from x_start with parameters p; NaN where the
         replay fails."""
-        from .._numerics.collocation import lagrange_matrix
+        from .._numerics.lagrange import lagrange_matrix
 
         problem = self.problem
         n, l = problem.n, problem.l
         law = as_law(control)
-        mesh = law.mesh
+        mesh = law.pieces
         p = np.asarray(p, dtype=float).ravel()
         state = np.concatenate([np.asarray(x_start, dtype=float).ravel(), [0.0],
                                 np.zeros((n + 1) * l)])
         try:
             for k in range(mesh.segments):
                 values, radau, start, width = law.segment(k)
-                integrator = self._integrator(int(mesh.degrees[k]), radau, law)
+                integrator = self._integrator(radau, law)
                 state = np.asarray(integrator(
                     x0=state, p=np.concatenate([values.ravel(order="F"), p, [start, width]])
                 )["xf"]).ravel()

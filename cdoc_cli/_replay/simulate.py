@@ -1,7 +1,7 @@
 """Replay an open-loop control on (perturbed) models with an accurate adaptive integrator.
 
-The control is a `ControlSignal`, the collocation polynomial itself: on each segment the
-degree d_k - 1 Lagrange polynomial through its Radau-point values, with jumps allowed
+The control is a `ControlSignal`, the scheme's interpolant itself: on each segment the
+Lagrange polynomial through its values at the segment's points, with jumps allowed
 between segments. The integrator is restarted at every breakpoint of the signal, so it
 never steps across a jump.
 Many draws are integrated together as one stacked system: one evaluation per stage of the
@@ -24,8 +24,8 @@ import casadi as cs
 import numpy as np
 
 from .._model.problem import Problem
-from .._numerics.collocation import lagrange_symbolic
 from .._numerics.control_law import Control, ControlLaw, as_law
+from .._numerics.lagrange import lagrange_symbolic
 from .buffered import BufferedCall, MapsByColumns
 from .limits import Meter
 
@@ -80,7 +80,7 @@ class Replayer:
                       t_final=np.full(P.shape[1], control.tf))
 
     def _reset_budget(self, control: Control) -> None:
-        self._meter = Meter(control.mesh.segments)
+        self._meter = Meter(control.pieces.segments)
 
     def _start(self, x_start, samples: int) -> np.ndarray:
         """[x; 0] for every draw: x_start (n,) or (n, S), default x(t0)."""
@@ -95,7 +95,7 @@ class Replayer:
         start, holding u(tf) past tf, up to the problem's replay limit."""
         from scipy.optimize import brentq
 
-        problem, mesh = self.problem, control.mesh
+        problem, mesh = self.problem, control.pieces
         n, samples = problem.n, P.shape[1]
         t_start = mesh.t0 if t_start is None else float(t_start)
         y = self._start(x_start, samples)
@@ -181,7 +181,7 @@ class Replayer:
         """rhs(t, flat) of the stacked system on segment k, or past tf when k is None:
         the law's control from the reference polynomial at t and the states."""
         ode = self._ode_on(P)
-        tick = self._meter.segment(float(control.mesh.h[-1 if k is None else k]))
+        tick = self._meter.segment(float(control.pieces.h[-1 if k is None else k]))
         apply = control.on_segment(k)
         if k is None:
             held = control.reference(np.array([control.tf]))[:, :1]
@@ -190,10 +190,10 @@ class Replayer:
                 return apply(held, x, t)
         else:
             values, _, start, width = control.segment(k)
-            basis = control.mesh.basis(k)
+            pieces = control.pieces
 
             def u_at(t, x):
-                weights = basis.control_at(np.array([(t - start) / width]))[0]
+                weights = pieces.basis(k, np.array([(t - start) / width]))[0]
                 return apply((values @ weights)[:, None], x, t)
 
         def rate(t, flat):
@@ -245,7 +245,7 @@ class Replayer:
                   t_start: float | None, t_end: float) -> np.ndarray:
         """[x; integral of L] at t_end, (n + 1, S), from x_start at t_start."""
         control = as_law(control)
-        mesh = control.mesh
+        mesh = control.pieces
         P = self._columns(P)
         self._reset_budget(control)
         samples = P.shape[1]
@@ -268,7 +268,7 @@ class Replayer:
         gives the draws' stop times where a replay already found them (else they are
         found here)."""
         control = as_law(control)
-        problem, mesh = self.problem, control.mesh
+        problem, mesh = self.problem, control.pieces
         P = self._columns(P)
         self._reset_budget(control)
         samples = P.shape[1]
@@ -302,7 +302,7 @@ class Replayer:
     @staticmethod
     def grid(control: Control, per_segment: int = 10) -> np.ndarray:
         """The times `trajectories` returns: t0, then `per_segment` a segment up to its end."""
-        mesh = control.mesh
+        mesh = control.pieces
         return np.concatenate([[mesh.t0]] + [_fine(a, b, per_segment) for a, b in
                                              zip(mesh.boundaries[:-1], mesh.boundaries[1:])])
 
@@ -363,16 +363,19 @@ def _fine(a: float, b: float, count: int) -> np.ndarray:
 class CompiledReplay:
     """One parameter column replayed segment by segment with CVODES (Adams, in C): the
     cheap check that a solved control reproduces its J (`Refinement.judge`). The control
-    polynomial of each degree is a CasADi expression in the segment fraction s; the
-    integrator of each degree is built once."""
+    polynomial of each set of segment points is a CasADi expression in the segment
+    fraction s; the integrator of each is built once."""
 
     def __init__(self, problem: Problem, rtol: float = 1e-10, atol: float = 1e-14):
         self.problem, self.rtol, self.atol = problem, rtol, atol
         self.phi = problem.terminal_function_of_time()
-        self._integrators: dict[tuple, object] = {}  # (degree, law key) -> CVODES
+        self._integrators: dict[tuple, object] = {}  # (points, law key) -> CVODES
 
-    def _integrator(self, degree: int, radau: np.ndarray, law: ControlLaw):
-        if (degree, law.key) not in self._integrators:
+    def _integrator(self, radau: np.ndarray, law: ControlLaw):
+        """CVODES on one segment whose control goes through the points `radau`."""
+        key = (radau.tobytes(), law.key)
+        if key not in self._integrators:
+            degree = radau.size
             import casadi as cs
 
             problem = self.problem
@@ -387,29 +390,29 @@ class CompiledReplay:
                                  cs.vertcat(y[:n], u, p, start + width * s))
             dae = {"x": y, "t": s, "p": cs.vertcat(cs.vec(values), p, start, width),
                    "ode": width * rate}
-            self._integrators[degree, law.key] = cs.integrator(
+            self._integrators[key] = cs.integrator(
                 "segment", "cvodes", dae, 0.0, 1.0,
                 {"abstol": self.atol, "reltol": self.rtol, "linear_multistep_method": "adams",
                  "max_num_steps": 100000})
-        return self._integrators[degree, law.key]
+        return self._integrators[key]
 
     def cost(self, control: Control, p: np.ndarray,
              x_start: np.ndarray) -> float:
         """J of the control (a law, or a signal replayed open loop) from x_start with
         parameters p; NaN when the replay fails."""
         control = as_law(control)
-        mesh = control.mesh
+        mesh = control.pieces
         p = np.asarray(p, dtype=float).ravel()
         y = np.concatenate([np.asarray(x_start, dtype=float).ravel(), [0.0]])
-        # degree -> its integrator on this call's buffers: (call, x0, p, xf), about 90 us a
+        # points -> their integrator on this call's buffers: (call, x0, p, xf), about 90 us a
         # segment less than a call with numpy arrays
         calls: dict[int, tuple[BufferedCall, np.ndarray, np.ndarray, np.ndarray]] = {}
         try:
             for k in range(mesh.segments):
                 values, radau, start, width = control.segment(k)
-                degree = int(mesh.degrees[k])
+                degree = radau.tobytes()
                 if degree not in calls:
-                    integrator = self._integrator(degree, radau, control)
+                    integrator = self._integrator(radau, control)
                     call = BufferedCall(integrator)
                     calls[degree] = (call, call.inputs[integrator.index_in("x0")],
                                      call.inputs[integrator.index_in("p")],

@@ -127,7 +127,7 @@ class ViolationCheck:
     def _controls(self, u_ref: np.ndarray, x: np.ndarray, t: float) -> np.ndarray:
         """The law's control (m, S) at t for the states x (n, S): at a breakpoint the
         segment that ends there (the path up to t is that segment's), past tf u(tf)."""
-        mesh = self.law.mesh
+        mesh = self.law.pieces
         if t > mesh.tf + 1e-12 * max(1.0, abs(mesh.tf)):
             k = None
         else:
@@ -172,7 +172,7 @@ class ViolationCheck:
             names = [limit.name for limit in self.path_limits]
             return ({name: np.concatenate([part[0][name] for part in parts]) for name in names},
                     {name: np.concatenate([part[1][name] for part in parts]) for name in names})
-        boundaries = self.law.mesh.boundaries
+        boundaries = self.law.pieces.boundaries
         inside = ~np.isclose(t[:, None], boundaries[None, :], rtol=0.0,
                              atol=1e-12 * max(1.0, abs(boundaries[-1]))).any(axis=1)
         values = self.path_values(t, x, P)

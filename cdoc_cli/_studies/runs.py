@@ -182,14 +182,15 @@ def solve_alphas(study: Study, folder: ResultsFolder, reporter: Reporter) -> lis
 
 def check_mesh(study: Study, solutions: list[Solution], reporter: Reporter
                ) -> dict[float, Solution]:
-    """Each converged alpha solved again on its own final mesh with degree + 2 (started
-    from it, not refined), for J_mesh_error and mu0_mesh_error."""
+    """Each converged alpha solved again on its scheme's check mesh of its own final mesh
+    (degree + 2 for Radau; started from it, not refined), for J_mesh_error and
+    mu0_mesh_error."""
     converged = [s for s in solutions if s.converged]
     refined = {}
     with reporter.progress(f"{study.spec.name}: mesh check, degree + 2",
                            len(converged)) as advance:
         for solution in converged:
-            mesh = study.reference(solution.mesh.finer())
+            mesh = study.reference(study.transcription.check_mesh(solution.mesh))
             finer = study.transcription_on(mesh).solve(solution.alpha, warm=solution)
             finer = replace(finer, mu0=study.sensitivity_of_cost(finer))
             refined[solution.alpha] = finer

@@ -22,12 +22,12 @@ from .._model.problem import Problem, build_problem
 from .._model.smoothness import nonsmooth_notes
 from .._model.spec import ProblemSpec
 from .._numerics import deadline
-from .._numerics.collocation import Mesh
+from .._numerics.mesh import Mesh
 from .._numerics.nlp_policy import SolverOptions, check_ipopt_options
-from .._numerics.refinement import Refinement, RefinementSettings
+from .._numerics.refinement import Judges, Refinement, RefinementSettings
 from .._numerics.sequencing import first_solve
 from .._numerics.solution import Solution
-from .._numerics.transcription import Transcription, transcribe
+from .._numerics.transcription import Nlps, Transcription, scheme_class
 from .._replay.gradient import CostGradient
 from .._replay.simulate import CompiledReplay, Replayer
 from ..errors import InputError
@@ -82,9 +82,9 @@ class Study:
         # told about each refinement pass of a long alpha (Refinement._report)
         self.on_refinement: Callable[[str], None] | None = None
         self.scheme = spec.transcription.method
-        self.transcription = transcribe(self.scheme, self.augmented, mesh or file_mesh(spec),
-                                        self.solver)
-        self._transcriptions = {self.transcription.mesh: self.transcription}
+        self.nlps = Nlps(scheme_class(self.scheme), self.augmented, mesh or file_mesh(spec),
+                         self.solver)
+        self.transcription = self.nlps.first
         problem = self.transcription.check_guess()
         if problem is not None:
             raise InputError(source or spec.name, *problem)
@@ -97,23 +97,25 @@ class Study:
         """The same problem transcribed on another mesh (nothing else is rebuilt)."""
         other = object.__new__(Study)
         other.__dict__.update(self.__dict__)
-        other.transcription = self.transcription_on(mesh)
+        other.nlps = self.nlps.starting_on(mesh)
+        other.transcription = other.nlps.first
         return other
 
     def reference(self, mesh: Mesh) -> Mesh:
-        """The NLP's mesh for a solution's mesh: itself, or for a free final time the
-        same layout on [t0, tf guess] (Transcription scales time onto it)."""
-        return mesh.rescaled(self.problem.tf) if self.problem.free_time else mesh
+        """The NLP's mesh for a solution's mesh (Nlps.reference)."""
+        return self.nlps.reference(mesh)
 
     def transcription_on(self, mesh: Mesh, graph: str = "SX") -> Transcription:
-        """The NLP on `mesh`, built once per mesh (a sweep revisits its refined meshes);
-        `graph` applies when it is first built (Transcription)."""
-        if mesh not in self._transcriptions:
-            if len(self._transcriptions) >= 16:
-                self._transcriptions.pop(next(iter(self._transcriptions)))
-            self._transcriptions[mesh] = transcribe(self.scheme, self.augmented, mesh,
-                                                    self.solver, graph=graph)
-        return self._transcriptions[mesh]
+        """The NLP on `mesh`, built once per mesh (Nlps.on)."""
+        return self.nlps.on(mesh, graph)
+
+    def refinement(self) -> Refinement:
+        """The refinement of this study's solutions: its settings, its scheme's NLPs and
+        its nominal replays."""
+        return Refinement(self.settings, self.nlps, Judges(
+            cost=lambda law, p, x0: self.nominal_replay.cost(law, p, x0),
+            gradient=lambda law, p, x0: self.cost_gradient.gradient(law, p, x0)),
+            self.on_refinement)
 
     def sensitivity_of_cost(self, solution: Solution) -> np.ndarray:
         """dJ/dp at p0, as the method obtains it: mu(t0) for C-DOC; for the methods without
@@ -141,12 +143,13 @@ class Study:
         """Solve every alpha in increasing order with continuation; reuse cached ones.
         Each solution's dJ/dp (`mu0`) is computed here, once.
 
-        `cache` has load_solution(alpha) and save_solution(solution); `on_solution` is
-        called with the solutions so far after each alpha.
+        `cache` has load_solution(alpha, layout_on) and save_solution(solution);
+        `on_solution` is called with the solutions so far after each alpha.
         """
         solutions, previous = [], None
         for alpha in sorted(set(float(a) for a in alphas)):
-            solution = cache.load_solution(alpha) if cache is not None else None
+            solution = cache.load_solution(alpha, self.transcription.layout_on) \
+                if cache is not None else None
             if solution is not None and not self._fits(solution):
                 getattr(cache, "note", print)(
                     f"cached solution of alpha={alpha:g} does not fit this problem (its "
@@ -165,9 +168,10 @@ class Study:
 
     def _fits(self, solution: Solution) -> bool:
         """Whether a cached solution has the shapes of this problem's solutions."""
-        points = solution.mesh.collocation_count
+        points = solution.layout.control_count
         return (solution.n == self.problem.n and solution.U.shape == (self.problem.m, points)
-                and solution.Z.ndim == 2 and solution.Z.shape[1] == points + 1
+                and solution.Z.ndim == 2
+                and solution.Z.shape[1] == solution.layout.node_count
                 and solution.Z.shape[0] == self.transcription.nz
                 and np.asarray(solution.mu0).shape == (self.problem.l,))
 
@@ -179,21 +183,19 @@ class Study:
         started = time.monotonic()  # the alpha's budget, transcription.max_seconds
         with deadline.within(self.settings.max_seconds):  # asked by IPOPT at every iteration
             if warm is None:
-                solution = first_solve(self, alpha)  # through coarser meshes if large
+                solution = first_solve(self.nlps, alpha)  # through coarser meshes if large
             else:
                 transcription = self.transcription_on(self.nlp_mesh(warm))
                 solution = transcription.solve(alpha, warm=warm)
                 if not solution.converged and not deadline.expired():
                     solution = transcription.solve(alpha)  # retry cold once
             if solution.converged:
-                solution = Refinement(self).refined(solution, started)
+                solution = self.refinement().refined(solution, started)
         return replace(solution, mu0=self.sensitivity_of_cost(solution))
 
     def nlp_mesh(self, solution: Solution) -> Mesh:
-        """The NLP mesh `solution` came from; for one read from the cache (which keeps
-        only its own mesh), the reference of that mesh."""
-        return solution.nlp_mesh if solution.nlp_mesh is not None else \
-            self.reference(solution.mesh)
+        """The NLP mesh `solution` came from (Nlps.nlp_mesh)."""
+        return self.nlps.nlp_mesh(solution)
 
     @property
     def nominal_replay(self) -> CompiledReplay:

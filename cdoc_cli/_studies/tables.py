@@ -69,7 +69,7 @@ def sweep_frame(study: Study, solutions: list[Solution],
         row.update({"solve_s": solution.solve_s, "iterations": solution.iterations,
                     "message": solution.message, "error_estimate": solution.error_estimate,
                     "segments": solution.mesh.segments,
-                    "nodes": solution.mesh.collocation_count})
+                    "nodes": solution.layout.control_count})
         judged = np.asarray(solution.mu0_error, dtype=float)
         row.update({f"mu0_error_{q}": float(judged[i]) if judged.size == len(parameters)
                     else math.nan for i, q in enumerate(parameters)})
