@@ -202,3 +202,18 @@ def test_a_control_leaving_its_bound_at_a_segment_start_counts_in_the_estimate()
     excess = (start - 1.0) / 2.0 * share
     after = transcription.estimate(replace(solution, U=U)).errors[0]
     assert before < 1e-6 < excess and after == pytest.approx(excess, rel=1e-9)
+
+
+def test_a_signal_may_be_held_or_linear_on_pieces_of_its_own():
+    import pickle
+
+    from cdoc_cli._numerics.control_signal import Pieces
+
+    held = ControlSignal(Pieces.held([0.0, 1.0, 2.0]), np.array([[3.0, 5.0]]))
+    assert held([0.5, 1.0, 1.5, 9.0])[0] == pytest.approx([3.0, 5.0, 5.0, 5.0], abs=0)
+    linear = ControlSignal(Pieces.linear([0.0, 1.0, 2.0]), np.array([[0.0, 1.0, 1.0, 3.0]]))
+    assert linear([0.25, 1.0, 1.5, -1.0])[0] == pytest.approx([0.25, 1.0, 2.0, 0.0],
+                                                               abs=1e-15)
+    assert linear(1.0, right_closed=True)[0] == pytest.approx([1.0], abs=1e-15)
+    again = pickle.loads(pickle.dumps(linear))
+    assert again.pieces == linear.pieces and np.array_equal(again.values, linear.values)
