@@ -64,7 +64,7 @@ def main() -> None:
                 f"{abs(solution.J - reference(solution.alpha)):.1e}"
             print(f"| {name} | {start} | {solution.alpha:g} | {solution.status} | "
                   f"{solution.J:.10g} | {error} | {solution.J_s:.10g} | "
-                  f"{solution.mesh.collocation_count} | {solution.solve_s:.2f} s | "
+                  f"{solution.mesh.points} | {solution.solve_s:.2f} s | "
                   f"{wall:.1f} s |", flush=True)
 
 

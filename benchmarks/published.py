@@ -57,7 +57,7 @@ def main(names: list[str]) -> None:
             segments *= 2
         label = name if tolerance == 1e-8 else f"{name} (to {tolerance:g})"
         print(f"| {label} | {reference:.10g} | {ours.J:.10g} | {error:.1e} | "
-              f"{ours.mesh.collocation_count} | {seconds:.2f} s | {uniform} |", flush=True)
+              f"{ours.mesh.points} | {seconds:.2f} s | {uniform} |", flush=True)
 
 
 if __name__ == "__main__":

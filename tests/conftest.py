@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
+TEST_PROBLEMS = ROOT / "tests" / "problems"
 PAPER = ["zermelo", "lqr_b", "lqr_a_stable", "lqr_a_unstable", "lqr_a_marginal"]
 LQR = PAPER[1:]
 

@@ -76,6 +76,7 @@ class RadauTranscription(NlpScheme):
         self.nz = augmented.z.numel()
         self.augmented_names = [*self.problem.states, *augmented.costate_names]
         nlp = self._build()
+        self.nlp = nlp  # unscaled: what a multi-phase NLP joins (phased_nlp)
         self._bounds()
         self.scaling = self._scaling(nlp) if self.solver_options.scaling == "auto" else None
         self.policy = NlpPolicy(nlp, self.lbw, self.ubw, self.lbg, self.ubg,

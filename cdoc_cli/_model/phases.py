@@ -1,0 +1,223 @@
+"""Multi-phase problem files (`phases:` and `links:`, docs/phases.md): each phase read as
+a single-phase problem of its own, validated by the same schema and checks.
+
+A phased file is a problem file whose `phases` list splits the horizon at fixed join
+times: each phase gives its `time.final` (the last one's may be free) and whatever it
+changes of the file (its controls, dynamics, running cost, path constraints, the bounds
+and guesses of states, its transcription); everything else (states, parameters,
+constants, definitions, the terminal cost and constraints, desensitize, montecarlo,
+solver) is shared. Phase k is then the file on [t_k-1, t_k], with x(t0) fixed only in the
+first phase, x(tf), the terminal cost and the terminal constraints only in the last, and
+the guess of a state over the whole horizon cut at the joins. `links` (one per join,
+default continuity) may give jumps `x+ = g(x-, p)` of some states.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any, NoReturn
+
+from ..errors import InputError
+from .spec import ProblemSpec, parse_spec
+
+PHASE_KEYS = {"name", "time", "controls", "dynamics", "cost", "constraints", "states",
+              "transcription"}
+PHASE_STATE_KEYS = {"lower", "upper", "guess", "scale"}
+MAX_PHASES = 20
+
+
+@dataclass(frozen=True)
+class Link:
+    """The join after a phase: the states that jump, as expressions of the states before
+    it and the parameters (the others are continuous)."""
+
+    jump: dict[str, str]
+
+
+@dataclass(frozen=True)
+class PhasedSpec:
+    """A multi-phase problem: one single-phase spec per phase and the links between."""
+
+    name: str
+    phases: list[ProblemSpec]
+    phase_names: list[str]
+    links: list[Link]
+    source: str
+
+    @property
+    def first(self) -> ProblemSpec:
+        return self.phases[0]
+
+    @property
+    def alphas(self) -> list[float]:
+        return self.first.alphas
+
+    @property
+    def joins(self) -> list[float]:
+        return [float(spec.time.final_guess) for spec in self.phases[:-1]]
+
+
+def is_phased(data: Any) -> bool:
+    return isinstance(data, dict) and "phases" in data
+
+
+def _fail(source: str, path: str, message: str) -> NoReturn:
+    raise InputError(source, path, message)
+
+
+def parse_phased(data: dict, source: str) -> PhasedSpec:
+    """Validate a phased file: its `phases` and `links`, then each phase as a problem."""
+    phases, links = data.get("phases"), data.get("links", [])
+    if not isinstance(phases, list) or not 1 <= len(phases) <= MAX_PHASES:
+        _fail(source, "phases", f"expected a list of 1 to {MAX_PHASES} phases")
+    if not isinstance(links, list) or len(links) > len(phases) - 1:
+        _fail(source, "links", f"expected a list of at most {len(phases) - 1} links, one per "
+              "join between consecutive phases")
+    names = []
+    for k, phase in enumerate(phases):
+        where = f"phases[{k}]"
+        if not isinstance(phase, dict):
+            _fail(source, where, "expected a mapping (name, time, and what the phase changes)")
+        unknown = sorted(set(phase) - PHASE_KEYS)
+        if unknown:
+            _fail(source, f"{where}.{unknown[0]}", "not a phase key; a phase may give "
+                  + ", ".join(sorted(PHASE_KEYS)))
+        name = phase.get("name", f"phase{k + 1}")
+        if not isinstance(name, str) or not name:
+            _fail(source, f"{where}.name", "expected a name")
+        if name in names:
+            _fail(source, f"{where}.name", f"{name!r} names another phase too")
+        names.append(name)
+        time = phase.get("time")
+        if not isinstance(time, dict) or "final" not in time or set(time) - {"final"}:
+            _fail(source, f"{where}.time", "expected {final: ...}: the phase ends at a fixed "
+                  "time (the last phase may end at a free one); a phase starts where the one "
+                  "before ends")
+        if k < len(phases) - 1 and isinstance(time["final"], dict):
+            _fail(source, f"{where}.time.final", "only the last phase may end at a free time "
+                  "(free joins are not supported yet)")
+    top_time = data.get("time", {"initial": 0.0})
+    if not isinstance(top_time, dict) or set(top_time) - {"initial"}:
+        _fail(source, "time", "a phased file gives only time.initial here; each phase gives "
+              "its time.final")
+    states = data.get("states")
+    if not isinstance(states, dict) or not states:
+        _fail(source, "states", "expected the states, shared by every phase")
+    parsed_links = []
+    for j in range(len(phases) - 1):
+        link = links[j] if j < len(links) else {}
+        where = f"links[{j}]"
+        if link is None:
+            link = {}
+        if not isinstance(link, dict) or set(link) - {"jump"}:
+            _fail(source, where, "expected {} (continuity) or {jump: {state: expression}}")
+        jump = link.get("jump", {}) or {}
+        if not isinstance(jump, dict) or any(s not in states for s in jump):
+            bad = next((s for s in jump if s not in states), "") if isinstance(jump, dict) \
+                else ""
+            _fail(source, f"{where}.jump" + (f".{bad}" if bad else ""),
+                  "expected {state: expression of the states and parameters} for states of "
+                  "the file")
+        parsed_links.append(Link({str(s): str(e) for s, e in jump.items()}))
+    specs = []
+    base = {key: value for key, value in data.items() if key not in ("phases", "links")}
+    start = top_time.get("initial", 0.0)
+    ends = [phase["time"]["final"] for phase in phases]
+    finals = [e if not isinstance(e, dict) else e.get("guess") for e in ends]
+    for k, phase in enumerate(phases):
+        merged = _phase_dict(base, phase, k, len(phases), start, ends, finals)
+        try:
+            specs.append(parse_spec(merged, source))
+        except InputError as error:
+            raise InputError(source, _phase_path(error.path, phase, k), error.message) \
+                from None
+        start = finals[k]
+    for k, spec in enumerate(specs):
+        if spec.desensitize.method != "costate":
+            _fail(source, "desensitize.method", f"{spec.desensitize.method} does not work "
+                  "across phases yet: multi-phase problems take costate (C-DOC)")
+        if spec.time.stop is not None:
+            _fail(source, f"phases[{k}].time.stop", "a phase ending at an event is not "
+                  "supported yet")
+        limits = spec.constraints.path_limits() + spec.constraints.terminal_limits()
+        if any(limit.margin for limit in limits):
+            _fail(source, "constraints", "margins are not supported across phases yet")
+        if list(spec.states) != list(specs[0].states) or \
+                list(spec.parameters) != list(specs[0].parameters):
+            _fail(source, f"phases[{k}]", "every phase has the file's states and parameters")
+    return PhasedSpec(name=specs[0].name, phases=specs, phase_names=names,
+                      links=parsed_links, source=source)
+
+
+def _phase_path(path: str, phase: dict, k: int) -> str:
+    """The YAML path of an error in phase k's merged problem: under phases[k] where the
+    phase gave that key, the file's own otherwise."""
+    head = path.split(".")[0].split("[")[0]
+    return f"phases[{k}].{path}" if head in phase else path
+
+
+def _phase_dict(base: dict, phase: dict, k: int, count: int, start, ends, finals) -> dict:
+    """Phase k as a single-phase problem file."""
+    merged = copy.deepcopy(base)
+    merged["time"] = {"initial": start, "final": copy.deepcopy(ends[k])}
+    for key in ("controls", "dynamics"):
+        if key in phase:
+            merged[key] = copy.deepcopy(phase[key])
+    cost = dict(merged.get("cost") or {})
+    if isinstance(phase.get("cost"), dict) and "running" in phase["cost"]:
+        cost["running"] = phase["cost"]["running"]
+    constraints = dict(merged.get("constraints") or {})
+    if isinstance(phase.get("constraints"), dict) and "path" in phase["constraints"]:
+        constraints["path"] = copy.deepcopy(phase["constraints"]["path"])
+    if k < count - 1:  # the terminal cost and constraints belong to the last phase
+        cost["terminal"] = 0
+        constraints.pop("terminal", None)
+    merged["cost"] = cost
+    if constraints:
+        merged["constraints"] = constraints
+    if "transcription" in phase:
+        transcription = dict(merged.get("transcription") or {})
+        transcription.update(phase["transcription"] or {})
+        merged["transcription"] = transcription
+    horizon = (base.get("time", {}) or {}).get("initial", 0.0), finals[-1]
+    states = {}
+    for name, state in (base.get("states") or {}).items():
+        state = dict(state or {})
+        guess = _horizon_guess(state)
+        if k > 0:
+            state.pop("initial", None)
+        if k < count - 1:
+            state.pop("final", None)
+        override = (phase.get("states") or {}).get(name)
+        if isinstance(override, dict):
+            state.update({key: value for key, value in override.items()
+                          if key in PHASE_STATE_KEYS})
+        if "guess" not in (override or {}):
+            state["guess"] = _cut(guess, horizon, start, finals[k])
+        states[name] = state
+    merged["states"] = states
+    return merged
+
+
+def _horizon_guess(state: dict):
+    """The state's guess over the whole horizon (as StateSpec reads it)."""
+    if state.get("guess") is not None:
+        return state["guess"]
+    initial, final = state.get("initial"), state.get("final")
+    if initial is not None and final is not None:
+        return [initial, final]
+    return initial if initial is not None else (final if final is not None else 0.0)
+
+
+def _cut(guess, horizon, start, end):
+    """A whole-horizon guess ([a, b] linear in time, or a number) on [start, end]."""
+    if not isinstance(guess, (list, tuple)) or len(guess) != 2:
+        return guess
+    try:
+        a, b = float(guess[0]), float(guess[1])
+        t0, tf, s, e = (float(v) for v in (*horizon, start, end))
+    except (TypeError, ValueError):
+        return guess
+    at = (lambda t: a + (b - a) * (t - t0) / (tf - t0)) if tf != t0 else (lambda t: a)
+    return [at(s), at(e)]

@@ -1,0 +1,183 @@
+"""The NLP of a multi-phase problem: each phase's own transcription, joined at the links.
+
+Every phase is transcribed as a problem of its own on its own mesh (x(t0) free after the
+first, x(tf) free before the last), and the joined NLP is their variables, constraints
+and objectives side by side, with alpha and p shared, plus at each join from phase a to
+phase b (x+ = g(x-, p), g the identity for a continuous state):
+
+    x_b(t0) = g(x_a(tf), p)
+    lambda_a(tf) = g_x' lambda_b(t0)
+    mu_a(tf) = mu_b(t0) + g_p' lambda_b(t0)
+
+in place of phase a's own terminal conditions lambda_a(tf) = 0, mu_a(tf) = 0: the cost-to-go
+of the joined problem for the controls held fixed, differentiated through the join
+(docs/phases.md). So mu_1(t0) is dJ/dp of the whole problem and the penalty
+alpha * integral of mu' W mu runs over every phase. Each phase's automatic scaling is
+kept, the join's rows in the units of the variables they fix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from .nlp_policy import NlpPolicy, Outcome, SolverOptions
+from .scaling import NlpScaling
+from .solution import Solution
+
+
+@dataclass(frozen=True)
+class PhasedSolution:
+    """One solved alpha of a multi-phase problem: a Solution per phase."""
+
+    alpha: float
+    status: str
+    phases: list[Solution]
+    J: float
+    J_s: float
+    sensitivity: float
+    iterations: int
+    solve_s: float
+    return_status: str = ""
+    message: str = ""
+    mu0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mu0_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    error_estimate: float = float("nan")
+    warm: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def converged(self) -> bool:
+        return self.status in ("solved", "inaccurate")
+
+    @property
+    def tf(self) -> float:
+        return self.phases[-1].tf
+
+    @property
+    def joins(self) -> list[float]:
+        return [phase.tf for phase in self.phases[:-1]]
+
+
+class PhasedNlp:
+    """The joined NLP of `transcriptions` (one per phase, each a RadauTranscription on its
+    phase's mesh) with `jumps[j]` (x-, p) -> x+ at join j."""
+
+    def __init__(self, transcriptions: list, jumps: list[cs.Function],
+                 solver: SolverOptions):
+        self.transcriptions = transcriptions
+        first = transcriptions[0]
+        self.augmented = [t.augmented for t in transcriptions]
+        problem = first.problem
+        n, nz = problem.n, first.nz
+        alpha, P = cs.SX.sym("alpha"), cs.SX.sym("P", problem.l)
+        par = cs.vertcat(alpha, P)
+        pieces, objectives, constraints = [], [], []
+        lbg, ubg = [], []
+        self.offsets, self.rows = [0], [0]
+        for k, t in enumerate(transcriptions):
+            w = cs.SX.sym(f"w{k}", t.variable_count)
+            f, g = cs.Function("phase", [t.nlp["x"], t.nlp["p"]], [t.nlp["f"], t.nlp["g"]])(
+                w, par)
+            pieces.append(w)
+            objectives.append(f)
+            constraints.append(g)
+            low, high = t.lbg.copy(), t.ubg.copy()
+            if k < len(transcriptions) - 1:  # its terminal conditions are the join's
+                for row, (label, _) in enumerate(t.constraint_labels):
+                    if label.startswith("terminal condition of "):
+                        low[row], high[row] = -np.inf, np.inf
+            lbg.append(low)
+            ubg.append(high)
+            self.offsets.append(self.offsets[-1] + t.variable_count)
+            self.rows.append(self.rows[-1] + t.constraint_count)
+        link_rows, link_scale = [], []
+        for j, jump in enumerate(jumps):
+            a, b = transcriptions[j], transcriptions[j + 1]
+            nodes_a = a.layout.node_count
+            z_end = pieces[j][nz * (nodes_a - 1):nz * nodes_a]
+            z_start = pieces[j + 1][:nz]
+            x_minus = z_end[:n]
+            x_plus = jump(x_minus, P)
+            G_x, G_p = cs.jacobian(x_plus, x_minus), cs.jacobian(x_plus, P)
+            lam_rows = self.augmented[j].lambda_rows
+            mu_rows = self.augmented[j].mu_rows
+            lam_b = z_start[self.augmented[j + 1].lambda_rows]
+            mu_b = z_start[self.augmented[j + 1].mu_rows]
+            link_rows += [z_start[:n] - x_plus, z_end[lam_rows] - cs.mtimes(G_x.T, lam_b),
+                          z_end[mu_rows] - mu_b - cs.mtimes(G_p.T, lam_b)]
+            scales = b.scaling.scale[:nz] if b.scaling is not None else np.ones(nz)
+            scales_a = a.scaling.scale[:nz] if a.scaling is not None else np.ones(nz)
+            link_scale += [scales[:n], scales_a[lam_rows], scales_a[mu_rows]]
+        links = cs.vertcat(*link_rows)
+        w = cs.vertcat(*pieces)
+        g = cs.vertcat(*constraints, links)
+        f = sum(objectives[1:], objectives[0])
+        count = int(links.numel())
+        self.lbg = np.concatenate([*lbg, np.zeros(count)])
+        self.ubg = np.concatenate([*ubg, np.zeros(count)])
+        self.lbw = np.concatenate([t.lbw for t in transcriptions])
+        self.ubw = np.concatenate([t.ubw for t in transcriptions])
+        self.variable_count, self.constraint_count = int(w.numel()), int(g.numel())
+        scaling = None
+        if all(t.scaling is not None for t in transcriptions):
+            scaling = NlpScaling(
+                scale=np.concatenate([t.scaling.scale for t in transcriptions]),
+                shift=np.concatenate([t.scaling.shift for t in transcriptions]),
+                row_scale=np.concatenate([*(t.scaling.row_scale for t in transcriptions),
+                                          *link_scale]))
+        self.policy = NlpPolicy({"x": w, "p": par, "f": f, "g": g}, self.lbw, self.ubw,
+                                self.lbg, self.ubg, solver, scaling)
+        self.meshes = tuple(t.mesh for t in transcriptions)
+
+    def initial_guess(self) -> np.ndarray:
+        return np.concatenate([t.initial_guess() for t in self.transcriptions])
+
+    def start_from(self, solution: PhasedSolution) -> np.ndarray:
+        """A primal start from a solution on any meshes, phase by phase."""
+        return np.concatenate([t.start_from(s) for t, s in
+                               zip(self.transcriptions, solution.phases)])
+
+    def solve(self, alpha: float, start: np.ndarray | None = None,
+              warm: PhasedSolution | None = None) -> PhasedSolution:
+        """Solve at alpha: warm-started from `warm` (on the same meshes), from the primal
+        point `start`, or from the file's guesses."""
+        p0 = self.transcriptions[0].problem.p0
+        par = np.concatenate([[alpha], p0])
+        if warm is not None and warm.warm and warm.warm.get("meshes") == self.meshes:
+            outcome = self.policy.solve(par, warm=warm.warm)
+        else:
+            outcome = self.policy.solve(par, start=self.initial_guess() if start is None
+                                        else start)
+        return self._solution(float(alpha), par, outcome)
+
+    def _solution(self, alpha: float, par: np.ndarray, outcome: Outcome) -> PhasedSolution:
+        phases = []
+        x = np.asarray(outcome.warm["x"]).ravel()
+        lam_x = np.asarray(outcome.warm["lam_x"]).ravel()
+        lam_g = np.asarray(outcome.warm["lam_g"]).ravel()
+        for k, t in enumerate(self.transcriptions):
+            a, b = self.offsets[k], self.offsets[k + 1]
+            r0, r1 = self.rows[k], self.rows[k + 1]
+            part = Outcome(w=outcome.w[a:b], status=outcome.status,
+                           return_status=outcome.return_status,
+                           iterations=outcome.iterations, solve_s=outcome.solve_s,
+                           functions_s=outcome.functions_s,
+                           warm={"x": cs.DM(x[a:b]), "lam_x": cs.DM(lam_x[a:b]),
+                                 "lam_g": cs.DM(lam_g[r0:r1])})
+            phases.append(t._solution(alpha, par, part))
+        warm = dict(outcome.warm)
+        warm["meshes"] = self.meshes
+        message = "; ".join(f"phase {k + 1}: {s.message}" for k, s in enumerate(phases)
+                            if s.message)
+        return PhasedSolution(
+            alpha=alpha, status=outcome.status, phases=phases,
+            J=sum(s.J for s in phases), J_s=sum(s.J_s for s in phases),
+            sensitivity=sum(s.sensitivity for s in phases), iterations=outcome.iterations,
+            solve_s=outcome.solve_s, return_status=outcome.return_status, message=message,
+            warm=warm)

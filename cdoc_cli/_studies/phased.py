@@ -1,0 +1,273 @@
+"""Multi-phase studies: each alpha solved on the joined NLP (phased_nlp), refined phase by
+phase, judged against replays that run phase after phase through the links, and its
+Monte-Carlo draws replayed the same way (docs/phases.md).
+
+Each phase is a `Study` of its own (its problem, desensitized form, scheme and replays);
+the joined NLP is built once per tuple of phase meshes. Refinement moves each phase's
+mesh by its own estimate (the scheme's moves), within the alpha's budgets over all
+phases; the judgement is the single-phase one: the estimate of every phase within the
+tolerance, J reproduced by the replay of the controls held to their bounds, and mu(t0)
+matching dJ/dp of that replay (central differences through every phase and jump).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import replace
+
+import casadi as cs
+import numpy as np
+
+from .._model.expr import ExpressionError, to_casadi
+from .._model.phases import PhasedSpec
+from .._model.problem import Problem
+from .._numerics import deadline
+from .._numerics.control_law import Clipped
+from .._numerics.phased_nlp import PhasedNlp, PhasedSolution
+from .._numerics.refinement import MU0_TOLERANCE
+from .._replay.simulate import Replayer
+from ..errors import InputError
+from .study import Study
+
+FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
+
+
+def jump_function(problem: Problem, link, constants: dict, source: str,
+                  index: int) -> cs.Function:
+    """x+ = g(x-, p) of a link: the states it names by their expressions, the others
+    carried over."""
+    symbols: dict = {name: problem.x[i] for i, name in enumerate(problem.states)}
+    symbols.update({name: problem.p[i] for i, name in enumerate(problem.parameters)})
+    symbols.update(constants)
+    after = []
+    for i, name in enumerate(problem.states):
+        if name not in link.jump:
+            after.append(problem.x[i])
+            continue
+        try:
+            after.append(cs.SX(to_casadi(link.jump[name], symbols)))
+        except ExpressionError as error:
+            raise InputError(source, f"links[{index}].jump.{name}",
+                             f"{error} (a jump may use the states and parameters)") from None
+    return cs.Function("jump", [problem.x, problem.p], [cs.vertcat(*after)])
+
+
+class PhasedStudy:
+    """A multi-phase problem, built once: a Study per phase and the joined NLPs."""
+
+    def __init__(self, spec: PhasedSpec):
+        self.spec = spec
+        self.source = spec.source
+        self.studies = [Study(phase, spec.source) for phase in spec.phases]
+        self.problems = [study.problem for study in self.studies]
+        self.jumps = [jump_function(self.problems[j], link, dict(spec.phases[j].constants),
+                                    spec.source, j)
+                      for j, link in enumerate(spec.links)]
+        self._jumps_mapped: dict[int, cs.Function] = {}
+        self.settings = self.studies[0].settings
+        self.solver = self.studies[0].solver
+        self._nlps: dict[tuple, PhasedNlp] = {}
+        self._replayers = [Replayer(problem) for problem in self.problems]
+        self.on_refinement: Callable[[str], None] | None = None
+
+    @property
+    def parameters(self) -> list[str]:
+        return self.problems[0].parameters
+
+    @property
+    def p0(self) -> np.ndarray:
+        return self.problems[0].p0
+
+    def nlp_on(self, meshes: tuple) -> PhasedNlp:
+        """The joined NLP on one mesh per phase (built once per tuple of meshes)."""
+        if meshes not in self._nlps:
+            if len(self._nlps) >= 8:
+                self._nlps.pop(next(iter(self._nlps)))
+            self._nlps[meshes] = PhasedNlp(
+                [study.transcription_on(study.reference(mesh))
+                 for study, mesh in zip(self.studies, meshes)], self.jumps, self.solver)
+        return self._nlps[meshes]
+
+    @property
+    def first_meshes(self) -> tuple:
+        return tuple(study.mesh for study in self.studies)
+
+    # -- solving ------------------------------------------------------------------------
+
+    def sweep(self, alphas: Iterable[float],
+              on_solution: Callable[[list[PhasedSolution]], None] | None = None
+              ) -> list[PhasedSolution]:
+        """Every alpha in increasing order, each warm-started from the last converged."""
+        solutions: list[PhasedSolution] = []
+        previous = None
+        for alpha in sorted(set(float(a) for a in alphas)):
+            solution = self.solve(alpha, previous)
+            if solution.converged:
+                previous = solution
+            solutions.append(solution)
+            if on_solution:
+                on_solution(solutions)
+        return solutions
+
+    def solve(self, alpha: float, warm: PhasedSolution | None = None) -> PhasedSolution:
+        """One alpha: solved (from `warm`'s meshes and point, or the file's), refined phase
+        by phase until every estimate meets the tolerance, then judged."""
+        started = time.monotonic()
+        settings = self.settings
+        with deadline.within(settings.max_seconds):
+            meshes = tuple(s.mesh for s in warm.phases) if warm is not None else \
+                self.first_meshes
+            nlp = self.nlp_on(tuple(study.reference(mesh)
+                                    for study, mesh in zip(self.studies, meshes)))
+            solution = nlp.solve(alpha, warm=warm, start=None if warm is None else
+                                 nlp.start_from(warm))
+            if not solution.converged and warm is not None and not deadline.expired():
+                solution = nlp.solve(alpha)  # retry cold once
+            if not solution.converged:
+                return replace(solution, mu0=np.full(len(self.parameters), np.nan))
+            stopped = ""
+            errors = self._estimates(solution)
+            for _ in range(settings.max_refinements if settings.refine else 0):
+                if max(float(np.max(e)) for e in errors) <= settings.tolerance:
+                    break
+                if deadline.expired() or time.monotonic() - started > settings.max_seconds:
+                    stopped = (f"refinement stopped: the alpha used its "
+                               f"{settings.max_seconds:g} s (transcription.max_seconds)")
+                    break
+                meshes = tuple(
+                    (study.transcription.refined_mesh(s.mesh, e, settings.tolerance) or s.mesh)
+                    for study, s, e in zip(self.studies, solution.phases, errors))
+                points = sum(study.transcription.points(mesh)
+                             for study, mesh in zip(self.studies, meshes))
+                if points > settings.max_nodes:
+                    stopped = (f"refinement stopped: the next meshes pass "
+                               f"{settings.max_nodes:,} nodes (transcription.max_nodes)")
+                    break
+                finer_nlp = self.nlp_on(tuple(study.reference(mesh) for study, mesh
+                                              in zip(self.studies, meshes)))
+                finer = finer_nlp.solve(alpha, start=finer_nlp.start_from(solution))
+                if not finer.converged:
+                    stopped = f"refinement stopped: a re-solve ended {finer.status}"
+                    break
+                solution = replace(finer, iterations=finer.iterations + solution.iterations,
+                                   solve_s=finer.solve_s + solution.solve_s)
+                errors = self._estimates(solution)
+                self._report(solution, errors, started)
+            return self.judge(solution, errors, stopped)
+
+    def _estimates(self, solution: PhasedSolution) -> list[np.ndarray]:
+        """Each phase's error estimate per segment (its scheme's)."""
+        return [study.transcription.estimate(s).errors
+                for study, s in zip(self.studies, solution.phases)]
+
+    def _report(self, solution: PhasedSolution, errors, started: float) -> None:
+        spent = time.monotonic() - started
+        if self.on_refinement is not None and spent >= 10.0:
+            meshes = ", ".join(s.mesh.describe() for s in solution.phases)
+            self.on_refinement(f"alpha={solution.alpha:g}: refined to {meshes}, estimate "
+                               f"{max(float(np.max(e)) for e in errors):.2g} after "
+                               f"{spent:.0f} s")
+
+    def judge(self, solution: PhasedSolution, errors, stopped: str = "") -> PhasedSolution:
+        """`solved` when every phase's estimate meets the tolerance, the replay through
+        every phase reproduces J and mu(t0) matches its dJ/dp; `inaccurate` otherwise."""
+        tolerance = self.settings.tolerance
+        estimate = max(float(np.max(e)) for e in errors)
+        problems = []
+        if estimate > tolerance:
+            worst = int(np.argmax([float(np.max(e)) for e in errors]))
+            problems.append(f"error estimate {estimate:.2g} > tolerance {tolerance:g} in "
+                            f"phase {self.spec.phase_names[worst]}")
+        replayed = float(self.replay(solution, self.p0[:, None], clipped=True)[0][0])
+        if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
+            problems.append(f"the replayed controls (held to their bounds) give J = "
+                            f"{replayed:.10g}, the solve {solution.J:.10g}")
+        mu0 = self.mu0(solution)
+        gradient = self.replayed_gradient(solution)
+        variance = self.problems[0].parameter_variance
+        size = np.maximum(np.abs(self.p0), np.sqrt(variance) if variance.size ==
+                          self.p0.size else 0.0)
+        change = np.abs(gradient) * size
+        mu0_error = np.abs(mu0 - gradient) * size / np.maximum(
+            np.maximum(abs(solution.J), change), 1e-300)
+        if mu0_error.size and not np.all(mu0_error <= MU0_TOLERANCE * tolerance):
+            q = int(np.argmax(np.where(np.isfinite(mu0_error), mu0_error, np.inf)))
+            problems.append(f"mu_{self.parameters[q]}(t0) = {mu0[q]:.10g} from the solve, "
+                            f"{gradient[q]:.10g} from central differences of the replay "
+                            f"(mu0_error {mu0_error[q]:.2g})")
+        status = "inaccurate" if problems else "solved"
+        message = "; ".join(problems + ([stopped] if stopped and problems else []))
+        return replace(solution, status=status, message=message, mu0=mu0,
+                       mu0_error=mu0_error, error_estimate=estimate)
+
+    def mu0(self, solution: PhasedSolution) -> np.ndarray:
+        """dJ/dp at p0 from the first phase's co-states: mu(t0)."""
+        rows = self.studies[0].augmented.mu_rows
+        return solution.phases[0].Z[rows, 0].copy()
+
+    # -- replays through the phases -----------------------------------------------------
+
+    def _jump(self, j: int, x: np.ndarray, P: np.ndarray) -> np.ndarray:
+        columns = P.shape[1]
+        if columns not in self._jumps_mapped:
+            self._jumps_mapped[columns] = self.jumps[j].map(columns)
+        return np.asarray(self.jumps[j].map(columns)(x, P))
+
+    def replay(self, solution: PhasedSolution, P: np.ndarray, clipped: bool = False
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(J, x(tf), failed) of the solved controls replayed phase after phase on the
+        parameter columns P (l, S): each phase from the jump of the state the phase
+        before ended in, with the draw's parameters."""
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        samples = P.shape[1]
+        J = np.zeros(samples)
+        failed = np.zeros(samples, dtype=bool)
+        x = np.repeat(solution.phases[0].x0[:, None], samples, axis=1)
+        for k, (phase, problem) in enumerate(zip(solution.phases, self.problems)):
+            law = Clipped(phase.control, problem.control_lower, problem.control_upper) \
+                if clipped else phase.control
+            replay, broke = self._replayers[k].run_each(law, P, x)
+            J += replay.J
+            failed |= broke | ~np.isfinite(replay.J)
+            x = replay.x_final
+            if k < len(self.jumps):
+                x = self._jump(k, np.where(np.isfinite(x), x, 0.0), P)
+                x[:, failed] = np.nan
+        J[failed] = np.nan
+        return J, x, failed
+
+    def cost_to_go(self, solution: PhasedSolution, t: float, x: np.ndarray,
+                   P: np.ndarray) -> np.ndarray:
+        """J from time t on (x (n, S) at t, the parameter columns P), the controls held
+        fixed, through the phases after t and their jumps."""
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        J = np.zeros(P.shape[1])
+        k = next(i for i, phase in enumerate(solution.phases)
+                 if t < phase.tf or i == len(solution.phases) - 1)
+        for i in range(k, len(solution.phases)):
+            replay = self._replayers[i].run(solution.phases[i].control, P, x,
+                                            t_start=t if i == k else None)
+            J += replay.J
+            x = replay.x_final
+            if i < len(self.jumps):
+                x = self._jump(i, x, P)
+        return J
+
+    def replayed_gradient(self, solution: PhasedSolution) -> np.ndarray:
+        """dJ/dp of the controls held fixed (to their bounds), by central differences of
+        the replay through every phase (step FD_STEP max(1, |p_q|))."""
+        p0 = self.p0
+        steps = FD_STEP * np.maximum(1.0, np.abs(p0))
+        columns = []
+        for q in range(p0.size):
+            for sign in (1.0, -1.0):
+                p = p0.copy()
+                p[q] += sign * steps[q]
+                columns.append(p)
+        J = self.replay(solution, np.array(columns).T, clipped=True)[0]
+        return (J[0::2] - J[1::2]) / (2 * steps)
+
+    def montecarlo(self, solutions: list[PhasedSolution], draws: np.ndarray) -> dict:
+        """alpha -> (J per draw, failed per draw) of each converged solution."""
+        return {s.alpha: self.replay(s, draws)[::2] for s in solutions if s.converged}

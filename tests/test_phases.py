@@ -1,0 +1,152 @@
+"""Multi-phase problems (issue 35, docs/phases.md): the joined NLP, C-DOC across the joins
+and replays through them, against references that do not come from the joined NLP: the
+same problem as one phase, central differences of replays, a hand-written scipy replay
+through the jump."""
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS, TEST_PROBLEMS
+
+import cdoc_cli as cdoc
+from cdoc_cli._model.phases import parse_phased
+from cdoc_cli._model.yamlfile import read_yaml
+from cdoc_cli._numerics.mesh import Mesh
+from cdoc_cli._studies.phased import PhasedStudy
+from cdoc_cli.errors import InputError
+
+
+def phased(path, **changes) -> PhasedStudy:
+    data = read_yaml(path)
+    for key, value in changes.items():
+        data.setdefault(key, {}).update(value)
+    return PhasedStudy(parse_phased(data, str(path)))
+
+
+@pytest.fixture(scope="module")
+def two_stage():
+    study = phased(PROBLEMS / "two_stage_ascent.yaml")
+    return study, study.sweep([0.0, 1.0])
+
+
+def test_a_problem_split_in_two_is_the_same_problem():
+    # Zermelo split at t = 0.5, on the breakpoints of the single phase's 10 segments: the
+    # joined NLP is the single one with the join's state doubled, so the same optimum
+    study = phased(TEST_PROBLEMS / "zermelo_two_phases.yaml",
+                   transcription={"refine": False}, solver={"tol": 1e-12})
+    split = study.sweep([0.0, 1.0])
+    data = read_yaml(PROBLEMS / "zermelo.yaml")
+    data["solver"] = {"tol": 1e-12}
+    single = cdoc.load(data, alpha=[0.0, 1.0], segments=10, refine=False)
+    whole = single.study.sweep([0.0, 1.0])
+    for two, one in zip(split, whole):
+        assert [p.mesh.segments for p in two.phases] == [5, 5]
+        assert two.J == pytest.approx(one.J, abs=1e-10)
+        assert two.mu0 == pytest.approx(one.Z[single.study.augmented.mu_rows, 0], abs=1e-9)
+        x_join = two.phases[0].Z[:2, -1]
+        assert x_join == pytest.approx(one.states_at(0.5)[:2, 0], abs=1e-9)
+        assert two.phases[1].Z[:2, 0] == pytest.approx(x_join, abs=1e-12)
+
+
+def test_refined_phase_by_phase_a_split_problem_keeps_its_numbers():
+    study = phased(TEST_PROBLEMS / "zermelo_two_phases.yaml")
+    split = study.sweep([0.0, 1.0])
+    whole = cdoc.load(PROBLEMS / "zermelo.yaml", alpha=[0.0, 1.0], segments=10).sweep()
+    for two, one in zip(split, whole.solutions):
+        assert two.status == one.status == "solved"
+        assert two.J == pytest.approx(one.J, abs=1e-8)
+        assert two.mu0 == pytest.approx(one.mu0, abs=1e-8)
+
+
+def test_mu0_through_a_parameter_dependent_jump_is_dj_dp_of_the_replays(two_stage):
+    study, solutions = two_stage
+    for solution in solutions:
+        assert solution.status == "solved", solution.message
+        # central differences of the replay through both stages and the drop of d
+        assert solution.mu0 == pytest.approx(study.replayed_gradient(solution), rel=1e-7)
+    nominal, desensitized = solutions
+    # the penalty buys a smaller sensitivity for a higher (worse) cost
+    assert np.all(np.abs(desensitized.mu0) < 0.2 * np.abs(nominal.mu0))
+    assert desensitized.J > nominal.J
+
+
+def test_the_two_stage_optimum_is_the_one_phase_formulation(two_stage):
+    # the same problem as one phase (step functions, the dropped mass kept in M): its
+    # mu(t0) comes through the dynamics, the phased one through the jump's adjoint
+    _, (nominal, _) = two_stage
+    one = cdoc.load(TEST_PROBLEMS / "two_stage_single.yaml", refine=False).study
+    solution = one.on_mesh(Mesh(np.linspace(0.0, 2.0, 41), 6)).sweep([0.0])[0]
+    assert solution.solved
+    assert nominal.J == pytest.approx(solution.J, abs=1e-8)
+    assert nominal.mu0 == pytest.approx(solution.mu0, rel=1e-7)
+
+
+def test_the_costates_are_the_gradients_of_the_cost_to_go_in_every_phase(two_stage):
+    # lambda_s(t) and mu_q(t) against central differences of the replay from t, on both
+    # sides of the join (Theorem 1 through the jump)
+    study, solutions = two_stage
+    solution = solutions[1]
+    augmented = study.studies[0].augmented
+    h = 1e-6
+    for t in (0.3, 0.999, 1.001, 1.7):
+        k = 0 if t < 1.0 else 1
+        z = solution.phases[k].states_at(np.array([t]))[:, 0]
+        x, p0 = z[:3], study.p0
+        for s in range(3):
+            dx = np.zeros(3)
+            dx[s] = h
+            J = study.cost_to_go(solution, t, np.column_stack([x + dx, x - dx]),
+                                 np.column_stack([p0, p0]))
+            assert z[augmented.lambda_rows[s]] == pytest.approx((J[0] - J[1]) / (2 * h),
+                                                                rel=2e-5, abs=1e-7)
+        for q in range(2):
+            dp = np.zeros(2)
+            dp[q] = h
+            J = study.cost_to_go(solution, t, np.column_stack([x, x]),
+                                 np.column_stack([p0 + dp, p0 - dp]))
+            assert z[augmented.mu_rows[q]] == pytest.approx((J[0] - J[1]) / (2 * h),
+                                                            rel=2e-5, abs=1e-7)
+
+
+def test_a_draw_replays_through_the_drop_as_a_hand_written_replay_does(two_stage):
+    from scipy.integrate import solve_ivp
+
+    study, solutions = two_stage
+    solution = solutions[1]
+    draws = np.array([[0.93, 1.0, 1.08], [0.26, 0.3, 0.34]])
+    J, x_final, failed = study.replay(solution, draws)
+    assert not failed.any()
+    for j, (c2, d) in enumerate(draws.T):
+        boost, sustain = solution.phases
+
+        def rhs(t, y, c, phase):
+            u = phase.control(np.array([t]))[0, 0]
+            h, v, m, _ = y
+            return [v, c * u / m - 0.5, -0.05 * u, 0.5 * u * u]
+
+        y = [0.0, 0.0, 1.0, 0.0]
+        for phase, c in ((boost, 1.2), (sustain, c2)):
+            edges = phase.mesh.boundaries
+            for a, b in zip(edges[:-1], edges[1:]):
+                y = solve_ivp(rhs, (a, b), y, args=(c, phase), method="DOP853", rtol=1e-12,
+                              atol=1e-13).y[:, -1]
+            if phase is boost:
+                y[2] -= d  # the drop
+        assert J[j] == pytest.approx(-y[0] + y[3], abs=1e-9)
+        assert x_final[:, j] == pytest.approx(y[:3], abs=1e-9)
+
+
+@pytest.mark.parametrize("change, path", [
+    ({"phases": [{"time": {"final": {"guess": 0.5, "lower": 0.2, "upper": 0.8}}},
+                 {"time": {"final": 1.0}}]}, "phases[0].time.final"),
+    ({"phases": [{"time": {"final": 0.5}, "speed": 1}, {"time": {"final": 1.0}}]},
+     "phases[0].speed"),
+    ({"links": [{"jump": {"x3": "x1"}}]}, "links[0].jump.x3"),
+    ({"links": [{"jump": {"x1": "x1 + q"}}]}, "links[0].jump.x1"),
+    ({"desensitize": {"method": "sensitivity-matrix", "alpha": [0]}}, "desensitize.method"),
+])
+def test_what_phases_cannot_do_yet_is_refused_in_one_line(change, path):
+    data = read_yaml(TEST_PROBLEMS / "zermelo_two_phases.yaml")
+    data.update(change)
+    with pytest.raises(InputError) as raised:
+        PhasedStudy(parse_phased(data, "two.yaml"))
+    assert raised.value.path == path
