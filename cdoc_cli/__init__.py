@@ -10,8 +10,8 @@ from ._version import __version__ as __version__  # re-exported
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
            "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
-           "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load", "load_batch",
-           "methods", "reach_scheduler", "run_batch", "schema"]
+           "PhasedProblem", "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load",
+           "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
 
 
 def __getattr__(name: str):

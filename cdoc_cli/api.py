@@ -30,33 +30,34 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas as pd
 
-from ._model.spec import Overrides, ProblemSpec, load_spec, parse_spec, resolve
+from ._model.spec import Overrides, ProblemSpec, parse_spec, resolve
 from ._numerics.control_law import ControlLaw, OpenLoop
 from .errors import InputError
 from .progress import Reporter
 
 __all__ = ["RUN_OPTIONS", "Batch", "CheckResult", "ClosedLoopResult", "Comparison",
            "ControlLaw", "Diff", "Frontier", "InputError", "MonteCarloResult", "OpenLoop",
-           "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load", "load_batch",
-           "methods", "reach_scheduler", "run_batch", "schema"]
+           "PhasedProblem", "Problem", "Reporter", "Run", "Solved", "SweepResult", "diff", "load",
+           "load_batch", "methods", "reach_scheduler", "run_batch", "schema"]
 
 # What Problem.run and the other runs take besides the folder, with their defaults.
 RUN_OPTIONS = MappingProxyType({"jobs": 1, "force": False, "plots": True, "scheduler": None,
                                 "mesh_check": False, "allow_other_files": False})
 
 
-def load(source: str | Path | dict, **overrides) -> Problem:
+def load(source: str | Path | dict, **overrides) -> Problem | PhasedProblem:
     """A problem from a file path or from the dict a YAML file would give, with optional
     overrides of the file's values: alpha (a list), segments, degree, samples, seed,
     tolerance, refine, loop (montecarlo.loop: open, closed or both), max_seconds,
     max_nodes, scaling (transcription.scaling: auto or none)."""
-    if isinstance(source, dict):
-        name = "<dict>"
-        spec = parse_spec(source, name)
-    else:
-        name = str(source)
-        spec = load_spec(source)
-    return Problem(resolve(spec, Overrides(**overrides), name), name)
+    from ._model.phases import is_phased
+    from ._model.yamlfile import read_yaml
+
+    data = source if isinstance(source, dict) else read_yaml(source)
+    name = "<dict>" if isinstance(source, dict) else str(source)
+    if is_phased(data):
+        return PhasedProblem.of(data, name, Overrides(**overrides))
+    return Problem(resolve(parse_spec(data, name), Overrides(**overrides), name), name)
 
 
 class Solved:
@@ -632,6 +633,90 @@ def _run_options(out, options: dict):
     return RunOptions(out=None if out is None else Path(out), **options)
 
 
+class PhasedProblem:
+    """A loaded multi-phase problem (docs/phases.md): each phase built once, on first use.
+    `sweep()` gives a PhasedSolution per alpha (`.phases`: a solution per phase, `.joins`,
+    `.mu0`); `montecarlo()` the draws replayed through every phase; `run()` what
+    `cdoc sweep` / `cdoc montecarlo` write."""
+
+    def __init__(self, spec, source: str):
+        self.spec, self.source = spec, source
+        self._study = None
+
+    @classmethod
+    def of(cls, data: dict, source: str, overrides: Overrides) -> PhasedProblem:
+        from ._model.phases import parse_phased, with_overrides
+
+        return cls(parse_phased(with_overrides(data, overrides.changes()), source), source)
+
+    name = property(lambda self: self.spec.name)
+    alphas = property(lambda self: list(self.spec.alphas))
+    phase_names = property(lambda self: list(self.spec.phase_names))
+    joins = property(lambda self: list(self.spec.joins))
+    parameters = property(lambda self: list(self.spec.first.parameters))
+    tolerance = property(lambda self: self.spec.first.transcription.tolerance)
+    has_costates = True
+    free_time = property(lambda self: self.spec.phases[-1].time.free)
+
+    @property
+    def study(self):
+        """The internal PhasedStudy (private: its interface may change)."""
+        if self._study is None:
+            from ._studies.phased import PhasedStudy
+
+            self._study = PhasedStudy(self.spec)
+        return self._study
+
+    @property
+    def notes(self) -> list[str]:
+        return sorted({note for study in self.study.studies for note in study.notes})
+
+    def describe(self) -> str:
+        """What `cdoc show` prints: every phase and every join's conditions."""
+        from ._outputs.describe import describe_phases
+
+        return describe_phases(self.study)
+
+    def only(self, alphas) -> PhasedProblem:
+        """The same problem with only these alphas."""
+        from dataclasses import replace as replaced
+
+        phases = [spec.model_copy(update={"desensitize": spec.desensitize.model_copy(
+            update={"alpha": list(alphas)})}) for spec in self.spec.phases]
+        return PhasedProblem(replaced(self.spec, phases=phases), self.source)
+
+    def sweep(self, alphas=None) -> list:
+        """Every alpha (default: the file's) in increasing order, with continuation."""
+        return self.study.sweep(self.spec.alphas if alphas is None else list(alphas))
+
+    def solve(self, alpha: float | None = None):
+        return self.sweep([self.spec.alphas[0] if alpha is None else alpha])[0]
+
+    def montecarlo(self, solutions=None, samples: int | None = None,
+                   seed: int | None = None):
+        """(montecarlo.csv, montecarlo_summary.csv) as frames: the draws of `samples` and
+        `seed` (default: the file's) replayed through every phase."""
+        from ._studies.montecarlo import draw_parameters
+        from ._studies.phased_runs import montecarlo_tables
+
+        settings = self.spec.first.montecarlo
+        draws = draw_parameters(self.spec.first, settings.samples if samples is None
+                                else samples, settings.seed if seed is None else seed)
+        return montecarlo_tables(self.study, solutions if solutions is not None else
+                                 self.sweep(), draws)
+
+    def run(self, out: str | Path | None = None, *, montecarlo: bool = False,
+            command: str | None = None, progress: Reporter | None = None, force: bool = False,
+            plots: bool = True, allow_other_files: bool = False, **ignored):
+        """`cdoc sweep` (`montecarlo=True`: `cdoc montecarlo`) of the phased problem."""
+        from ._studies.phased_runs import run_phased
+
+        command = command or ("montecarlo" if montecarlo else "sweep")
+        return run_phased(self.study, None if out is None else Path(out), Path("results"),
+                          command, montecarlo, progress, force=force,
+                          allow_other_files=allow_other_files, plots=plots)
+
+
 def load_batch(config: str | Path, **overrides) -> Batch:
     """A run configuration and every problem it names, resolved (nothing is run), with
     optional overrides for every problem (those of `load`) over the configuration's."""
@@ -716,7 +801,7 @@ def _require_int(name: str, value, minimum: int, maximum: int | None = None) -> 
 
 def schema() -> dict:
     """The JSON Schema of the problem file (docs/problem.schema.json)."""
-    from ._model.spec import json_schema
+    from ._model.schema import json_schema
 
     return json_schema()
 

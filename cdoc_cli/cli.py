@@ -187,11 +187,62 @@ def _check_jobs(jobs: int, reporter=None, oversubscribe: bool = False) -> int:
     return jobs
 
 
-def _load(problem: Path, **overrides):
-    """The problem file with the command line's overrides (cdoc_cli.load)."""
-    from .api import load
+def _load(problem: Path, phases: bool = False, **overrides):
+    """The problem file with the command line's overrides (cdoc_cli.load); a multi-phase
+    file only for the commands that take one (`phases`)."""
+    from .api import PhasedProblem, load
 
-    return load(problem, **overrides)
+    loaded = load(problem, **overrides)
+    if isinstance(loaded, PhasedProblem) and not phases:
+        raise InputError(str(problem), "phases", "this command does not take multi-phase "
+                         "problems yet (cdoc show, solve, sweep and montecarlo do)")
+    return loaded
+
+
+def _phased(loaded) -> bool:
+    from .api import PhasedProblem
+
+    return isinstance(loaded, PhasedProblem)
+
+
+def _run_phased(loaded, out, command: str, montecarlo: bool, force: bool, plots: bool,
+                allow_other_files: bool) -> None:
+    """solve / sweep / montecarlo of a multi-phase problem: run, print, finish."""
+    from rich.table import Table
+
+    reporter = _RichReporter()
+    outcome = loaded.run(out, montecarlo=montecarlo, command=command, progress=reporter,
+                         force=force, plots=plots, allow_other_files=allow_other_files)
+    names = loaded.phase_names
+    table = Table(title=f"{loaded.name}: sweep ({len(names)} phases)", title_justify="left")
+    columns = ["alpha", "status", "J", "J_s", *[f"mu0_{q}" for q in loaded.parameters],
+               *[f"t_{a}_{b}" for a, b in zip(names[:-1], names[1:])], "tf",
+               "error_estimate", "nodes", "iterations", "solve_s"]
+    for column in columns:
+        table.add_column(column, justify="right")
+    for s in outcome.solutions:
+        table.add_row(f"{s.alpha:g}", s.status, f"{s.J:.8g}", f"{s.J_s:.8g}",
+                      *[f"{v:.6g}" for v in s.mu0], *[f"{t:.6g}" for t in s.joins],
+                      f"{s.tf:.6g}", f"{s.error_estimate:.1e}",
+                      str(sum(p.layout.control_count for p in s.phases)), str(s.iterations),
+                      f"{s.solve_s:.3f}")
+    reporter.tables.print(table)
+    if outcome.summary is not None:
+        _print_summary(outcome.summary, ["alpha", "samples", "draws_ok", "J_nominal",
+                                         "J_mean", "J_std", "J_std_linear", "J_min", "J_max"],
+                       "Monte-Carlo", reporter.tables)
+    reporter.note(f"wrote {len(outcome.written)} files to {outcome.folder.folder}/")
+    failed = [s for s in outcome.solutions if not s.solved]
+    for s in failed:
+        reporter.note(f"alpha={s.alpha:g} {s.status}: {s.message}")
+    if failed:
+        listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
+        _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
+    if outcome.failed_draws:
+        listing = "; ".join(f"alpha={a:g}: {kinds['failed']} failed"
+                            for a, kinds in outcome.failed_draws.items())
+        _fail(f"some Monte-Carlo draws did not replay (status in montecarlo.csv): "
+              f"{listing}", 1)
 
 
 def _options(jobs=1, force=False, plots=True, backend="loky", scheduler=None,
@@ -331,7 +382,7 @@ def schema():
 @app.command()
 def show(problem: Path = ProblemArg):
     """Print the augmented C-DOC problem: states, co-state equations, conditions, penalty."""
-    loaded = _load(problem)
+    loaded = _load(problem, phases=True)
     text = loaded.describe()  # builds the NLP and checks the guess
     typer.echo("\n".join(printable(line) for line in text.splitlines()))
     for note in loaded.notes:
@@ -350,11 +401,13 @@ def solve(problem: Path = ProblemArg,
     """Solve one alpha; write sweep.csv (one row) and trajectory.csv."""
     if alpha is not None and not math.isfinite(alpha):
         raise InputError("command line", "--alpha", "alpha must be finite")
-    loaded = _load(problem, alpha=None if alpha is None else [alpha], segments=segments,
-                   degree=degree, tolerance=_tolerance(tolerance), refine=refine,
-                   max_seconds=max_seconds, max_nodes=max_nodes)
+    loaded = _load(problem, phases=True, alpha=None if alpha is None else [alpha],
+                   segments=segments, degree=degree, tolerance=_tolerance(tolerance),
+                   refine=refine, max_seconds=max_seconds, max_nodes=max_nodes)
     if alpha is None:
         loaded = loaded.only(loaded.alphas[:1])
+    if _phased(loaded):
+        return _run_phased(loaded, out, "solve", False, force, plots, allow_other_files)
     reporter = _RichReporter()
     run = loaded.run(out, command="solve", progress=reporter,
                      **_options(force=force, plots=plots, mesh_check=mesh_check,
@@ -386,9 +439,11 @@ def sweep(problem: Path = ProblemArg,
           plots: bool = typer.Option(True, "--plots/--no-plots", help="Write figures."),
           mesh_check: bool = MeshCheckOpt, allow_other_files: bool = AllowOpt):
     """Solve every alpha with continuation; write sweep.csv, trajectory.csv and figures."""
-    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine,
+    loaded = _load(problem, phases=True, alpha=_alphas(alpha), segments=segments,
+                   degree=degree, tolerance=_tolerance(tolerance), refine=refine,
                    max_seconds=max_seconds, max_nodes=max_nodes)
+    if _phased(loaded):
+        return _run_phased(loaded, out, "sweep", False, force, plots, allow_other_files)
     reporter = _RichReporter()
     run = loaded.run(out, progress=reporter,
                      **_options(jobs, force, plots, mesh_check=mesh_check,
@@ -413,10 +468,12 @@ def montecarlo(problem: Path = ProblemArg,
                    False, "--closed-loop", help="Also replay each control tracked by the "
                    "file's feedback law on the same draws (closedloop.csv, gains.csv).")):
     """Sweep, then replay each open-loop control on perturbed models; write the spread."""
-    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine,
+    loaded = _load(problem, phases=True, alpha=_alphas(alpha), segments=segments,
+                   degree=degree, tolerance=_tolerance(tolerance), refine=refine,
                    max_seconds=max_seconds, max_nodes=max_nodes, samples=samples, seed=seed,
                    loop="both" if closed_loop else None)
+    if _phased(loaded):
+        return _run_phased(loaded, out, "montecarlo", True, force, plots, allow_other_files)
     reporter = _RichReporter()
     run = loaded.run(out, montecarlo=True, progress=reporter,
                      **_options(jobs, force, plots, backend, scheduler,
@@ -618,8 +675,8 @@ def compare(problem: Path = ProblemArg,
     """Sweep and Monte-Carlo of each method on the same draws: compare.csv and a figure."""
     from .api import methods as known_methods
 
-    loaded = _load(problem, alpha=_alphas(alpha), segments=segments, degree=degree,
-                   tolerance=_tolerance(tolerance), refine=refine,
+    loaded = _load(problem, alpha=_alphas(alpha), segments=segments,
+                   degree=degree, tolerance=_tolerance(tolerance), refine=refine,
                    max_seconds=max_seconds, max_nodes=max_nodes, samples=samples, seed=seed,
                    loop="both" if closed_loop else None)
     reporter = _RichReporter()

@@ -9,21 +9,26 @@ from conftest import ROOT
 
 from cdoc_cli._model.desensitize import desensitize
 from cdoc_cli._model.expr import to_casadi
+from cdoc_cli._model.phases import is_phased, parse_phased
 from cdoc_cli._model.problem import build_problem
 from cdoc_cli._model.spec import load_spec
+from cdoc_cli._model.yamlfile import read_yaml
 from cdoc_cli._outputs.notation import write
 
 PROBLEMS = sorted((ROOT / "problems").rglob("*.yaml"))
 
 
 def expressions(path):
-    spec = load_spec(path)
-    model = build_problem(spec)
-    augmented = desensitize(model, spec.desensitize.method, {})
-    found = [model.f, model.running, model.terminal, augmented.extra_dot,
-             augmented.penalty, augmented.terminal_residual]
-    if augmented.stop_factor is not None:
-        found.append(augmented.stop_factor)
+    data = read_yaml(path)
+    specs = parse_phased(data, str(path)).phases if is_phased(data) else [load_spec(path)]
+    found = []
+    for spec in specs:  # a multi-phase file: every phase's
+        model = build_problem(spec)
+        augmented = desensitize(model, spec.desensitize.method, {})
+        found += [model.f, model.running, model.terminal, augmented.extra_dot,
+                  augmented.penalty, augmented.terminal_residual]
+        if augmented.stop_factor is not None:
+            found.append(augmented.stop_factor)
     return [cs.simplify(e[i]) for e in found for i in range(e.numel())]
 
 

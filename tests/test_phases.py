@@ -150,3 +150,51 @@ def test_what_phases_cannot_do_yet_is_refused_in_one_line(change, path):
     with pytest.raises(InputError) as raised:
         PhasedStudy(parse_phased(data, "two.yaml"))
     assert raised.value.path == path
+
+
+def test_show_prints_each_phase_and_each_joins_conditions(cli):
+    code, out, _ = cli("show", PROBLEMS / "two_stage_ascent.yaml")
+    assert code == 0
+    assert "== phase 1: boost ==" in out and "== phase 2: sustain ==" in out
+    assert "join 1 at t = 1 (boost -> sustain):" in out
+    assert "m+ = m - d (jump)" in out and "h+ = h- (continuous)" in out
+    assert "mu_d- = mu_d+ - lambda_m+" in out  # g_p' lambda+: the drop's adjoint
+    assert "at its end: the conditions of join 1 below" in out
+
+
+def test_montecarlo_of_a_phased_file_writes_its_tables(cli, tmp_path):
+    import pandas as pd
+
+    code, out, err = cli("montecarlo", PROBLEMS / "two_stage_ascent.yaml", "--samples", 400,
+                         "--out", tmp_path / "out", "--no-plots")
+    assert code == 0, err
+    sweep = pd.read_csv(tmp_path / "out" / "sweep.csv")
+    assert list(sweep["status"]) == ["solved", "solved"]
+    assert list(sweep["t_boost_sustain"]) == [1.0, 1.0]
+    assert list(sweep["duration_sustain"]) == [1.0, 1.0]
+    trajectory = pd.read_csv(tmp_path / "out" / "trajectory.csv")
+    assert set(trajectory["phase"]) == {"boost", "sustain"}
+    at_join = trajectory[(trajectory["alpha"] == 0) & (trajectory["t"] == 1.0)]
+    before, after = at_join["m"].to_numpy()  # the drop of d = 0.3 at the join
+    assert before - after == pytest.approx(0.3, abs=1e-12)
+    summary = pd.read_csv(tmp_path / "out" / "montecarlo_summary.csv").set_index("alpha")
+    assert summary.loc[1.0, "J_std"] < summary.loc[0.0, "J_std"] / 5  # desensitized
+    # small spreads: the first-order spread from mu(t0) is the Monte-Carlo one
+    assert summary["J_std_linear"].to_numpy() == pytest.approx(
+        summary["J_std"].to_numpy(), rel=0.1)
+    draws = pd.read_csv(tmp_path / "out" / "montecarlo.csv")
+    assert len(draws) == 800 and set(draws["status"]) == {"ok"}
+
+
+def test_commands_that_do_not_take_phases_say_so(cli):
+    code, _, err = cli("check", PROBLEMS / "two_stage_ascent.yaml")
+    assert code == 2 and "phases: this command does not take multi-phase problems" in err
+    assert "Traceback" not in err
+
+
+def test_an_error_inside_a_phase_names_the_phase(cli, tmp_path):
+    text = (PROBLEMS / "two_stage_ascent.yaml").read_text().replace(
+        "v: c2*u/m - g, m: -k*u}", "v: c2*u/mass - g, m: -k*u}")
+    (tmp_path / "bad.yaml").write_text(text)
+    code, _, err = cli("show", tmp_path / "bad.yaml")
+    assert code == 2 and "phases[1].dynamics.v" in err and "mass" in err

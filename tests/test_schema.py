@@ -7,7 +7,7 @@ import jsonschema
 import pytest
 from conftest import ROOT
 
-from cdoc_cli._model.spec import json_schema
+from cdoc_cli._model.schema import json_schema
 from cdoc_cli._model.yamlfile import read_yaml
 
 COMMITTED = ROOT / "docs" / "problem.schema.json"

@@ -18,13 +18,130 @@ import copy
 from dataclasses import dataclass
 from typing import Any, NoReturn
 
+from pydantic import Field, ValidationError
+
 from ..errors import InputError
-from .spec import ProblemSpec, parse_spec
+from .spec import (
+    NAME_PATTERN,
+    ConstraintsSpec,
+    ControlSpec,
+    CostSpec,
+    DesensitizeSpec,
+    Expression,
+    FinalTime,
+    Guess,
+    LimitSpec,
+    MonteCarloSpec,
+    Number,
+    ParameterSpec,
+    ProblemSpec,
+    SolverSpec,
+    StateSpec,
+    TranscriptionSpec,
+    _Strict,
+    error_message,
+    first_error,
+    parse_spec,
+    yaml_path,
+)
 
 PHASE_KEYS = {"name", "time", "controls", "dynamics", "cost", "constraints", "states",
               "transcription"}
 PHASE_STATE_KEYS = {"lower", "upper", "guess", "scale"}
 MAX_PHASES = 20
+
+
+class PhaseTimeSpec(_Strict):
+    final: FinalTime = Field(description="Where the phase ends: a number (fixed), or for "
+                             "the last phase {guess, lower, upper} (free).")
+
+
+class PhaseStateSpec(_Strict):
+    lower: Number | None = Field(default=None, description="Lower bound in this phase.")
+    upper: Number | None = Field(default=None, description="Upper bound in this phase.")
+    guess: Guess | None = Field(default=None, description="Guess in this phase: a number, "
+                                "or [start, end] linear over the phase.")
+    scale: Number | None = Field(default=None, description="The state's size in this "
+                                 "phase's NLP (default: automatic).")
+
+
+class PhaseCostSpec(_Strict):
+    running: Expression = Field(default=0.0, description="The running cost L in this phase.")
+
+
+class PhaseConstraintsSpec(_Strict):
+    path: list[str | LimitSpec] = Field(default_factory=list, description="Path "
+                                        "inequalities in this phase.")
+
+
+class PhaseSpec(_Strict):
+    name: str | None = Field(default=None, pattern=NAME_PATTERN, max_length=64,
+                             description="Names the phase (default phase1, phase2, ...).")
+    time: PhaseTimeSpec = Field(description="Where the phase ends; it starts where the one "
+                                "before ends.")
+    controls: dict[str, ControlSpec] | None = Field(default=None, description="The "
+                                                    "phase's controls (default: the file's).")
+    dynamics: dict[str, Expression] | None = Field(default=None, description="x' = f in "
+                                                   "this phase (default: the file's).")
+    cost: PhaseCostSpec | None = Field(default=None, description="The running cost in this "
+                                       "phase (the terminal cost is the last phase's).")
+    constraints: PhaseConstraintsSpec | None = Field(default=None, description="Path "
+                                                     "constraints in this phase.")
+    states: dict[str, PhaseStateSpec] | None = Field(default=None, description="Bounds, "
+                                                     "guesses and scales in this phase.")
+    transcription: TranscriptionSpec | None = Field(default=None, description="This "
+                                                    "phase's mesh (over the file's).")
+
+
+class LinkSpec(_Strict):
+    jump: dict[str, Expression] = Field(default_factory=dict, description="x+ of the states "
+                                        "that jump at the join, from the states before it "
+                                        "and the parameters; the others are continuous.")
+
+
+class PhasedTimeSpec(_Strict):
+    initial: Number = Field(default=0.0, description="t0, where the first phase starts.")
+
+
+class PhasedFileSpec(_Strict):
+    """A multi-phase problem file (docs/phases.md): what the JSON Schema shows of it and
+    the first check of its shape; each phase is then validated as a ProblemSpec."""
+
+    format: int = Field(default=1, ge=1, le=1, description="The format version: 1.")
+    name: str = Field(pattern=NAME_PATTERN, max_length=64, description="Names the results "
+                      "folder.")
+    title: str | None = Field(default=None, max_length=2000, description="Free text for "
+                              "plot titles.")
+    time: PhasedTimeSpec = Field(default_factory=PhasedTimeSpec, description="The start; "
+                                 "each phase gives its end.")
+    states: dict[str, StateSpec] = Field(min_length=1, description="The states, shared by "
+                                         "every phase.")
+    controls: dict[str, ControlSpec] | None = Field(default=None, description="The "
+                                                    "controls of the phases that give none.")
+    parameters: dict[str, ParameterSpec] = Field(min_length=1, description="The uncertain "
+                                                 "parameters, shared.")
+    constants: dict[str, Number] = Field(default_factory=dict, description="Named numbers.")
+    definitions: dict[str, Expression] = Field(default_factory=dict, description="Named "
+                                               "expressions, in order.")
+    dynamics: dict[str, Expression] | None = Field(default=None, description="x' = f of the "
+                                                   "phases that give none.")
+    cost: CostSpec = Field(default_factory=CostSpec, description="phi at the end of the "
+                           "last phase; the running cost of the phases that give none.")
+    constraints: ConstraintsSpec = Field(default_factory=ConstraintsSpec, description="Path "
+                                         "constraints of the phases that give none; terminal "
+                                         "ones at the end of the last phase.")
+    desensitize: DesensitizeSpec = Field(default_factory=DesensitizeSpec, description="The "
+                                         "penalty and the alpha sweep, over every phase.")
+    montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec, description="The "
+                                       "draws, replayed through every phase.")
+    transcription: TranscriptionSpec = Field(default_factory=TranscriptionSpec,
+                                             description="Every phase's mesh and refinement, "
+                                             "unless a phase changes it.")
+    solver: SolverSpec = Field(default_factory=SolverSpec, description="IPOPT's settings.")
+    phases: list[PhaseSpec] = Field(min_length=1, max_length=MAX_PHASES, description="The "
+                                    "phases in time order (docs/phases.md).")
+    links: list[LinkSpec | None] = Field(default_factory=list, description="One per join: "
+                                         "its jumps (default: continuity).")
 
 
 @dataclass(frozen=True)
@@ -67,7 +184,14 @@ def _fail(source: str, path: str, message: str) -> NoReturn:
 
 
 def parse_phased(data: dict, source: str) -> PhasedSpec:
-    """Validate a phased file: its `phases` and `links`, then each phase as a problem."""
+    """Validate a phased file: its shape (PhasedFileSpec), its `phases` and `links`, then
+    each phase as a problem."""
+    try:
+        PhasedFileSpec.model_validate(data)
+    except ValidationError as error:
+        first = first_error(error)
+        raise InputError(source, yaml_path(first["loc"]),
+                         error_message(first, PhasedFileSpec)) from None
     phases, links = data.get("phases"), data.get("links", [])
     if not isinstance(phases, list) or not 1 <= len(phases) <= MAX_PHASES:
         _fail(source, "phases", f"expected a list of 1 to {MAX_PHASES} phases")
@@ -221,3 +345,31 @@ def _cut(guess, horizon, start, end):
         return guess
     at = (lambda t: a + (b - a) * (t - t0) / (tf - t0)) if tf != t0 else (lambda t: a)
     return [at(s), at(e)]
+
+
+def with_overrides(data: dict, changes: dict) -> dict:
+    """The phased file with the command line's changes (Overrides.changes()): the
+    transcription's apply to every phase, the rest to the shared keys."""
+    data = copy.deepcopy(data)
+    sections = {"alpha": ("desensitize", "alpha"), "samples": ("montecarlo", "samples"),
+                "seed": ("montecarlo", "seed")}
+    transcription = {"segments": "segments", "degree": "degree", "tolerance": "tolerance",
+                     "refine": "refine", "max_seconds": "max_seconds",
+                     "max_nodes": "max_nodes", "scaling": "scaling"}
+    for key, value in changes.items():
+        if key in sections:
+            section, name = sections[key]
+            block = data.get(section)
+            data[section] = {**(block if isinstance(block, dict) else {}), name: value}
+        elif key in transcription:
+            for holder in [data, *[p for p in data.get("phases") or []
+                                   if isinstance(p, dict)]]:
+                if holder is data or "transcription" in holder:
+                    block = holder.get("transcription")
+                    holder["transcription"] = {**(block if isinstance(block, dict) else {}),
+                                               transcription[key]: value}
+        else:
+            flag = "--closed-loop" if key == "loop" else f"--{key.replace('_', '-')}"
+            raise InputError("command line", flag, "not available for a multi-phase "
+                             "problem yet")
+    return data

@@ -101,7 +101,7 @@ Guess = Annotated[Any, BeforeValidator(_guess),
 
 
 class _Strict(BaseModel):
-    """The docstring under a field is its description in the JSON Schema (`json_schema`
+    """The docstring under a field is its description in the JSON Schema (schema.json_schema
     reads them from this file's source when asked, so importing costs nothing)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
@@ -511,26 +511,6 @@ class ProblemSpec(_Strict):
 SCHEMA_URL = "https://json-schema.org/draft/2020-12/schema"
 
 
-def json_schema() -> dict:
-    """The JSON Schema of a problem file (`cdoc schema`, docs/problem.schema.json): every
-    key with its type, default and description. It checks what a schema can; cdoc checks
-    the rest (names, expressions, bounds) when it reads the file."""
-    def tidy(node):
-        if isinstance(node, dict):
-            return {key: " ".join(value.split()) if key == "description" and
-                    isinstance(value, str) else tidy(value) for key, value in node.items()}
-        return [tidy(item) for item in node] if isinstance(node, list) else node
-
-    schema = ProblemSpec.model_json_schema()
-    docstrings = _field_docstrings()
-    for model in [schema, *schema.get("$defs", {}).values()]:
-        for name, field in model.get("properties", {}).items():
-            text = docstrings.get((str(model.get("title", "")), name))
-            if text and "description" not in field:
-                field["description"] = text
-    return {"$schema": SCHEMA_URL, "title": "cdoc problem file", **tidy(schema)}
-
-
 def _field_docstrings() -> dict[tuple[str, str], str]:
     """(class name, field) -> the string literal under the field in this module."""
     import ast
@@ -671,8 +651,14 @@ def parse_spec(data: dict, source: str) -> ProblemSpec:
 
 
 def load_spec(path: str | Path) -> ProblemSpec:
-    """Read and validate a problem file."""
-    return parse_spec(read_yaml(path), str(path))
+    """Read and validate a single-phase problem file (a multi-phase one is refused: the
+    callers that take one read it with phases.parse_phased)."""
+    data = read_yaml(path)
+    if isinstance(data, dict) and "phases" in data:
+        raise InputError(str(path), "phases", "a multi-phase problem: cdoc show, solve, "
+                         "sweep and montecarlo take it (batch runs and the other commands "
+                         "take single-phase problems yet)")
+    return parse_spec(data, str(path))
 
 
 def check_semantics(spec: ProblemSpec, source: str) -> None:

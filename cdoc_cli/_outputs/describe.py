@@ -132,3 +132,48 @@ def describe(problem: Desensitized, mesh: Mesh, alphas: list[float], scheme: str
 
 def _margin(constraint) -> str:
     return f", margin {constraint.margin:g} sigma" if constraint.margin > 0 else ""
+
+
+def describe_phases(study) -> str:
+    """`cdoc show` of a multi-phase problem: each phase as a problem of its own on its
+    interval, then each join's conditions on the states and the co-states."""
+    spec = study.spec
+    lines = [f"{printable(spec.first.display_title)}  [{spec.name}]",
+             f"multi-phase: {len(spec.phases)} phases ({', '.join(spec.phase_names)}), "
+             "C-DOC across the joins (docs/phases.md)", ""]
+    for k, (name, phase) in enumerate(zip(spec.phase_names, study.studies)):
+        lines.append(f"== phase {k + 1}: {name} ==")
+        text = describe(phase.augmented, phase.mesh, spec.alphas,
+                        phase.spec.transcription.method).splitlines()[1:]
+        if k < len(spec.phases) - 1:  # its end conditions are the join's
+            start = next((i for i, line in enumerate(text)
+                          if line.startswith("transversality conditions")), None)
+            if start is not None:
+                end = next((i for i in range(start, len(text)) if not text[i].strip()),
+                           len(text))
+                text[start:end] = [f"at its end: the conditions of join {k + 1} below"]
+        lines += text
+        lines.append("")
+    first = study.problems[0]
+    augmented = study.studies[0].augmented
+    names = augmented.costate_names
+    lam = [names[row - first.n] for row in augmented.lambda_rows]
+    mu = [names[row - first.n] for row in augmented.mu_rows]
+    for j, (jump, link) in enumerate(zip(study.jumps, spec.links)):
+        a, b = spec.phase_names[j], spec.phase_names[j + 1]
+        after = jump(first.x, first.p)
+        lines.append(f"join {j + 1} at t = {spec.joins[j]:g} ({a} -> {b}):")
+        lines += [f"  {s}+ = " + (_text(after[i]) + " (jump)" if s in link.jump else
+                                  f"{s}- (continuous)")
+                  for i, s in enumerate(first.states)]
+        plus_lam = cs.vertcat(*[cs.SX.sym(f"{name}+") for name in lam])
+        plus_mu = cs.vertcat(*[cs.SX.sym(f"{name}+") for name in mu])
+        G_x, G_p = cs.jacobian(after, first.x), cs.jacobian(after, first.p)
+        minus_lam = cs.mtimes(G_x.T, plus_lam)
+        minus_mu = plus_mu + cs.mtimes(G_p.T, plus_lam)
+        lines += [f"  {name}- = {_text(minus_lam[i])}" for i, name in enumerate(lam)]
+        lines += [f"  {name}- = {_text(minus_mu[i])}" for i, name in enumerate(mu)]
+        lines.append(f"  (replacing the terminal conditions of {a}: the cost-to-go's "
+                     "gradients carried back through the join)")
+        lines.append("")
+    return "\n".join(lines).rstrip()

@@ -220,10 +220,20 @@ def _legend(ax):
         ax.legend(fontsize="small", title="weight", title_fontsize="small")
 
 
+def _mark_joins(ax, joins) -> None:
+    """The phase joins as dotted vertical lines on a plot against t."""
+    if ax.get_xlabel() != "t":
+        return
+    for index, join in enumerate(joins or ()):
+        ax.axvline(join, color="0.45", linestyle=":", linewidth=1.0,
+                   label="phase join" if index == 0 else None)
+
+
 def plot_study(where: Callable[[str], Path], title: str, states, controls, parameters,
                trajectory: pd.DataFrame, samples: pd.DataFrame | None = None,
-               summary: pd.DataFrame | None = None) -> list[Path]:
-    """Write the study's figures to `where(name)` for each file name; returns their paths."""
+               summary: pd.DataFrame | None = None, joins=None) -> list[Path]:
+    """Write the study's figures to `where(name)` for each file name; returns their paths.
+    `joins`: the times where phases meet, marked on every plot against t."""
     written: list[Path] = []
     if trajectory.empty:
         return written
@@ -232,6 +242,7 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
     def single(name, draw, *args):
         figure, ax = plt.subplots(figsize=(6.4, 4.4))
         draw(ax, *args)
+        _mark_joins(ax, joins)
         ax.grid(alpha=0.3)
         _legend(ax)
         _save(figure, where(name), title)
@@ -259,6 +270,7 @@ def plot_study(where: Callable[[str], Path], title: str, states, controls, param
         axes[1, 0].set_axis_off()
     _draw_controls(axes[1, 1], trajectory, controls, colours)
     for ax in axes.flat:
+        _mark_joins(ax, joins)
         ax.grid(alpha=0.3)
     _legend(axes[0, 0])
     figure.suptitle(f"{title}: results for different levels of desensitization")

@@ -1,0 +1,207 @@
+"""`cdoc solve`, `sweep` and `montecarlo` of a multi-phase problem: the phased study's
+results written to a claimed results folder (docs/phases.md, docs/outputs.md).
+
+sweep.csv has a row per alpha with its join times and each phase's duration; trajectory.csv
+a `phase` column; montecarlo.csv a row per draw replayed through every phase and jump;
+montecarlo_summary.csv the spread per alpha (J_std_linear from mu(t0) and the parameters'
+covariance); the figures mark the joins on every plot against t.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from .._numerics.phased_nlp import PhasedSolution
+from .._outputs.plots import plot_study
+from .._outputs.store import ResultsFolder, claim_folder, run_key, write_text
+from .._version import __version__
+from ..progress import Reporter
+from .montecarlo import draw_parameters
+from .phased import PhasedStudy
+from .tables import write_csv
+
+TRAJECTORY_POINTS = 10  # per segment of each phase's mesh
+
+
+@dataclass
+class PhasedOutcome:
+    """What a phased run wrote and found."""
+
+    folder: ResultsFolder
+    solutions: list[PhasedSolution]
+    written: list[Path] = field(default_factory=list)
+    summary: pd.DataFrame | None = None
+    failed_draws: dict = field(default_factory=dict)  # alpha -> {"failed": count}
+
+
+def phased_key(study: PhasedStudy, command: str, with_montecarlo: bool) -> str:
+    spec = study.spec
+    return run_key({"phases": [phase.model_dump(mode="json") for phase in spec.phases],
+                    "names": spec.phase_names, "links": [link.jump for link in spec.links],
+                    "montecarlo": with_montecarlo, "cdoc": __version__})
+
+
+def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command: str,
+               with_montecarlo: bool, reporter: Reporter | None = None,
+               force: bool = False, allow_other_files: bool = False,
+               plots: bool = True) -> PhasedOutcome:
+    """Solve every alpha of the phased problem (and replay the draws); write it all."""
+    reporter = reporter or Reporter()
+    spec = study.spec
+    started = datetime.now(timezone.utc)
+    out = out if out is not None else results_root / spec.name
+    timings: dict[str, float] = {}
+    folder = claim_folder(out, phased_key(study, command, with_montecarlo), None, force,
+                          allow_other_files, reporter.note)
+    with folder:
+        _run_file(folder, study, command, started, timings, [], finished=False)
+        clock = time.perf_counter()
+        alphas = spec.alphas
+        with reporter.progress(f"{spec.name}: solving {len(alphas)} alpha across "
+                               f"{len(spec.phases)} phases", len(alphas)) as advance:
+            study.on_refinement = reporter.note
+            solutions = study.sweep(alphas, on_solution=lambda done: advance(1))
+        timings["solve_s"] = time.perf_counter() - clock
+        outcome = PhasedOutcome(folder=folder, solutions=solutions)
+        sweep = sweep_table(study, solutions)
+        trajectory = trajectory_table(study, solutions)
+        for name, table in (("sweep.csv", sweep), ("trajectory.csv", trajectory)):
+            write_csv(table, folder.path(name))
+            outcome.written.append(folder.path(name))
+        samples = None
+        if with_montecarlo:
+            clock = time.perf_counter()
+            settings = spec.first.montecarlo
+            draws = draw_parameters(spec.first, settings.samples, settings.seed)
+            with reporter.progress(f"{spec.name}: Monte-Carlo, {draws.shape[1]} draws",
+                                   len(solutions)) as advance:
+                samples, outcome.summary = montecarlo_tables(study, solutions, draws,
+                                                             advance)
+            timings["montecarlo_s"] = time.perf_counter() - clock
+            outcome.failed_draws = {
+                float(alpha): {"failed": int(count)} for alpha, count in
+                samples[samples["status"] != "ok"].groupby("alpha").size().items()}
+            for name, table in (("montecarlo.csv", samples),
+                                ("montecarlo_summary.csv", outcome.summary)):
+                write_csv(table, folder.path(name))
+                outcome.written.append(folder.path(name))
+        if plots:
+            clock = time.perf_counter()
+            first = study.problems[0]
+            outcome.written += plot_study(
+                folder.path, spec.first.display_title, first.states, first.controls,
+                first.parameters, trajectory, samples, outcome.summary, joins=spec.joins)
+            timings["plots_s"] = time.perf_counter() - clock
+        _run_file(folder, study, command, started, timings, solutions, finished=True)
+        outcome.written.append(folder.path("run.yaml"))
+    return outcome
+
+
+def _run_file(folder: ResultsFolder, study: PhasedStudy, command: str, started: datetime,
+              timings: dict, solutions: list[PhasedSolution], finished: bool) -> None:
+    """run.yaml: what ran, on which meshes, and the versions."""
+    record = {
+        "key": folder.key, "command": command, "complete": finished,
+        "phases": study.spec.phase_names, "joins": study.spec.joins,
+        "started": started.isoformat(timespec="seconds"),
+        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds") if finished
+        else None,
+        "timings_s": {k: round(v, 4) for k, v in timings.items()},
+        "meshes": {float(s.alpha): {name: phase.mesh.record() for name, phase in
+                                    zip(study.spec.phase_names, s.phases)}
+                   for s in solutions},
+        "scheme": study.spec.first.transcription.method,
+        "versions": {"cdoc": __version__, "python": platform.python_version()},
+        "problem": {"phases": [phase.model_dump(mode="json") for phase in study.spec.phases],
+                    "links": [link.jump for link in study.spec.links]},
+    }
+    write_text(folder.path("run.yaml"), yaml.safe_dump(record, sort_keys=False))
+
+
+def sweep_table(study: PhasedStudy, solutions: list[PhasedSolution]) -> pd.DataFrame:
+    """A row per alpha: status, J, J_s, the sensitivity, mu(t0), the joins, each phase's
+    duration, the estimate, nodes, iterations, time and message."""
+    names, parameters = study.spec.phase_names, study.parameters
+    rows = []
+    for s in solutions:
+        row = {"alpha": s.alpha, "status": s.status, "J": s.J, "J_s": s.J_s,
+               "sensitivity": s.sensitivity}
+        row.update({f"mu0_{q}": float(v) for q, v in zip(parameters, s.mu0)})
+        row.update({f"mu0_error_{q}": (float(s.mu0_error[i]) if s.mu0_error.size else
+                                       np.nan) for i, q in enumerate(parameters)})
+        row.update({f"t_{a}_{b}": phase.tf for a, b, phase in
+                    zip(names[:-1], names[1:], s.phases[:-1])})
+        row["tf"] = s.tf
+        row.update({f"duration_{name}": phase.tf - phase.mesh.t0
+                    for name, phase in zip(names, s.phases)})
+        row.update({"error_estimate": s.error_estimate,
+                    "nodes": sum(p.layout.control_count for p in s.phases),
+                    "iterations": s.iterations, "solve_s": s.solve_s,
+                    "message": s.message})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def trajectory_table(study: PhasedStudy, solutions: list[PhasedSolution]) -> pd.DataFrame:
+    """Each converged alpha's states, controls and co-states, phase by phase, on a grid
+    of TRAJECTORY_POINTS a segment (both ends of every phase)."""
+    first = study.problems[0]
+    names = study.studies[0].names
+    frames = []
+    for s in solutions:
+        if not s.converged:
+            continue
+        for name, phase in zip(study.spec.phase_names, s.phases):
+            t = phase.mesh.fine_times(TRAJECTORY_POINTS)
+            frame = pd.DataFrame({"alpha": s.alpha, "phase": name, "t": t})
+            z = phase.states_at(t)
+            for i, column in enumerate(names):
+                frame[column] = z[i]
+            u = phase.control(t, right_closed=False)
+            u[:, -1] = phase.control(t[-1:], right_closed=True)[:, 0]
+            for i, control in enumerate(first.controls):
+                frame[control] = u[i]
+            frames.append(frame)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def montecarlo_tables(study: PhasedStudy, solutions: list[PhasedSolution],
+                      draws: np.ndarray, advance=lambda n=1: None
+                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(montecarlo.csv, montecarlo_summary.csv): each converged alpha's controls replayed
+    through every phase and jump on the draws."""
+    parameters = study.parameters
+    covariance = np.diag(study.problems[0].parameter_variance)
+    frames, rows = [], []
+    for s in solutions:
+        if not s.converged:
+            advance(1)
+            continue
+        J, _, failed = study.replay(s, draws)
+        frame = pd.DataFrame({"draw": np.arange(draws.shape[1]), "alpha": s.alpha})
+        for q, row in zip(parameters, draws):
+            frame[q] = row
+        frame["J"] = J
+        frame["status"] = np.where(failed, "failed", "ok")
+        frames.append(frame)
+        ok = J[~failed]
+        nominal = float(study.replay(s, study.p0[:, None])[0][0])
+        rows.append({"alpha": s.alpha, "samples": draws.shape[1], "draws_ok": int(ok.size),
+                     "J_nominal": nominal,
+                     "J_mean": float(np.mean(ok)) if ok.size else np.nan,
+                     "J_std": float(np.std(ok, ddof=1)) if ok.size > 1 else np.nan,
+                     "J_std_linear": float(np.sqrt(s.mu0 @ covariance @ s.mu0)),
+                     "J_min": float(np.min(ok)) if ok.size else np.nan,
+                     "J_max": float(np.max(ok)) if ok.size else np.nan})
+        advance(1)
+    samples = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
+        columns=["draw", "alpha", *parameters, "J", "status"])
+    return samples, pd.DataFrame(rows)
