@@ -198,3 +198,21 @@ def test_an_error_inside_a_phase_names_the_phase(cli, tmp_path):
     (tmp_path / "bad.yaml").write_text(text)
     code, _, err = cli("show", tmp_path / "bad.yaml")
     assert code == 2 and "phases[1].dynamics.v" in err and "mass" in err
+
+
+def test_a_bound_arc_across_the_join_reaches_the_published_optimum():
+    # Bryson-Denham split inside its arc x = 1/9 on [1/3, 2/3]: J* = 4 (Bryson and Ho 1975,
+    # section 3.11), the join's state on the bound on both sides, checked on degree + 2
+    study = phased(TEST_PROBLEMS / "bryson_denham_two_phases.yaml")
+    (solution,) = study.sweep([0.0])
+    assert solution.status == "solved", solution.message
+    assert solution.J == pytest.approx(4.0, rel=1e-6)
+    first, second = solution.phases
+    # on the bound to what IPOPT's barrier leaves at 1e-6 (the single phase: 9.4e-6)
+    assert first.Z[0, -1] == pytest.approx(1 / 9, abs=1e-5)
+    assert second.Z[0, 0] == pytest.approx(first.Z[0, -1], abs=1e-12)
+    whole = cdoc.load(PROBLEMS / "published" / "bryson_denham.yaml", alpha=[0.0]).sweep()
+    assert solution.J == pytest.approx(whole.solutions[0].J, rel=2e-6)
+    touches = [study.studies[k].nlps.of(p).touches_an_inequality(p)
+               for k, p in enumerate(solution.phases)]
+    assert touches == [True, True]  # so the degree + 2 check was made on both

@@ -128,16 +128,26 @@ class PhasedStudy:
                 return replace(solution, mu0=np.full(len(self.parameters), np.nan))
             stopped = ""
             errors = self._estimates(solution)
+            check: str | None = None  # why J does not hold on the check meshes, once made
+            marks = errors  # where the next meshes refine
             for _ in range(settings.max_refinements if settings.refine else 0):
                 if max(float(np.max(e)) for e in errors) <= settings.tolerance:
-                    break
+                    check, gaps = self.degree_check(solution)
+                    if check is None:
+                        break
+                    marks = gaps  # refine where the two solutions' controls differ
+                else:
+                    marks, check = errors, None
                 if deadline.expired() or time.monotonic() - started > settings.max_seconds:
                     stopped = (f"refinement stopped: the alpha used its "
                                f"{settings.max_seconds:g} s (transcription.max_seconds)")
                     break
                 meshes = tuple(
                     (study.transcription.refined_mesh(s.mesh, e, settings.tolerance) or s.mesh)
-                    for study, s, e in zip(self.studies, solution.phases, errors))
+                    for study, s, e in zip(self.studies, solution.phases, marks))
+                if meshes == tuple(s.mesh for s in solution.phases):
+                    stopped = "refinement stopped: no segment is marked"
+                    break
                 points = sum(study.transcription.points(mesh)
                              for study, mesh in zip(self.studies, meshes))
                 if points > settings.max_nodes:
@@ -153,8 +163,38 @@ class PhasedStudy:
                 solution = replace(finer, iterations=finer.iterations + solution.iterations,
                                    solve_s=finer.solve_s + solution.solve_s)
                 errors = self._estimates(solution)
+                check = None
                 self._report(solution, errors, started)
-            return self.judge(solution, errors, stopped)
+            else:
+                if settings.refine:
+                    stopped = (f"refinement stopped after {settings.max_refinements} "
+                               "refinements (transcription.max_refinements)")
+            if check is None and max(float(np.max(e)) for e in errors) <= settings.tolerance:
+                check, _ = self.degree_check(solution)
+            return self.judge(solution, errors, stopped, check)
+
+    def degree_check(self, solution: PhasedSolution) -> tuple[str | None, list]:
+        """(None, []) where no phase touches an inequality or J holds when every phase is
+        solved again on its scheme's check mesh (degree + 2 for Radau, started from the
+        solution); else (why, per phase where the two controls differ). A switch or a
+        bound arc smeared inside a segment shows here and not in the estimate."""
+        phases = [study.nlps.of(s) for study, s in zip(self.studies, solution.phases)]
+        if not any(t.touches_an_inequality(s) for t, s in zip(phases, solution.phases)):
+            return None, []
+        meshes = tuple(study.reference(study.transcription.check_mesh(s.mesh))
+                       for study, s in zip(self.studies, solution.phases))
+        nlp = self.nlp_on(meshes)
+        other = nlp.solve(solution.alpha, start=nlp.start_from(solution))
+        gaps = [study.transcription.control_gaps(s, o) for study, s, o in
+                zip(self.studies, solution.phases, other.phases)] if other.converged else \
+            [np.zeros(s.mesh.segments) for s in solution.phases]
+        if not other.converged:
+            return f"the check on degree + 2 ended {other.status}", gaps
+        moved = abs(other.J - solution.J) / max(1.0, abs(solution.J))
+        if moved <= max(self.settings.tolerance, 10 * self.solver.tol):
+            return None, []
+        return (f"J moves by {moved:.2g} (relative) on degree + 2, more than the tolerance: "
+                "a control switches or bends inside a segment"), gaps
 
     def _estimates(self, solution: PhasedSolution) -> list[np.ndarray]:
         """Each phase's error estimate per segment (its scheme's)."""
@@ -169,7 +209,8 @@ class PhasedStudy:
                                f"{max(float(np.max(e)) for e in errors):.2g} after "
                                f"{spent:.0f} s")
 
-    def judge(self, solution: PhasedSolution, errors, stopped: str = "") -> PhasedSolution:
+    def judge(self, solution: PhasedSolution, errors, stopped: str = "",
+              check: str | None = None) -> PhasedSolution:
         """`solved` when every phase's estimate meets the tolerance, the replay through
         every phase reproduces J and mu(t0) matches its dJ/dp; `inaccurate` otherwise."""
         tolerance = self.settings.tolerance
@@ -179,6 +220,8 @@ class PhasedStudy:
             worst = int(np.argmax([float(np.max(e)) for e in errors]))
             problems.append(f"error estimate {estimate:.2g} > tolerance {tolerance:g} in "
                             f"phase {self.spec.phase_names[worst]}")
+        elif check is not None:
+            problems.append(check)
         replayed = float(self.replay(solution, self.p0[:, None], clipped=True)[0][0])
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed controls (held to their bounds) give J = "
