@@ -216,3 +216,16 @@ def test_a_bound_arc_across_the_join_reaches_the_published_optimum():
     touches = [study.studies[k].nlps.of(p).touches_an_inequality(p)
                for k, p in enumerate(solution.phases)]
     assert touches == [True, True]  # so the degree + 2 check was made on both
+
+
+def test_the_last_phase_may_end_at_a_free_final_time():
+    # minimum time rest to rest over 1 with |u| <= 1: tf = 2 (Bryson and Ho, section 7.2),
+    # the first phase ending at t = 0.5, before the switch at t = 1
+    study = phased(TEST_PROBLEMS / "min_time_two_phases.yaml")
+    (solution,) = study.sweep([0.0])
+    assert solution.status == "solved", solution.message
+    assert solution.tf == pytest.approx(2.0, rel=1e-6) and solution.J == solution.tf
+    assert solution.joins == [0.5]
+    switch = solution.phases[1]
+    assert switch.control(np.array([0.9]))[0, 0] == pytest.approx(1.0, abs=1e-5)
+    assert switch.control(np.array([1.1]))[0, 0] == pytest.approx(-1.0, abs=1e-5)
