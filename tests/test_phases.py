@@ -229,3 +229,14 @@ def test_the_last_phase_may_end_at_a_free_final_time():
     switch = solution.phases[1]
     assert switch.control(np.array([0.9]))[0, 0] == pytest.approx(1.0, abs=1e-5)
     assert switch.control(np.array([1.1]))[0, 0] == pytest.approx(-1.0, abs=1e-5)
+
+
+def test_an_alpha_out_of_budget_is_recorded_and_the_sweep_goes_on(cli, tmp_path):
+    import pandas as pd
+
+    code, _, err = cli("sweep", PROBLEMS / "two_stage_ascent.yaml", "--max-seconds", 0.001,
+                       "--out", tmp_path / "out", "--no-plots")
+    assert code == 1 and "2 of 2 alpha not solved" in err
+    sweep = pd.read_csv(tmp_path / "out" / "sweep.csv")
+    assert list(sweep["status"]) == ["time_limit", "time_limit"]
+    assert sweep["message"].str.contains("transcription.max_seconds").all()

@@ -96,6 +96,8 @@ class PhasedNlp:
             ubg.append(high)
             self.offsets.append(self.offsets[-1] + t.variable_count)
             self.rows.append(self.rows[-1] + t.constraint_count)
+        self.labels = [(f"phase {k + 1}: {label}", t) for k, tr in enumerate(transcriptions)
+                       for label, t in tr.constraint_labels]
         link_rows, link_scale = [], []
         for j, jump in enumerate(jumps):
             a, b = transcriptions[j], transcriptions[j + 1]
@@ -111,6 +113,10 @@ class PhasedNlp:
             mu_b = z_start[self.augmented[j + 1].mu_rows]
             link_rows += [z_start[:n] - x_plus, z_end[lam_rows] - cs.mtimes(G_x.T, lam_b),
                           z_end[mu_rows] - mu_b - cs.mtimes(G_p.T, lam_b)]
+            where = a.mesh.tf  # the reference join time (a free final time scales it)
+            names = [*problem.states, *[a.augmented_names[r] for r in lam_rows],
+                     *[a.augmented_names[r] for r in mu_rows]]
+            self.labels += [(f"join {j + 1}: the link of {name}", where) for name in names]
             scales = b.scaling.scale[:nz] if b.scaling is not None else np.ones(nz)
             scales_a = a.scaling.scale[:nz] if a.scaling is not None else np.ones(nz)
             link_scale += [scales[:n], scales_a[lam_rows], scales_a[mu_rows]]
@@ -156,6 +162,19 @@ class PhasedNlp:
                                         else start)
         return self._solution(float(alpha), par, outcome)
 
+    def _message(self, outcome: Outcome, par: np.ndarray, phases: list[Solution]) -> str:
+        """For a solve that did not end `solved`: what IPOPT said (once, as the first
+        phase's message says it) and the joined NLP's worst violation."""
+        if outcome.status == "solved":
+            return ""
+        said = [part for part in phases[0].message.split("; ")
+                if part and not part.startswith("largest violation")]
+        worst = self.policy.worst_violation(outcome.w, par)
+        if worst is not None:
+            label, _ = self.labels[worst[0]]
+            said.append(f"largest violation {worst[1]:.3g}: {label}")
+        return "; ".join(said)
+
     def _solution(self, alpha: float, par: np.ndarray, outcome: Outcome) -> PhasedSolution:
         phases = []
         x = np.asarray(outcome.warm["x"]).ravel()
@@ -173,8 +192,7 @@ class PhasedNlp:
             phases.append(t._solution(alpha, par, part))
         warm = dict(outcome.warm)
         warm["meshes"] = self.meshes
-        message = "; ".join(f"phase {k + 1}: {s.message}" for k, s in enumerate(phases)
-                            if s.message)
+        message = self._message(outcome, par, phases)
         return PhasedSolution(
             alpha=alpha, status=outcome.status, phases=phases,
             J=sum(s.J for s in phases), J_s=sum(s.J_s for s in phases),
