@@ -307,3 +307,23 @@ def test_a_dispersion_at_a_stop_takes_the_stop_time_into_account():
     sigma_a = 0.1
     fixed_time = 3 * sigma_a * abs(solved.trajectory["margin_dy_da"].iloc[-1])
     assert abs(fixed_time - 0.0104) > 0.2 * 0.0104
+
+
+def test_solved_means_the_tightened_limit_holds_between_the_nodes_too():
+    # the estimate counts how far a margin's row passes 0 between collocation points, as it
+    # does for a plain path constraint: on the rocket at margin 3 it was 4.2e-6 (relative)
+    # past it with `solved` at 1e-6 before, 8.6e-8 after one more refinement
+    import casadi as cs
+
+    problem = cdoc.load(ROOT / "problems" / "rocket_climb_limit.yaml")
+    study = problem.study
+    augmented, model = study.augmented, study.problem
+    (solution,) = study.sweep(problem.spec.alphas[:1])
+    assert solution.solved
+    t = np.linspace(solution.mesh.t0, solution.tf, 20001)
+    z, u = solution.states_at(t), solution.control(t)
+    for _, row in augmented.robust_path:
+        h = cs.Function("h", [augmented.z, model.u, model.p, model.t], [row]).map(t.size)
+        values = np.asarray(h(z, u, np.tile(model.p0[:, None], (1, t.size)),
+                              t[None, :])).ravel()
+        assert values.max() / (1 + np.abs(values).max()) <= problem.tolerance

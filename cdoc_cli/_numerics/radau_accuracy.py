@@ -85,7 +85,7 @@ def estimate(augmented: Desensitized, solution: Solution, p0: np.ndarray) -> Acc
         start = np.zeros(1)
         z_start = np.einsum("ikj,jm->ikm", nodes, basis.state_at(start).T)
         u_start = np.einsum("ikj,jm->ikm", U[:, point_index], basis.control_at(start).T)
-        violation = _violations(augmented.problem, np.concatenate([z_start, z_at], axis=2),
+        violation = _violations(augmented, np.concatenate([z_start, z_at], axis=2),
                                 np.concatenate([u_start, u_at], axis=2),
                                 np.concatenate([mesh.boundaries[segments][:, None], t_at],
                                                axis=1), p0,
@@ -121,14 +121,15 @@ def _control_excess(problem, u_at: np.ndarray, share: np.ndarray) -> np.ndarray:
     return np.maximum(worst, 0.0)
 
 
-def _violations(problem, z_at: np.ndarray, u_at: np.ndarray, t_at: np.ndarray,
-                p0: np.ndarray, share: np.ndarray) -> np.ndarray:
-    """Per segment, the largest relative violation of a state bound or path constraint at
-    the estimate's points (z_at (nz, K, M), u_at (m, K, M), t_at (K, M)), and of a control
-    bound times the segment's share of the horizon (`share`, (K,)): a control polynomial
-    that overshoots its bound inside a segment (a switch smeared by the collocation
-    points) moves the states by its excess times its duration, and h-refinement shrinks
-    the duration, not the excess."""
+def _violations(augmented: Desensitized, z_at: np.ndarray, u_at: np.ndarray,
+                t_at: np.ndarray, p0: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Per segment, the largest relative violation of a state bound, a path constraint or
+    a margin's row (the tightened limit, margins.py) at the estimate's points (z_at
+    (nz, K, M), u_at (m, K, M), t_at (K, M)), and of a control bound times the segment's
+    share of the horizon (`share`, (K,)): a control polynomial that overshoots its bound
+    inside a segment (a switch smeared by the collocation points) moves the states by its
+    excess times its duration, and h-refinement shrinks the duration, not the excess."""
+    problem = augmented.problem
     n = problem.n
     x = z_at[:n]
     worst = np.zeros(z_at.shape[1])
@@ -153,4 +154,16 @@ def _violations(problem, z_at: np.ndarray, u_at: np.ndarray, t_at: np.ndarray,
             scale = 1.0 + np.max(np.abs(values))
             excess = np.maximum(values - constraint.upper, constraint.lower - values) / scale
             worst = np.maximum(worst, np.max(excess, axis=1))
+    if augmented.robust_path:  # each row <= 0, relative to its size along the segment
+        import casadi as cs
+
+        columns = z_at.shape[1] * z_at.shape[2]
+        arguments = (z_at.reshape(z_at.shape[0], -1), u_at.reshape(u_at.shape[0], -1),
+                     np.tile(p0[:, None], (1, columns)), t_at.reshape(1, -1))
+        for _, row in augmented.robust_path:
+            h = cs.Function("margin", [augmented.z, problem.u, problem.p, problem.t],
+                            [row]).map(columns)
+            values = np.asarray(h(*arguments)).reshape(z_at.shape[1], z_at.shape[2])
+            scale = 1.0 + np.max(np.abs(values))
+            worst = np.maximum(worst, np.max(values, axis=1) / scale)
     return np.maximum(worst, 0.0)
