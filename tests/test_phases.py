@@ -136,8 +136,6 @@ def test_a_draw_replays_through_the_drop_as_a_hand_written_replay_does(two_stage
 
 
 @pytest.mark.parametrize("change, path", [
-    ({"phases": [{"time": {"final": {"guess": 0.5, "lower": 0.2, "upper": 0.8}}},
-                 {"time": {"final": 1.0}}]}, "phases[0].time.final"),
     ({"phases": [{"time": {"final": 0.5}, "speed": 1}, {"time": {"final": 1.0}}]},
      "phases[0].speed"),
     ({"links": [{"jump": {"x3": "x1"}}]}, "links[0].jump.x3"),
@@ -240,3 +238,46 @@ def test_an_alpha_out_of_budget_is_recorded_and_the_sweep_goes_on(cli, tmp_path)
     sweep = pd.read_csv(tmp_path / "out" / "sweep.csv")
     assert list(sweep["status"]) == ["time_limit", "time_limit"]
     assert sweep["message"].str.contains("transcription.max_seconds").all()
+
+
+def test_a_free_join_lands_on_the_switch():
+    # accelerate-only then brake-only phases with a free join: the minimum-time optimum,
+    # tf = 2 with the switch at t = 1, as the single phase finds it
+    study = phased(TEST_PROBLEMS / "min_time_free_join.yaml")
+    (solution,) = study.sweep([0.0])
+    assert solution.status == "solved", solution.message
+    assert solution.joins[0] == pytest.approx(1.0, rel=1e-6)
+    assert solution.tf == pytest.approx(2.0, rel=1e-6)
+    assert solution.phases[1].mesh.t0 == solution.joins[0]  # phase 2 starts there
+    single = cdoc.load(PROBLEMS / "published" / "min_time_double_integrator.yaml",
+                       alpha=[0.0]).sweep().solutions[0]
+    assert solution.J == pytest.approx(single.J, rel=2e-6)
+
+
+def test_a_free_staging_time_is_the_best_fixed_one():
+    # the two-stage ascent with the staging time free in [0.2, 1.8], desensitized: the
+    # join is interior (t = 1.733); solved again with the join fixed there, and on either
+    # side of it, the objective J_s = J + alpha J_c is the same there and higher on both
+    # sides; mu(t0) is dJ/dp of the replays with the join held where it was solved
+    data = read_yaml(PROBLEMS / "two_stage_ascent.yaml")
+    data["phases"][0]["time"] = {"final": {"guess": 1.0, "lower": 0.2, "upper": 1.8}}
+    study = PhasedStudy(parse_phased(data, "free staging"))
+    (solution,) = study.sweep([1.0])
+    assert solution.status == "solved", solution.message
+    join = solution.joins[0]
+    assert 1.6 < join < 1.8
+    assert solution.mu0 == pytest.approx(study.replayed_gradient(solution), rel=1e-7)
+
+    def fixed_at(t):
+        data["phases"][0]["time"] = {"final": t}
+        return PhasedStudy(parse_phased(data, "fixed staging")).sweep([1.0])[0]
+
+    there = fixed_at(join)
+    assert there.J == pytest.approx(solution.J, abs=1e-8)
+    assert there.mu0 == pytest.approx(solution.mu0, rel=1e-7)
+    step = 0.005
+    before, after = fixed_at(join - step).J_s, fixed_at(join + step).J_s
+    assert before > solution.J_s and after > solution.J_s
+    # dJ_s/d(join) = 0 at the free optimum: the central difference is its O(step^2) error
+    curvature = (before + after - 2 * there.J_s) / step**2
+    assert abs(after - before) / (2 * step) < 0.1 * curvature * step

@@ -1,8 +1,9 @@
 """Multi-phase problem files (`phases:` and `links:`, docs/phases.md): each phase read as
 a single-phase problem of its own, validated by the same schema and checks.
 
-A phased file is a problem file whose `phases` list splits the horizon at fixed join
-times: each phase gives its `time.final` (the last one's may be free) and whatever it
+A phased file is a problem file whose `phases` list splits the horizon at join times,
+fixed or free: each phase gives its `time.final` (free: a free join, whose next phase then
+starts at a free time in the same bounds, or the last phase's free tf) and whatever it
 changes of the file (its controls, dynamics, running cost, path constraints, the bounds
 and guesses of states, its transcription); everything else (states, parameters,
 constants, definitions, the terminal cost and constraints, desensitize, montecarlo,
@@ -52,8 +53,8 @@ MAX_PHASES = 20
 
 
 class PhaseTimeSpec(_Strict):
-    final: FinalTime = Field(description="Where the phase ends: a number (fixed), or for "
-                             "the last phase {guess, lower, upper} (free).")
+    final: FinalTime = Field(description="Where the phase ends: a number (fixed), or "
+                             "{guess, lower, upper} (free: a free join, or a free tf).")
 
 
 class PhaseStateSpec(_Strict):
@@ -161,6 +162,8 @@ class PhasedSpec:
     phase_names: list[str]
     links: list[Link]
     source: str
+    # per phase, the bounds of its start where it follows a free join (else None)
+    starts: list[tuple[float, float] | None]
 
     @property
     def first(self) -> ProblemSpec:
@@ -216,11 +219,7 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
         time = phase.get("time")
         if not isinstance(time, dict) or "final" not in time or set(time) - {"final"}:
             _fail(source, f"{where}.time", "expected {final: ...}: the phase ends at a fixed "
-                  "time (the last phase may end at a free one); a phase starts where the one "
-                  "before ends")
-        if k < len(phases) - 1 and isinstance(time["final"], dict):
-            _fail(source, f"{where}.time.final", "only the last phase may end at a free time "
-                  "(free joins are not supported yet)")
+                  "or a free time; a phase starts where the one before ends")
     top_time = data.get("time", {"initial": 0.0})
     if not isinstance(top_time, dict) or set(top_time) - {"initial"}:
         _fail(source, "time", "a phased file gives only time.initial here; each phase gives "
@@ -270,8 +269,11 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
         if list(spec.states) != list(specs[0].states) or \
                 list(spec.parameters) != list(specs[0].parameters):
             _fail(source, f"phases[{k}]", "every phase has the file's states and parameters")
+    starts: list[tuple[float, float] | None] = [None]
+    starts += [(spec.time.final_lower, spec.time.final_upper) if spec.time.free else None
+               for spec in specs[:-1]]
     return PhasedSpec(name=specs[0].name, phases=specs, phase_names=names,
-                      links=parsed_links, source=source)
+                      links=parsed_links, source=source, starts=starts)
 
 
 def _phase_path(path: str, phase: dict, k: int) -> str:

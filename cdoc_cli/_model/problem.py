@@ -97,6 +97,10 @@ class Problem:
     tf_lower: float = np.nan
     tf_upper: float = np.nan
     replay_limit: float = np.nan  # free time: where an event-stopped replay gives up
+    # t0 is a decision variable (a phase after a free join, phases.py); then `t0` is its guess
+    free_start: bool = False
+    t0_lower: float = np.nan
+    t0_upper: float = np.nan
     stop: cs.SX | None = None  # s(x, p, t): a replay ends at its first zero after t0
     feedback: FeedbackWeights | None = None  # the tracking law of closed-loop replays
     # Var p_q of the Monte-Carlo distribution: (high - low)^2 / 12 uniform, std^2 normal

@@ -73,6 +73,17 @@ class Mesh:
         breakpoints[0], breakpoints[-1] = self.t0, tf
         return self.with_breakpoints(breakpoints)
 
+    def spanned(self, t0: float, tf: float) -> Mesh:
+        """The same mesh mapped onto [t0, tf], each breakpoint at its fraction of the
+        horizon (a free start and end move the span, not the layout)."""
+        t0, tf = float(t0), float(tf)
+        if t0 == self.t0:
+            return self.rescaled(tf)
+        fractions = (self.boundaries - self.t0) / (self.tf - self.t0)
+        breakpoints = t0 + (tf - t0) * fractions
+        breakpoints[0], breakpoints[-1] = t0, tf
+        return self.with_breakpoints(breakpoints)
+
     def with_breakpoints(self, breakpoints) -> Mesh:
         """The same segments, degrees and junctions with the breakpoints moved (a solve
         that placed its free junctions)."""

@@ -120,6 +120,12 @@ class PhasedNlp:
             scales = b.scaling.scale[:nz] if b.scaling is not None else np.ones(nz)
             scales_a = a.scaling.scale[:nz] if a.scaling is not None else np.ones(nz)
             link_scale += [scales[:n], scales_a[lam_rows], scales_a[mu_rows]]
+            if b.free_start:  # a free join: phase b starts when phase a ends
+                end = pieces[j][-2] if a.free_start else pieces[j][-1]
+                link_rows.append(pieces[j + 1][-1] - end)
+                link_scale.append(b.scaling.scale[-1:] if b.scaling is not None
+                                  else np.ones(1))
+                self.labels.append((f"join {j + 1}: the join time", where))
         links = cs.vertcat(*link_rows)
         w = cs.vertcat(*pieces)
         g = cs.vertcat(*constraints, links)

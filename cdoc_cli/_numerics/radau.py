@@ -70,6 +70,7 @@ class RadauTranscription(NlpScheme):
         self.augmented = augmented
         self.problem = augmented.problem
         self.free_time = self.problem.free_time  # then T, the final time, ends the vector
+        self.free_start = self.problem.free_start  # then T0, the initial time, after it
         self.mesh = mesh
         self.layout = radau_layout(mesh)
         self.solver_options = solver or SolverOptions()
@@ -93,6 +94,8 @@ class RadauTranscription(NlpScheme):
         P = symbolic.sym("P", problem.l)
         T = symbolic.sym("T") if self.free_time else None
         self._T = T if self.free_time else problem.tf
+        T0 = symbolic.sym("T0") if self.free_start else None
+        self._T0 = T0 if self.free_start else mesh.t0
         junctions = symbolic.sym("junctions", len(mesh.free)) if mesh.free else None
         self._layout(junctions)
         defects, running, penalty = self._defects(Z, U, P)
@@ -130,8 +133,10 @@ class RadauTranscription(NlpScheme):
                                  for j in mesh.free]
         if self.free_time:
             self.variable_labels.append(("the final time tf", mesh.tf))
+        if self.free_start:
+            self.variable_labels.append(("the initial time t0", mesh.t0))
 
-        w = cs.veccat(Z, U, *[v for v in (junctions, T) if v is not None])
+        w = cs.veccat(Z, U, *[v for v in (junctions, T, T0) if v is not None])
         parameters = cs.vertcat(alpha, P)
         g = cs.vertcat(*constraints)
         self._report = cs.Function("report", [w, parameters], [cost, objective, sensitivity])
@@ -168,7 +173,7 @@ class RadauTranscription(NlpScheme):
         # far from unit size
         horizon = near_unit(mesh.tf - mesh.t0)
         origin = mesh.t0 if horizon != 1.0 or abs(mesh.t0) > 10.0 else 0.0
-        times = len(mesh.free) + int(self.free_time)
+        times = len(mesh.free) + int(self.free_time) + int(self.free_start)
         scale = np.concatenate([np.tile(z_scale, self.layout.node_count),
                                 np.tile(u_scale, self.layout.collocation_count),
                                 np.full(times, horizon)])
@@ -280,20 +285,21 @@ class RadauTranscription(NlpScheme):
         return cs.mtimes(Z, D.T) - z_dot * cs.repmat(h, nz, 1), running, penalty
 
     def _stretch(self):
-        """sigma = d t / d tau: 1 on a fixed final time, (T - t0) / (tf guess - t0) free."""
-        if not self.free_time:
+        """sigma = d t / d tau: 1 on a fixed horizon, (T - T0) / (tf guess - t0 guess) where
+        the final (or initial) time is free."""
+        if not (self.free_time or self.free_start):
             return 1.0
         mesh = self.mesh
-        return (self._T - mesh.t0) / (mesh.tf - mesh.t0)
+        return (self._T - self._T0) / (mesh.tf - mesh.t0)
 
     def _times(self, reference):
         """The physical times of reference-mesh times (an array, or a row expression of
         the free junctions), as a row."""
         row = cs.DM(reference).T if isinstance(reference, np.ndarray) else reference
-        if not self.free_time:
+        if not (self.free_time or self.free_start):
             return row
         t0 = self.mesh.t0
-        return t0 + self._stretch() * (row - t0)
+        return self._T0 + self._stretch() * (row - t0)
 
     def _objective_terms(self, Z, U, running, penalty, P):
         """(J, J_c, the method's terminal residual): Radau quadrature of the integrands."""
@@ -428,6 +434,8 @@ class RadauTranscription(NlpScheme):
         lbu = np.repeat(problem.control_lower[:, None], self.layout.collocation_count, axis=1)
         ubu = np.repeat(problem.control_upper[:, None], self.layout.collocation_count, axis=1)
         final = ([problem.tf_lower], [problem.tf_upper]) if self.free_time else ([], [])
+        if self.free_start:
+            final = ([*final[0], problem.t0_lower], [*final[1], problem.t0_upper])
         lower_j, upper_j = self._junction_bounds()
         self.lbw = np.concatenate([lbz.ravel(order="F"), lbu.ravel(order="F"), lower_j,
                                    final[0]])
@@ -468,23 +476,24 @@ class RadauTranscription(NlpScheme):
                 return x, u
 
             Z[problem.n:] = extra(nodes, path)
-        return self._vector(Z, U, problem.tf)
+        return self._vector(Z, U, problem.tf, problem.t0)
 
-    def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+    def _vector(self, Z: np.ndarray, U: np.ndarray, tf: float, t0: float) -> np.ndarray:
         """The NLP vector: Z, U, the free junctions where they start (the reference
-        mesh's breakpoints) and the final time where it is free."""
-        final = [tf] if self.free_time else []
+        mesh's breakpoints), the final time and the initial time where they are free."""
+        final = ([tf] if self.free_time else []) + ([t0] if self.free_start else [])
         junctions = self.mesh.boundaries[list(self.mesh.free)]
         return np.concatenate([Z.ravel(order="F"), U.ravel(order="F"), junctions, final])
 
     def start_from(self, solution: Solution) -> np.ndarray:
         """A primal starting point from a solution on any mesh, interpolated onto this one
         (in the fraction of the horizon, when the final time is free)."""
-        target = self.mesh.rescaled(solution.tf) if self.free_time else self.mesh
+        target = self.mesh.spanned(solution.mesh.t0, solution.tf) \
+            if self.free_time or self.free_start else self.mesh
         if solution.mesh == target:
-            return self._vector(solution.Z, solution.U, solution.tf)
+            return self._vector(solution.Z, solution.U, solution.tf, solution.mesh.t0)
         Z, U = solution.layout.interpolate(solution.Z, solution.U, self.layout.on(target))
-        return self._vector(Z, U, solution.tf)
+        return self._vector(Z, U, solution.tf, solution.mesh.t0)
 
     def _solution(self, alpha: float, par: np.ndarray, outcome: Outcome) -> Solution:
         """The policy's outcome as a Solution on this mesh, with a message where it failed."""
@@ -516,7 +525,8 @@ class RadauTranscription(NlpScheme):
                         iterations=outcome.iterations, solve_s=outcome.solve_s,
                         functions_s=outcome.functions_s, n=self.problem.n,
                         return_status=outcome.return_status, message=message,
-                        nlp_mesh=self.mesh if self.free_time or self.mesh.free else None,
+                        nlp_mesh=self.mesh if self.free_time or self.free_start or
+                        self.mesh.free else None,
                         warm=outcome.warm)
 
     def _continuous(self, Z: np.ndarray, U: np.ndarray, mesh: Mesh,
@@ -544,14 +554,27 @@ class RadauTranscription(NlpScheme):
             breakpoints[list(mesh.free)] = np.where(np.isfinite(placed),
                                                     np.clip(placed, lower, upper), lower)
             mesh = mesh.with_breakpoints(breakpoints)
-        if not self.free_time:
+        if not (self.free_time or self.free_start):
             return mesh, False
-        t0, reference = self.mesh.t0, self.mesh.tf
-        T = float(np.clip(w[-1], self.problem.tf_lower, self.problem.tf_upper)) \
-            if np.isfinite(w[-1]) else np.nan
-        if not np.isfinite(T) or T - t0 <= COLLAPSED * (reference - t0):
+        T0, T = self._span(w)
+        if not np.isfinite(T) or not np.isfinite(T0) or \
+                T - T0 <= COLLAPSED * (self.mesh.tf - self.mesh.t0):
             return mesh, True
-        return mesh.rescaled(T), False
+        return mesh.spanned(T0, T), False
+
+    def _span(self, w: np.ndarray) -> tuple[float, float]:
+        """(T0, T) of the NLP vector w: the free times held to their bounds (IPOPT may
+        cross them by its bound relaxation), the fixed ones as they are."""
+        problem = self.problem
+        T0 = float(np.clip(w[-1], problem.t0_lower, problem.t0_upper)) \
+            if self.free_start and np.isfinite(w[-1]) else \
+            (np.nan if self.free_start else self.mesh.t0)
+        if not self.free_time:
+            return T0, self.mesh.tf
+        last = w[-2] if self.free_start else w[-1]
+        T = float(np.clip(last, problem.tf_lower, problem.tf_upper)) \
+            if np.isfinite(last) else np.nan
+        return T0, T
 
     def _primal_count(self) -> int:
         """The states' and controls' variables, first in the NLP vector."""
@@ -604,13 +627,15 @@ class RadauTranscription(NlpScheme):
         return "; ".join(hints)
 
     def _time_at(self, t: float, w: np.ndarray) -> float:
-        """The time of the iterate w at reference-mesh time t: t itself on a fixed final
-        time; stretched onto [t0, T] with a free one (T the last entry of w)."""
-        T = w[-1] if self.free_time else None
-        if T is None or not np.isfinite(T):
+        """The time of the iterate w at reference-mesh time t: t itself on a fixed
+        horizon; stretched onto [T0, T] where an end is free."""
+        if not (self.free_time or self.free_start):
+            return t
+        T0, T = self._span(w)
+        if not (np.isfinite(T) and np.isfinite(T0)):
             return t
         t0 = self.mesh.t0
-        return t0 + (t - t0) * (T - t0) / (self.mesh.tf - t0)
+        return T0 + (t - t0) * (T - T0) / (self.mesh.tf - t0)
 
     def check_guess(self) -> tuple[str, str] | None:
         """(YAML path, message) of the first expression that is not finite at the guess."""

@@ -181,9 +181,12 @@ class Nlps:
         return other
 
     def reference(self, mesh: Mesh) -> Mesh:
-        """The NLP's mesh for a solution's mesh: itself, or for a free final time the
-        same layout on [t0, tf guess] (the scheme scales time onto it)."""
-        return mesh.rescaled(self.problem.tf) if self.problem.free_time else mesh
+        """The NLP's mesh for a solution's mesh: itself, or for a free final (or initial)
+        time the same layout on [t0 guess, tf guess] (the scheme scales time onto it)."""
+        problem = self.problem
+        if problem.free_start:
+            return mesh.spanned(problem.t0, problem.tf)
+        return mesh.rescaled(problem.tf) if problem.free_time else mesh
 
     def nlp_mesh(self, solution: Solution) -> Mesh:
         """The NLP mesh `solution` came from; for one read from the cache (which keeps

@@ -59,7 +59,8 @@ class PhasedStudy:
     def __init__(self, spec: PhasedSpec):
         self.spec = spec
         self.source = spec.source
-        self.studies = [Study(phase, spec.source) for phase in spec.phases]
+        self.studies = [Study(phase, spec.source, free_start=start)
+                        for phase, start in zip(spec.phases, spec.starts)]
         self.problems = [study.problem for study in self.studies]
         self.jumps = [jump_function(self.problems[j], link, dict(spec.phases[j].constants),
                                     spec.source, j)

@@ -60,7 +60,10 @@ class Study:
     Refuses (InputError) IPOPT options that IPOPT rejects and expressions that are not
     finite at the initial guess, before anything is solved or written."""
 
-    def __init__(self, spec: ProblemSpec, source: str | None = None, mesh: Mesh | None = None):
+    def __init__(self, spec: ProblemSpec, source: str | None = None, mesh: Mesh | None = None,
+                 free_start: tuple[float, float] | None = None):
+        """`free_start`: (lower, upper) of a free initial time (a phase after a free join;
+        spec.time.initial is its guess)."""
         if spec.solver.ipopt:
             refused = check_ipopt_options(spec.solver.ipopt)
             if refused:
@@ -68,6 +71,9 @@ class Study:
         self.spec = spec
         self.source = source
         self.problem: Problem = build_problem(spec)
+        if free_start is not None:
+            self.problem = replace(self.problem, free_start=True, t0_lower=free_start[0],
+                                   t0_upper=free_start[1])
         self.method = METHODS[spec.desensitize.method]
         self.augmented = with_margins(desensitize(self.problem, self.method.name,
                                                   method_settings(spec)))
