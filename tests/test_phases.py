@@ -249,6 +249,9 @@ def test_a_free_join_lands_on_the_switch():
     assert solution.joins[0] == pytest.approx(1.0, rel=1e-6)
     assert solution.tf == pytest.approx(2.0, rel=1e-6)
     assert solution.phases[1].mesh.t0 == solution.joins[0]  # phase 2 starts there
+    shown = cdoc.load(TEST_PROBLEMS / "min_time_free_join.yaml").describe()
+    assert "join 1 at a free time (guess 0.7; brake starts when accelerate ends)" in shown
+    assert "t0 free (the join before): 0.1 <= t0 <= 5" in shown
     single = cdoc.load(PROBLEMS / "published" / "min_time_double_integrator.yaml",
                        alpha=[0.0]).sweep().solutions[0]
     assert solution.J == pytest.approx(single.J, rel=2e-6)

@@ -20,6 +20,12 @@ def _text(expression) -> str:
 
 
 def _time_line(model) -> str:
+    if model.free_start:  # a phase after a free join
+        start = f"t0 free (the join before): {model.t0_lower:g} <= t0 <= " \
+            f"{model.t0_upper:g}, guess {model.t0:g}"
+        end = f"tf free: {model.tf_lower:g} <= tf <= {model.tf_upper:g}, guess " \
+            f"{model.tf:g}" if model.free_time else f"tf = {model.tf:g} (fixed)"
+        return f"time: {start}; {end}"
     if not model.free_time:
         return f"time: t0 = {model.t0:g}, tf = {model.tf:g} (fixed)"
     upper = "" if not np.isfinite(model.tf_upper) else f" <= {model.tf_upper:g}"
@@ -162,7 +168,9 @@ def describe_phases(study) -> str:
     for j, (jump, link) in enumerate(zip(study.jumps, spec.links)):
         a, b = spec.phase_names[j], spec.phase_names[j + 1]
         after = jump(first.x, first.p)
-        lines.append(f"join {j + 1} at t = {spec.joins[j]:g} ({a} -> {b}):")
+        when = f"a free time (guess {spec.joins[j]:g}; {b} starts when {a} ends)" \
+            if spec.phases[j].time.free else f"t = {spec.joins[j]:g}"
+        lines.append(f"join {j + 1} at {when} ({a} -> {b}):")
         lines += [f"  {s}+ = " + (_text(after[i]) + " (jump)" if s in link.jump else
                                   f"{s}- (continuous)")
                   for i, s in enumerate(first.states)]
