@@ -710,9 +710,11 @@ class PhasedProblem:
             plots: bool = True, allow_other_files: bool = False, **ignored):
         """`cdoc sweep` (`montecarlo=True`: `cdoc montecarlo`) of the phased problem."""
         from ._studies.phased_runs import run_phased
+        from ._studies.runs import RunOptions
 
         command = command or ("montecarlo" if montecarlo else "sweep")
-        return run_phased(self.study, None if out is None else Path(out), Path("results"),
+        return run_phased(self.study, None if out is None else Path(out),
+                          RunOptions().results_root,
                           command, montecarlo, progress, force=force,
                           allow_other_files=allow_other_files, plots=plots)
 

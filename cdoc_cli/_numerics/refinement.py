@@ -200,12 +200,7 @@ class Refinement:
         gradient = self.judges.gradient(self.scheme.replay_law(solution), problem.p0,
                                         solution.x0)
         self._gradient = (solution, gradient)
-        variance = problem.parameter_variance if problem.parameter_variance.size == \
-            problem.l else np.zeros(problem.l)
-        size = np.maximum(np.abs(problem.p0), np.sqrt(variance))
-        change = np.abs(gradient) * size  # J's first-order change for p_q moved by its size
-        difference = np.abs(solution.Z[rows, 0] - gradient) * size
-        return difference / np.maximum(np.maximum(abs(solution.J), change), 1e-300)
+        return mu0_error(solution.Z[rows, 0], gradient, problem, solution.J)
 
     def _replays(self, solution: Solution, replayed: float) -> bool:
         return abs(replayed - solution.J) <= self.settings.tolerance * max(1.0, abs(solution.J))
@@ -349,6 +344,18 @@ class Refinement:
             return replace(solution, status="inaccurate", message="; ".join(
                 problems + [why for why in (stopped, singular) if why]))
         return replace(solution, status="solved", message=singular)
+
+
+def mu0_error(mu0: np.ndarray, gradient: np.ndarray, problem, J: float) -> np.ndarray:
+    """How far mu(t0) is from a replayed dJ/dp, per parameter: the error of J's first-order
+    change for p_q moved by its size s_q = max(|p_q|, its standard deviation), relative to
+    |J| or to that change, whichever is larger (free of units)."""
+    variance = problem.parameter_variance if problem.parameter_variance.size == \
+        problem.l else np.zeros(problem.l)
+    size = np.maximum(np.abs(problem.p0), np.sqrt(variance))
+    change = np.abs(gradient) * size  # J's first-order change for p_q moved by its size
+    difference = np.abs(mu0 - gradient) * size
+    return difference / np.maximum(np.maximum(abs(J), change), 1e-300)
 
 
 def _adds_junctions(mesh: Mesh, before: Mesh) -> bool:

@@ -26,11 +26,10 @@ from .._numerics import deadline
 from .._numerics.control_law import Clipped
 from .._numerics.phased_nlp import PhasedNlp, PhasedSolution
 from .._numerics.refinement import MU0_TOLERANCE
+from .._numerics.refinement import mu0_error as mu0_errors
 from .._replay.simulate import Replayer
 from ..errors import InputError
-from .study import Study
-
-FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
+from .study import Study, central_gradient
 
 
 def jump_function(problem: Problem, link, constants: dict, source: str,
@@ -65,7 +64,7 @@ class PhasedStudy:
         self.jumps = [jump_function(self.problems[j], link, dict(spec.phases[j].constants),
                                     spec.source, j)
                       for j, link in enumerate(spec.links)]
-        self._jumps_mapped: dict[int, cs.Function] = {}
+        self._jumps_mapped: dict[tuple[int, int], cs.Function] = {}
         self.settings = self.studies[0].settings
         self.solver = self.studies[0].solver
         self._nlps: dict[tuple, PhasedNlp] = {}
@@ -229,12 +228,7 @@ class PhasedStudy:
                             f"{replayed:.10g}, the solve {solution.J:.10g}")
         mu0 = self.mu0(solution)
         gradient = self.replayed_gradient(solution)
-        variance = self.problems[0].parameter_variance
-        size = np.maximum(np.abs(self.p0), np.sqrt(variance) if variance.size ==
-                          self.p0.size else 0.0)
-        change = np.abs(gradient) * size
-        mu0_error = np.abs(mu0 - gradient) * size / np.maximum(
-            np.maximum(abs(solution.J), change), 1e-300)
+        mu0_error = mu0_errors(mu0, gradient, self.problems[0], solution.J)
         if mu0_error.size and not np.all(mu0_error <= MU0_TOLERANCE * tolerance):
             q = int(np.argmax(np.where(np.isfinite(mu0_error), mu0_error, np.inf)))
             problems.append(f"mu_{self.parameters[q]}(t0) = {mu0[q]:.10g} from the solve, "
@@ -253,10 +247,11 @@ class PhasedStudy:
     # -- replays through the phases -----------------------------------------------------
 
     def _jump(self, j: int, x: np.ndarray, P: np.ndarray) -> np.ndarray:
-        columns = P.shape[1]
-        if columns not in self._jumps_mapped:
-            self._jumps_mapped[columns] = self.jumps[j].map(columns)
-        return np.asarray(self.jumps[j].map(columns)(x, P))
+        """Join j's jump on the columns of x and P, its map built once per width."""
+        key = (j, P.shape[1])
+        if key not in self._jumps_mapped:
+            self._jumps_mapped[key] = self.jumps[j].map(P.shape[1])
+        return np.asarray(self._jumps_mapped[key](x, P))
 
     def replay(self, solution: PhasedSolution, P: np.ndarray, clipped: bool = False
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -300,17 +295,8 @@ class PhasedStudy:
 
     def replayed_gradient(self, solution: PhasedSolution) -> np.ndarray:
         """dJ/dp of the controls held fixed (to their bounds), by central differences of
-        the replay through every phase (step FD_STEP max(1, |p_q|))."""
-        p0 = self.p0
-        steps = FD_STEP * np.maximum(1.0, np.abs(p0))
-        columns = []
-        for q in range(p0.size):
-            for sign in (1.0, -1.0):
-                p = p0.copy()
-                p[q] += sign * steps[q]
-                columns.append(p)
-        J = self.replay(solution, np.array(columns).T, clipped=True)[0]
-        return (J[0::2] - J[1::2]) / (2 * steps)
+        the replay through every phase (study.central_gradient)."""
+        return central_gradient(self.p0, lambda P: self.replay(solution, P, clipped=True)[0])
 
     def montecarlo(self, solutions: list[PhasedSolution], draws: np.ndarray) -> dict:
         """alpha -> (J per draw, failed per draw) of each converged solution."""

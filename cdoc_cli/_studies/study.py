@@ -34,6 +34,21 @@ from ..errors import InputError
 
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 
+def central_gradient(p0: np.ndarray, cost: Callable[[np.ndarray], np.ndarray]
+                     ) -> np.ndarray:
+    """dJ/dp at p0 by central differences (step FD_STEP max(1, |p_q|)); `cost` gives J for
+    parameter columns (l, 2 l), each p_q moved up and then down."""
+    steps = FD_STEP * np.maximum(1.0, np.abs(p0))
+    columns = []
+    for q in range(p0.size):
+        for sign in (1.0, -1.0):
+            p = np.array(p0, dtype=float)
+            p[q] += sign * steps[q]
+            columns.append(p)
+    J = cost(np.array(columns).T)
+    return (J[0::2] - J[1::2]) / (2 * steps)
+
+
 def method_settings(spec: ProblemSpec) -> dict:
     """The desensitize keys the chosen method takes (see desensitize.METHODS)."""
     return {key: getattr(spec.desensitize, key) for key in KEY_DEFAULTS}
@@ -129,20 +144,11 @@ class Study:
         problem = self.problem
         if self.method.has_costates:
             return solution.Z[self.augmented.mu_rows, 0].copy()
-        p0 = problem.p0
         if not solution.converged:
-            return np.full(p0.size, np.nan)
-        steps = FD_STEP * np.maximum(1.0, np.abs(p0))
-        columns = []
-        for q in range(problem.l):
-            for sign in (1.0, -1.0):
-                p = p0.copy()
-                p[q] += sign * steps[q]
-                columns.append(p)
-        replay, _ = Replayer(problem).run_each(solution.control, np.array(columns).T,
-                                               solution.x0)
-        J = replay.J
-        return (J[0::2] - J[1::2]) / (2 * steps)
+            return np.full(problem.p0.size, np.nan)
+        replayer = Replayer(problem)
+        return central_gradient(problem.p0, lambda P: replayer.run_each(
+            solution.control, P, solution.x0)[0].J)
 
     def sweep(self, alphas: Iterable[float], cache=None,
               on_solution: Callable[[list[Solution]], None] | None = None) -> list[Solution]:
