@@ -284,3 +284,18 @@ def test_a_free_staging_time_is_the_best_fixed_one():
     # dJ_s/d(join) = 0 at the free optimum: the central difference is its O(step^2) error
     curvature = (before + after - 2 * there.J_s) / step**2
     assert abs(after - before) / (2 * step) < 0.1 * curvature * step
+
+
+def test_one_problem_written_as_one_phase_is_the_problem():
+    data = read_yaml(PROBLEMS / "zermelo.yaml")
+    final = data["time"]["final"]
+    data["time"] = {"initial": 0.0}
+    data.pop("feedback")
+    data["phases"] = [{"name": "whole", "time": {"final": final}}]
+    one = cdoc.load(data, alpha=[0.0, 100.0], segments=10).sweep()
+    whole = cdoc.load(PROBLEMS / "zermelo.yaml", alpha=[0.0, 100.0], segments=10).sweep()
+    for phased_solution, solution in zip(one, whole.solutions):
+        assert phased_solution.status == solution.status == "solved"
+        assert phased_solution.phases[0].mesh == solution.mesh
+        assert phased_solution.J == pytest.approx(solution.J, abs=1e-12)
+        assert phased_solution.mu0 == pytest.approx(solution.mu0, abs=1e-12)
