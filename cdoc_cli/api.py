@@ -669,7 +669,7 @@ class PhasedProblem:
 
     @property
     def notes(self) -> list[str]:
-        return sorted({note for study in self.study.studies for note in study.notes})
+        return self.study.notes
 
     def describe(self) -> str:
         """What `cdoc show` prints: every phase and every join's conditions."""

@@ -158,6 +158,10 @@ def test_show_prints_each_phase_and_each_joins_conditions(cli):
     assert "m+ = m - d (jump)" in out and "h+ = h- (continuous)" in out
     assert "mu_d- = mu_d+ - lambda_m+" in out  # g_p' lambda+: the drop's adjoint
     assert "at its end: the conditions of join 1 below" in out
+    # the boost phase alone has no terminal cost, but the mission's J reads h(tf)
+    assert "J reads neither" not in out
+    code, out, _ = cli("show", TEST_PROBLEMS / "min_time_free_join.yaml")
+    assert code == 0 and "J reads neither" in out  # J = tf sees p in no phase
 
 
 def test_montecarlo_of_a_phased_file_writes_its_tables(cli, tmp_path):

@@ -136,13 +136,26 @@ LOOSER = {"goddard": (3e-5, 1e-5), "robbins": (1e-6, 0.05), "hang_glider": (1e-6
           "shuttle_reentry": (1e-8, math.radians(5e-5))}
 
 
+# Multi-phase published problems (docs/phases.md), solved through cdoc.load.
+PHASED = {
+    # Betts, Practical Methods, 2nd ed., example 6.15, as ASSET's doc/examples/Delta3.rst
+    # quotes it: m(tf) = 7529.712 kg (maximised)
+    "delta_iii_ascent": lambda: -7529.712,
+}
+# stevenrhall/yapss, tests/examples/test_delta_iii_ascent.py asserts 7529.712287 kg to 1e-8
+# on its 5 x 5 mesh a phase. The optimum lies 1.2e-4 kg (1.6e-8) above that: cdoc's J
+# agrees to 1.2e-7 kg on 10 x 6, 20 x 6, 40 x 6 and 20 x 10 meshes with IPOPT at 1e-11
+# (7529.7124092 to 7529.7124093), so yapss's value is held to 2e-8.
+YAPSS_DELTA_III = -7529.712287
+
+
 def tolerances(name: str, reference: float) -> tuple[float, float]:
     """(the refinement tolerance, the allowed |J - reference|) of a published problem."""
     return LOOSER.get(name, (TOLERANCE, TOLERANCE * max(1.0, abs(reference))))
 
 
 def test_every_published_problem_has_a_reference():
-    assert sorted(REFERENCES) == sorted(p.stem for p in PUBLISHED.glob("*.yaml"))
+    assert sorted([*REFERENCES, *PHASED]) == sorted(p.stem for p in PUBLISHED.glob("*.yaml"))
 
 
 def test_the_references_are_what_the_literature_says():
@@ -287,3 +300,19 @@ def test_many_active_bounds_do_not_leave_ipopts_gap_in_a_solved_j(segments):
     solution = Study(spec, str(path)).sweep([0.0])[0]
     assert solution.status == "solved", solution.message
     assert abs(solution.J - REFERENCES["min_fuel"]()) <= 5e-7
+
+
+@pytest.mark.slow
+def test_the_delta_iii_ascent_reaches_betts_final_mass_from_no_mesh():
+    import cdoc_cli as cdoc
+
+    path = PUBLISHED / "delta_iii_ascent.yaml"
+    assert "segments" not in path.read_text()  # every phase from the default 20 x 4
+    solution = cdoc.load(path, tolerance=TOLERANCE).solve(0.0)
+    assert solution.status == "solved", solution.message
+    assert solution.error_estimate <= TOLERANCE
+    assert solution.J == pytest.approx(PHASED["delta_iii_ascent"](), abs=5e-4)  # Betts' digit
+    assert solution.J == pytest.approx(YAPSS_DELTA_III, rel=2e-8)
+    assert solution.joins == pytest.approx([75.2, 150.4, 261.0], abs=1e-12)
+    # m(tf) falls at a fixed rate: for the solved control held fixed it does not see CD
+    assert abs(solution.mu0[0]) <= 1e-9

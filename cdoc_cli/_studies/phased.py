@@ -29,7 +29,7 @@ from .._numerics.refinement import MU0_TOLERANCE
 from .._numerics.refinement import mu0_error as mu0_errors
 from .._replay.simulate import Replayer
 from ..errors import InputError
-from .study import Study, central_gradient
+from .study import Study, blind_cost_notes, central_gradient
 
 
 def jump_function(problem: Problem, link, constants: dict, source: str,
@@ -74,6 +74,16 @@ class PhasedStudy:
     @property
     def parameters(self) -> list[str]:
         return self.problems[0].parameters
+
+    @property
+    def notes(self) -> list[str]:
+        """Every phase's notes, once; the note that J cannot see p only when no phase's
+        cost does (the phases before the last carry no terminal cost of their own)."""
+        blind = {note for problem in self.problems
+                 for note in blind_cost_notes(problem, "costate")}
+        sees = any(problem.cost_sees_parameters for problem in self.problems)
+        return sorted({note for study in self.studies for note in study.notes
+                       if not (sees and note in blind)})
 
     @property
     def p0(self) -> np.ndarray:
