@@ -50,7 +50,10 @@ def test_written_expressions_parse_back_to_the_same_function(path, monkeypatch):
         original = cs.Function("a", names, [expression])(*point) if names else \
             cs.evalf(expression)
         parsed = cs.Function("b", names, [back])(*point) if names else cs.evalf(back)
-        assert float(parsed) == pytest.approx(float(original), rel=1e-12, abs=1e-14), text
+        # (in physical units a point of unit size may overflow, exp(r_earth / h0) in the
+        # Delta III's drag: both sides then give NaN)
+        assert float(parsed) == pytest.approx(float(original), rel=1e-12, abs=1e-14,
+                                              nan_ok=True), text
 
 
 @pytest.mark.parametrize("expression, text", [
