@@ -303,3 +303,66 @@ def test_one_problem_written_as_one_phase_is_the_problem():
         assert phased_solution.phases[0].mesh == solution.mesh
         assert phased_solution.J == pytest.approx(solution.J, abs=1e-12)
         assert phased_solution.mu0 == pytest.approx(solution.mu0, abs=1e-12)
+
+
+def free_join(path, tolerance: float, alphas=(0.0, 1.0)) -> cdoc.PhasedProblem:
+    """The two-phase file with its join at a free time in [0.4, 0.6] (guess 0.5)."""
+    data = read_yaml(path)
+    data["phases"][0]["time"]["final"] = {"guess": 0.5, "lower": 0.4, "upper": 0.6}
+    return cdoc.load(data, alpha=list(alphas), tolerance=tolerance)
+
+
+def test_a_split_at_a_free_join_is_the_single_phase_with_its_draws():
+    # any join time gives Zermelo's optimum: the free join lands where IPOPT leaves it
+    two = free_join(TEST_PROBLEMS / "zermelo_two_phases.yaml", 1e-9)
+    split = two.sweep()
+    one = cdoc.load(PROBLEMS / "zermelo.yaml", alpha=[0.0, 1.0], tolerance=1e-9)
+    whole = one.sweep()
+    for a, b in zip(split, whole.solutions):
+        assert a.status == b.status == "solved", a.message
+        assert 0.4 < a.joins[0] < 0.6
+        assert a.J == pytest.approx(b.J, abs=1e-8)
+        assert a.mu0 == pytest.approx(b.mu0, abs=1e-8)
+    table, summary = two.montecarlo(split, samples=40, seed=3)
+    single = one.montecarlo(whole, samples=40, seed=3)
+    # the single phase's columns, and which phase a censored draw stopped in
+    assert [c for c in table.columns if c != "failed_phase"] == list(single.table.columns)
+    assert table["J"].to_numpy() == pytest.approx(single.table["J"].to_numpy(), abs=1e-8)
+    assert table["x1_final"].to_numpy() == pytest.approx(
+        single.table["x1_final"].to_numpy(), abs=1e-8)
+    assert set(table["status"]) == {"ok"} and set(table["failed_phase"]) == {""}
+    shared = [c for c in single.summary.columns if c not in ("replay",)]
+    assert set(shared) <= set(summary.columns)
+    assert summary["J_std"].to_numpy() == pytest.approx(single.summary["J_std"].to_numpy(),
+                                                        abs=1e-8)
+    assert list(summary["draws_failed_out"]) == list(summary["draws_failed_back"]) == [0, 0]
+
+
+def test_a_switch_inside_a_phase_moves_onto_a_free_junction_of_that_phase():
+    # minimum time rest to rest (tf = 2, the switch at t = 1 inside the second phase)
+    problem = cdoc.load(TEST_PROBLEMS / "min_time_two_phases.yaml", tolerance=1e-8)
+    solution = problem.solve(0.0)
+    assert solution.status == "solved", solution.message
+    assert solution.J == pytest.approx(2.0, abs=2e-8)
+    boost, rest = solution.phases
+    assert not boost.mesh.free and len(rest.mesh.free) == 1
+    assert rest.mesh.boundaries[rest.mesh.free[0]] == pytest.approx(1.0, abs=1e-7)
+    assert rest.mesh.points == 80  # no h-refinement around the switch
+
+
+def test_a_bound_arc_across_a_free_join_says_what_ipopts_barrier_leaves():
+    # Bryson-Denham's arc x = 1/9 on [1/3, 2/3] across a free join. The single phase
+    # tightens IPOPT's duality gap at the arc away (J = 4 to 1e-11 at 1e-8); on the
+    # joined NLP that tightening does not converge, J stays 3.6e-7 below 4, and the
+    # status says so instead of `solved`
+    two = free_join(TEST_PROBLEMS / "bryson_denham_two_phases.yaml", 1e-8, alphas=[0.0])
+    (solution,) = two.sweep()
+    assert solution.status == "inaccurate"
+    assert "IPOPT's barrier leaves J" in solution.message
+    assert solution.J == pytest.approx(4.0, abs=1e-6)
+    assert 0.4 < solution.joins[0] < 0.6
+    table, _ = two.montecarlo([solution], samples=20, seed=0)
+    one = cdoc.load(PROBLEMS / "published" / "bryson_denham.yaml", alpha=[0.0],
+                    tolerance=1e-8)
+    single = one.montecarlo(one.sweep(), samples=20, seed=0)
+    assert table["J"].to_numpy() == pytest.approx(single.table["J"].to_numpy(), abs=1e-6)

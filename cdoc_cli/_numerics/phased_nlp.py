@@ -168,6 +168,15 @@ class PhasedNlp:
                                         else start)
         return self._solution(float(alpha), par, outcome)
 
+    def barrier_gap(self, solution: PhasedSolution) -> float:
+        """NlpPolicy.barrier_gap over every phase of a solution of this NLP (how far
+        IPOPT's interior point leaves J from the NLP's optimum); 0 for one of other
+        meshes."""
+        if not solution.warm or solution.warm.get("meshes") != self.meshes:
+            return 0.0
+        par = np.concatenate([[solution.alpha], self.transcriptions[0].problem.p0])
+        return self.policy.barrier_gap(solution.warm, par)
+
     def _message(self, outcome: Outcome, par: np.ndarray, phases: list[Solution]) -> str:
         """For a solve that did not end `solved`: what IPOPT said (once, as the first
         phase's message says it) and the joined NLP's worst violation."""

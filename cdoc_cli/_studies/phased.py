@@ -25,10 +25,11 @@ from .._model.problem import Problem
 from .._numerics import deadline
 from .._numerics.control_law import Clipped
 from .._numerics.phased_nlp import PhasedNlp, PhasedSolution
-from .._numerics.refinement import MU0_TOLERANCE
+from .._numerics.refinement import JUNCTION_PASSES, MU0_TOLERANCE
 from .._numerics.refinement import mu0_error as mu0_errors
 from .._replay.simulate import Replayer
 from ..errors import InputError
+from .montecarlo import DRAW_DIVERGED, DRAW_NAN, DRAW_OK
 from .study import Study, blind_cost_notes, central_gradient
 
 
@@ -140,6 +141,7 @@ class PhasedStudy:
             errors = self._estimates(solution)
             check: str | None = None  # why J does not hold on the check meshes, once made
             marks = errors  # where the next meshes refine
+            junction_passes = 0
             for _ in range(settings.max_refinements if settings.refine else 0):
                 if max(float(np.max(e)) for e in errors) <= settings.tolerance:
                     check, gaps = self.degree_check(solution)
@@ -152,10 +154,19 @@ class PhasedStudy:
                     stopped = (f"refinement stopped: the alpha used its "
                                f"{settings.max_seconds:g} s (transcription.max_seconds)")
                     break
-                meshes = tuple(
-                    (study.transcription.refined_mesh(s.mesh, e, settings.tolerance) or s.mesh)
-                    for study, s, e in zip(self.studies, solution.phases, marks))
-                if meshes == tuple(s.mesh for s in solution.phases):
+                current = tuple(s.mesh for s in solution.phases)
+                placed = tuple(study.transcription.junctions(s) for study, s
+                               in zip(self.studies, solution.phases)) \
+                    if junction_passes < JUNCTION_PASSES else current
+                moved = any(p is not c for p, c in zip(placed, current))
+                if moved:  # switches moved onto free junctions of their phase: solve there
+                    junction_passes += 1
+                    meshes = placed
+                else:
+                    meshes = tuple(
+                        (study.transcription.refined_mesh(s.mesh, e, settings.tolerance)
+                         or s.mesh) for study, s, e in zip(self.studies, solution.phases, marks))
+                if meshes == current:
                     stopped = "refinement stopped: no segment is marked"
                     break
                 points = sum(study.transcription.points(mesh)
@@ -170,9 +181,18 @@ class PhasedStudy:
                 if not finer.converged:
                     stopped = f"refinement stopped: a re-solve ended {finer.status}"
                     break
-                solution = replace(finer, iterations=finer.iterations + solution.iterations,
-                                   solve_s=finer.solve_s + solution.solve_s)
-                errors = self._estimates(solution)
+                finer = replace(finer, iterations=finer.iterations + solution.iterations,
+                                solve_s=finer.solve_s + solution.solve_s)
+                finer_errors = self._estimates(finer)
+                if moved and max(float(np.max(e)) for e in finer_errors) > \
+                        max(float(np.max(e)) for e in errors):
+                    # junctions that make the estimate worse are not on a switch: go on
+                    # without them, refining the solution before (as in one phase)
+                    junction_passes = JUNCTION_PASSES
+                    solution = replace(solution, iterations=finer.iterations,
+                                       solve_s=finer.solve_s)
+                    continue
+                solution, errors = finer, finer_errors
                 check = None
                 self._report(solution, errors, started)
             else:
@@ -232,6 +252,16 @@ class PhasedStudy:
                             f"phase {self.spec.phase_names[worst]}")
         elif check is not None:
             problems.append(check)
+        touches = any(study.nlps.of(s).touches_an_inequality(s)
+                      for study, s in zip(self.studies, solution.phases))
+        solved_on = solution.warm.get("meshes") if solution.warm else None
+        gap = self.nlp_on(solved_on).barrier_gap(solution) if solved_on else 0.0
+        if touches and gap > tolerance * max(1.0, abs(solution.J)):
+            # the single phase tightens this gap away (Refinement._tightened); on the
+            # joined NLP that tightening does not converge (Bryson-Denham's arc across
+            # a join: 2.7e-7 at 1e-8 is left), so it is said, not hidden
+            problems.append(f"IPOPT's barrier leaves J up to {gap:.2g} from the NLP's "
+                            f"optimum at its active bounds, more than the tolerance")
         replayed = float(self.replay(solution, self.p0[:, None], clipped=True)[0][0])
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed controls (held to their bounds) give J = "
@@ -268,23 +298,35 @@ class PhasedStudy:
         """(J, x(tf), failed) of the solved controls replayed phase after phase on the
         parameter columns P (l, S): each phase from the jump of the state the phase
         before ended in, with the draw's parameters."""
+        J, x, status, _ = self.replay_draws(solution, P, clipped)
+        return J, x, status != DRAW_OK
+
+    def replay_draws(self, solution: PhasedSolution, P: np.ndarray, clipped: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(J, x(tf), status, phase) per draw: status `ok`, `diverged` (the integrator
+        gave up) or `nan_cost`, and the index of the phase a failed draw stopped in (-1
+        where it replayed). A failed draw has no J or x(tf) (NaN)."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
         samples = P.shape[1]
         J = np.zeros(samples)
-        failed = np.zeros(samples, dtype=bool)
+        status = np.full(samples, DRAW_OK, dtype=object)
+        phase_of = np.full(samples, -1)
         x = np.repeat(solution.phases[0].x0[:, None], samples, axis=1)
         for k, (phase, problem) in enumerate(zip(solution.phases, self.problems)):
             law = Clipped(phase.control, problem.control_lower, problem.control_upper) \
                 if clipped else phase.control
             replay, broke = self._replayers[k].run_each(law, P, x)
             J += replay.J
-            failed |= broke | ~np.isfinite(replay.J)
+            fresh = phase_of < 0
+            status[fresh & broke] = DRAW_DIVERGED
+            status[fresh & ~broke & ~np.isfinite(replay.J)] = DRAW_NAN
+            phase_of[fresh & (status != DRAW_OK)] = k
             x = replay.x_final
             if k < len(self.jumps):
                 x = self._jump(k, np.where(np.isfinite(x), x, 0.0), P)
-                x[:, failed] = np.nan
-        J[failed] = np.nan
-        return J, x, failed
+            x[:, status != DRAW_OK] = np.nan
+        J[status != DRAW_OK] = np.nan
+        return J, x, status, phase_of
 
     def cost_to_go(self, solution: PhasedSolution, t: float, x: np.ndarray,
                    P: np.ndarray) -> np.ndarray:

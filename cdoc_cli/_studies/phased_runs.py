@@ -2,9 +2,9 @@
 results written to a claimed results folder (docs/phases.md, docs/outputs.md).
 
 sweep.csv has a row per alpha with its join times and each phase's duration; trajectory.csv
-a `phase` column; montecarlo.csv a row per draw replayed through every phase and jump;
-montecarlo_summary.csv the spread per alpha (J_std_linear from mu(t0) and the parameters'
-covariance); the figures mark the joins on every plot against t.
+a `phase` column; montecarlo.csv and montecarlo_summary.csv the single phase's columns
+(tables.py), the draws replayed through every phase and jump, with the phase each censored
+draw stopped in; the figures mark the joins on every plot against t.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from .._outputs.plots import plot_study
 from .._outputs.store import ResultsFolder, claim_folder, run_key, write_text
 from .._version import __version__
 from ..progress import Reporter
-from .montecarlo import draw_parameters
+from .montecarlo import ADAPTIVE, DRAW_OK, MonteCarlo, draw_parameters
 from .phased import PhasedStudy
-from .tables import write_csv
+from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
 TRAJECTORY_POINTS = 10  # per segment of each phase's mesh
 
@@ -87,8 +87,9 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
                                                              advance)
             timings["montecarlo_s"] = time.perf_counter() - clock
             outcome.failed_draws = {
-                float(alpha): {"failed": int(count)} for alpha, count in
-                samples[samples["status"] != "ok"].groupby("alpha").size().items()}
+                float(alpha): {str(kind): int(count) for kind, count in
+                               group["status"].value_counts().items()}
+                for alpha, group in samples[samples["status"] != DRAW_OK].groupby("alpha")}
             for name, table in (("montecarlo.csv", samples),
                                 ("montecarlo_summary.csv", outcome.summary)):
                 write_csv(table, folder.path(name))
@@ -176,32 +177,33 @@ def trajectory_table(study: PhasedStudy, solutions: list[PhasedSolution]) -> pd.
 def montecarlo_tables(study: PhasedStudy, solutions: list[PhasedSolution],
                       draws: np.ndarray, advance=lambda n=1: None
                       ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(montecarlo.csv, montecarlo_summary.csv): each converged alpha's controls replayed
-    through every phase and jump on the draws."""
-    parameters = study.parameters
-    covariance = np.diag(study.problems[0].parameter_variance)
-    frames, rows = [], []
+    """(montecarlo.csv, montecarlo_summary.csv) in the single phase's columns: each
+    converged alpha's controls replayed through every phase and jump on the draws. A draw
+    that stops replaying is censored as one phase would censor it, and `failed_phase`
+    (the table) and `draws_failed_<phase>` (the summary) say in which phase it stopped.
+    Limits are not counted across phases yet (no violation columns)."""
+    names = study.spec.phase_names
+    J, x_final, status, t_final, nominal, where = {}, {}, {}, {}, {}, {}
     for s in solutions:
-        if not s.converged:
-            advance(1)
-            continue
-        J, _, failed = study.replay(s, draws)
-        frame = pd.DataFrame({"draw": np.arange(draws.shape[1]), "alpha": s.alpha})
-        for q, row in zip(parameters, draws):
-            frame[q] = row
-        frame["J"] = J
-        frame["status"] = np.where(failed, "failed", "ok")
-        frames.append(frame)
-        ok = J[~failed]
-        nominal = float(study.replay(s, study.p0[:, None])[0][0])
-        rows.append({"alpha": s.alpha, "samples": draws.shape[1], "draws_ok": int(ok.size),
-                     "J_nominal": nominal,
-                     "J_mean": float(np.mean(ok)) if ok.size else np.nan,
-                     "J_std": float(np.std(ok, ddof=1)) if ok.size > 1 else np.nan,
-                     "J_std_linear": float(np.sqrt(s.mu0 @ covariance @ s.mu0)),
-                     "J_min": float(np.min(ok)) if ok.size else np.nan,
-                     "J_max": float(np.max(ok)) if ok.size else np.nan})
+        if s.converged:
+            J[s.alpha], x_final[s.alpha], status[s.alpha], phase_of = \
+                study.replay_draws(s, draws)
+            t_final[s.alpha] = np.where(status[s.alpha] == DRAW_OK, s.tf, np.nan)
+            nominal[s.alpha] = float(study.replay(s, study.p0[:, None])[0][0])
+            where[s.alpha] = phase_of
         advance(1)
-    samples = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
-        columns=["draw", "alpha", *parameters, "J", "status"])
-    return samples, pd.DataFrame(rows)
+    alphas = list(J)
+    result = MonteCarlo(draws=draws, alphas=alphas, J=J, x_final=x_final,
+                        J_replay_nominal=nominal, replay={a: ADAPTIVE for a in alphas},
+                        status=status, t_final=t_final, law={a: "open" for a in alphas})
+    last = study.studies[-1]
+    samples = montecarlo_frame(last, result, found=[])
+    samples.insert(samples.columns.get_loc("status") + 1, "failed_phase",
+                   np.concatenate([np.array([names[k] if k >= 0 else "" for k in where[a]],
+                                            dtype=object) for a in alphas])
+                   if alphas else np.zeros(0, dtype=object))
+    summary = montecarlo_summary(last, solutions, result, found=[])
+    for k, name in enumerate(names):
+        summary[f"draws_failed_{name}"] = [int(np.sum(where[s.alpha] == k))
+                                           if s.alpha in where else np.nan for s in solutions]
+    return samples, summary

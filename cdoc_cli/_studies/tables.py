@@ -126,15 +126,16 @@ def trajectory_frame(study: Study, solutions: list[Solution],
     return Table(columns, np.vstack(frames) if frames else np.zeros((0, len(columns))))
 
 
-def montecarlo_frame(study: Study, result: MonteCarlo):
+def montecarlo_frame(study: Study, result: MonteCarlo, found: list | None = None):
     """One row per (alpha, sample): alpha, sample, <parameters>, J, <state>_final, status
     (`ok`, `nan_cost`, `diverged` or `no_stop`; J is empty where the draw did not replay);
     with a free final time also `tf`, where each draw's replay ended; then
     violation_<limit>, the draw's largest excess over each path constraint and terminal
-    inequality (_replay/violations.py)."""
+    inequality (_replay/violations.py): of `found` (default: every one of the problem)."""
     import pandas as pd
 
     problem = study.problem
+    found = limits(problem) if found is None else found
     samples = result.draws.shape[1]
     frames = []
     for alpha in result.alphas:
@@ -149,13 +150,14 @@ def montecarlo_frame(study: Study, result: MonteCarlo):
         frames.append(pd.DataFrame(data))
     free = ["tf"] if problem.free_time else []  # each draw's stop time
     columns = ["alpha", "sample", *problem.parameters, "J", *[f"{s}_final" for s in problem.states],
-               *free, "status", *[f"violation_{limit.name}" for limit in limits(problem)]]
+               *free, "status", *[f"violation_{limit.name}" for limit in found]]
     if not frames:
         return pd.DataFrame(columns=columns)
     return pd.concat(frames, ignore_index=True)[columns]
 
 
-def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCarlo):
+def montecarlo_summary(study: Study, solutions: list, result: MonteCarlo,
+                       found: list | None = None):
     """One row per alpha with the spread of J, and the first-order prediction from mu(t0).
 
     J_std_linear = sqrt(sum_q mu0_q^2 Var(p_q)) with the sample variance of the draws
@@ -168,12 +170,12 @@ def montecarlo_summary(study: Study, solutions: list[Solution], result: MonteCar
     (draws_no_stop, no_stop_fraction). `law` is the law the replays applied (open, hold N,
     or a caller's law's key; J_std_linear, the solved control's first order, is empty for
     any but open). Last, per path constraint and terminal inequality, violated_<limit>,
-    violation_max_<limit> and violated_predicted_<limit>.
+    violation_max_<limit> and violated_predicted_<limit> (of `found`, default: every one).
     """
     import pandas as pd
 
     variance = _sample_variance(result.draws)
-    found = limits(study.problem)
+    found = limits(study.problem) if found is None else found
     rows = []
     for solution in solutions:
         row = {"alpha": solution.alpha, "samples": result.draws.shape[1],
