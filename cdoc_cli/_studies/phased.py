@@ -30,7 +30,7 @@ from .._numerics.refinement import mu0_error as mu0_errors
 from .._replay.simulate import Replayer
 from ..errors import InputError
 from .montecarlo import DRAW_DIVERGED, DRAW_NAN, DRAW_OK
-from .study import Study, blind_cost_notes, central_gradient
+from .study import Study, blind_cost_notes, central_gradient, continued
 
 
 def jump_function(problem: Problem, link, constants: dict, source: str,
@@ -51,6 +51,11 @@ def jump_function(problem: Problem, link, constants: dict, source: str,
             raise InputError(source, f"links[{index}].jump.{name}",
                              f"{error} (a jump may use the states and parameters)") from None
     return cs.Function("jump", [problem.x, problem.p], [cs.vertcat(*after)])
+
+
+def largest(errors: list[np.ndarray]) -> float:
+    """The largest error estimate over every phase's segments."""
+    return max(float(np.max(e)) for e in errors)
 
 
 class PhasedStudy:
@@ -110,16 +115,7 @@ class PhasedStudy:
               on_solution: Callable[[list[PhasedSolution]], None] | None = None
               ) -> list[PhasedSolution]:
         """Every alpha in increasing order, each warm-started from the last converged."""
-        solutions: list[PhasedSolution] = []
-        previous = None
-        for alpha in sorted(set(float(a) for a in alphas)):
-            solution = self.solve(alpha, previous)
-            if solution.converged:
-                previous = solution
-            solutions.append(solution)
-            if on_solution:
-                on_solution(solutions)
-        return solutions
+        return continued(alphas, self.solve, on_solution)
 
     def solve(self, alpha: float, warm: PhasedSolution | None = None) -> PhasedSolution:
         """One alpha: solved (from `warm`'s meshes and point, or the file's), refined phase
@@ -143,7 +139,7 @@ class PhasedStudy:
             marks = errors  # where the next meshes refine
             junction_passes = 0
             for _ in range(settings.max_refinements if settings.refine else 0):
-                if max(float(np.max(e)) for e in errors) <= settings.tolerance:
+                if largest(errors) <= settings.tolerance:
                     check, gaps = self.degree_check(solution)
                     if check is None:
                         break
@@ -184,8 +180,8 @@ class PhasedStudy:
                 finer = replace(finer, iterations=finer.iterations + solution.iterations,
                                 solve_s=finer.solve_s + solution.solve_s)
                 finer_errors = self._estimates(finer)
-                if moved and max(float(np.max(e)) for e in finer_errors) > \
-                        max(float(np.max(e)) for e in errors):
+                if moved and largest(finer_errors) > \
+                        largest(errors):
                     # junctions that make the estimate worse are not on a switch: go on
                     # without them, refining the solution before (as in one phase)
                     junction_passes = JUNCTION_PASSES
@@ -199,7 +195,7 @@ class PhasedStudy:
                 if settings.refine:
                     stopped = (f"refinement stopped after {settings.max_refinements} "
                                "refinements (transcription.max_refinements)")
-            if check is None and max(float(np.max(e)) for e in errors) <= settings.tolerance:
+            if check is None and largest(errors) <= settings.tolerance:
                 check, _ = self.degree_check(solution)
             return self.judge(solution, errors, stopped, check)
 
@@ -208,8 +204,7 @@ class PhasedStudy:
         solved again on its scheme's check mesh (degree + 2 for Radau, started from the
         solution); else (why, per phase where the two controls differ). A switch or a
         bound arc smeared inside a segment shows here and not in the estimate."""
-        phases = [study.nlps.of(s) for study, s in zip(self.studies, solution.phases)]
-        if not any(t.touches_an_inequality(s) for t, s in zip(phases, solution.phases)):
+        if not self.touches_an_inequality(solution):
             return None, []
         meshes = tuple(study.reference(study.transcription.check_mesh(s.mesh))
                        for study, s in zip(self.studies, solution.phases))
@@ -226,6 +221,11 @@ class PhasedStudy:
         return (f"J moves by {moved:.2g} (relative) on degree + 2, more than the tolerance: "
                 "a control switches or bends inside a segment"), gaps
 
+    def touches_an_inequality(self, solution: PhasedSolution) -> bool:
+        """Whether any phase sits on a bound or a path constraint anywhere."""
+        return any(study.nlps.of(s).touches_an_inequality(s)
+                   for study, s in zip(self.studies, solution.phases))
+
     def _estimates(self, solution: PhasedSolution) -> list[np.ndarray]:
         """Each phase's error estimate per segment (its scheme's)."""
         return [study.transcription.estimate(s).errors
@@ -236,7 +236,7 @@ class PhasedStudy:
         if self.on_refinement is not None and spent >= 10.0:
             meshes = ", ".join(s.mesh.describe() for s in solution.phases)
             self.on_refinement(f"alpha={solution.alpha:g}: refined to {meshes}, estimate "
-                               f"{max(float(np.max(e)) for e in errors):.2g} after "
+                               f"{largest(errors):.2g} after "
                                f"{spent:.0f} s")
 
     def judge(self, solution: PhasedSolution, errors, stopped: str = "",
@@ -244,7 +244,7 @@ class PhasedStudy:
         """`solved` when every phase's estimate meets the tolerance, the replay through
         every phase reproduces J and mu(t0) matches its dJ/dp; `inaccurate` otherwise."""
         tolerance = self.settings.tolerance
-        estimate = max(float(np.max(e)) for e in errors)
+        estimate = largest(errors)
         problems = []
         if estimate > tolerance:
             worst = int(np.argmax([float(np.max(e)) for e in errors]))
@@ -252,8 +252,7 @@ class PhasedStudy:
                             f"phase {self.spec.phase_names[worst]}")
         elif check is not None:
             problems.append(check)
-        touches = any(study.nlps.of(s).touches_an_inequality(s)
-                      for study, s in zip(self.studies, solution.phases))
+        touches = self.touches_an_inequality(solution)
         solved_on = solution.warm.get("meshes") if solution.warm else None
         gap = self.nlp_on(solved_on).barrier_gap(solution) if solved_on else 0.0
         if touches and gap > tolerance * max(1.0, abs(solution.J)):

@@ -24,7 +24,7 @@ from .._outputs.plots import plot_study
 from .._outputs.store import ResultsFolder, claim_folder, run_key, write_text
 from .._version import __version__
 from ..progress import Reporter
-from .montecarlo import ADAPTIVE, DRAW_OK, MonteCarlo, draw_parameters
+from .montecarlo import ADAPTIVE, DRAW_OK, MonteCarlo, draw_parameters, failed_counts
 from .phased import PhasedStudy
 from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
@@ -86,10 +86,9 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
                 samples, outcome.summary = montecarlo_tables(study, solutions, draws,
                                                              advance)
             timings["montecarlo_s"] = time.perf_counter() - clock
-            outcome.failed_draws = {
-                float(alpha): {str(kind): int(count) for kind, count in
-                               group["status"].value_counts().items()}
-                for alpha, group in samples[samples["status"] != DRAW_OK].groupby("alpha")}
+            outcome.failed_draws = failed_counts(
+                {float(alpha): group["status"].to_numpy()
+                 for alpha, group in samples.groupby("alpha")})
             for name, table in (("montecarlo.csv", samples),
                                 ("montecarlo_summary.csv", outcome.summary)):
                 write_csv(table, folder.path(name))

@@ -158,8 +158,7 @@ class Study:
         `cache` has load_solution(alpha, layout_on) and save_solution(solution);
         `on_solution` is called with the solutions so far after each alpha.
         """
-        solutions, previous = [], None
-        for alpha in sorted(set(float(a) for a in alphas)):
+        def solved(alpha: float, previous: Solution | None) -> Solution:
             solution = cache.load_solution(alpha, self.transcription.layout_on) \
                 if cache is not None else None
             if solution is not None and not self._fits(solution):
@@ -171,12 +170,9 @@ class Study:
                 solution = self.solve(alpha, warm=previous)
                 if cache is not None:
                     cache.save_solution(solution)
-            if solution.converged:
-                previous = solution
-            solutions.append(solution)
-            if on_solution:
-                on_solution(solutions)
-        return solutions
+            return solution
+
+        return continued(alphas, solved, on_solution)
 
     def _fits(self, solution: Solution) -> bool:
         """Whether a cached solution has the shapes of this problem's solutions."""
@@ -229,6 +225,22 @@ class Study:
     @property
     def names(self) -> list[str]:
         return self.transcription.augmented_names
+
+
+def continued(alphas: Iterable[float], solve: Callable, on_solution: Callable | None = None
+              ) -> list:
+    """Every alpha once, in increasing order, each by `solve(alpha, previous)` with the
+    last converged solution (continuation); `on_solution` gets the solutions so far after
+    each alpha."""
+    solutions, previous = [], None
+    for alpha in sorted(set(float(a) for a in alphas)):
+        solution = solve(alpha, previous)
+        if solution.converged:
+            previous = solution
+        solutions.append(solution)
+        if on_solution:
+            on_solution(solutions)
+    return solutions
 
 
 def blind_cost_notes(problem: Problem, method: str) -> list[str]:
