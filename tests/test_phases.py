@@ -350,19 +350,23 @@ def test_a_switch_inside_a_phase_moves_onto_a_free_junction_of_that_phase():
     assert rest.mesh.points == 80  # no h-refinement around the switch
 
 
-def test_a_bound_arc_across_a_free_join_says_what_ipopts_barrier_leaves():
-    # Bryson-Denham's arc x = 1/9 on [1/3, 2/3] across a free join. The single phase
-    # tightens IPOPT's duality gap at the arc away (J = 4 to 1e-11 at 1e-8); on the
-    # joined NLP that tightening does not converge, J stays 3.6e-7 below 4, and the
-    # status says so instead of `solved`
+def test_a_bound_arc_across_a_free_join_is_the_single_phase():
+    # Bryson-Denham's arc x = 1/9 on [1/3, 2/3] across a free join. IPOPT's duality gap
+    # at the arc's bounds leaves J 3.4e-7 below the NLP's optimum until the joined NLP is
+    # tightened as one phase is: then both reach J* = 4 (Bryson and Ho 1975, section 3.11)
+    # to 1e-8 relative, and the draws are the single phase's
     two = free_join(TEST_PROBLEMS / "bryson_denham_two_phases.yaml", 1e-8, alphas=[0.0])
     (solution,) = two.sweep()
-    assert solution.status == "inaccurate"
-    assert "IPOPT's barrier leaves J" in solution.message
-    assert solution.J == pytest.approx(4.0, abs=1e-6)
-    assert 0.4 < solution.joins[0] < 0.6
-    table, _ = two.montecarlo([solution], samples=20, seed=0)
     one = cdoc.load(PROBLEMS / "published" / "bryson_denham.yaml", alpha=[0.0],
                     tolerance=1e-8)
-    single = one.montecarlo(one.sweep(), samples=20, seed=0)
-    assert table["J"].to_numpy() == pytest.approx(single.table["J"].to_numpy(), abs=1e-6)
+    whole = one.sweep()
+    (single,) = whole.solutions
+    assert solution.status == single.status == "solved", solution.message
+    assert 0.4 < solution.joins[0] < 0.6
+    for J in (solution.J, single.J):
+        assert J == pytest.approx(4.0, rel=1e-8)
+    assert solution.J == pytest.approx(single.J, rel=1e-8)
+    assert solution.mu0 == pytest.approx(single.mu0, abs=1e-8)
+    table, _ = two.montecarlo([solution], samples=20, seed=0)
+    draws = one.montecarlo(whole, samples=20, seed=0)
+    assert table["J"].to_numpy() == pytest.approx(draws.table["J"].to_numpy(), rel=1e-7)

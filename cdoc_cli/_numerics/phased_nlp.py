@@ -18,7 +18,7 @@ kept, the join's rows in the units of the variables they fix.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as cs
 import numpy as np
@@ -176,6 +176,20 @@ class PhasedNlp:
             return 0.0
         par = np.concatenate([[solution.alpha], self.transcriptions[0].problem.p0])
         return self.policy.barrier_gap(solution.warm, par)
+
+    def tighten(self, solution: PhasedSolution, gap: float) -> PhasedSolution:
+        """The solution again with IPOPT's duality gap over every phase driven to about
+        `gap` (NlpPolicy.tighten, as one phase's is); `solution` itself where it is of
+        other meshes or the tightening does not converge."""
+        if not solution.warm or solution.warm.get("meshes") != self.meshes:
+            return solution
+        par = np.concatenate([[solution.alpha], self.transcriptions[0].problem.p0])
+        tightened = self._solution(solution.alpha, par,
+                                   self.policy.tighten(solution.warm, par, None, gap))
+        if tightened.status != "solved":
+            return solution
+        return replace(tightened, solve_s=tightened.solve_s + solution.solve_s,
+                       iterations=tightened.iterations + solution.iterations)
 
     def _message(self, outcome: Outcome, par: np.ndarray, phases: list[Solution]) -> str:
         """For a solve that did not end `solved`: what IPOPT said (once, as the first

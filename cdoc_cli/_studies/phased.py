@@ -140,6 +140,7 @@ class PhasedStudy:
             junction_passes = 0
             for _ in range(settings.max_refinements if settings.refine else 0):
                 if largest(errors) <= settings.tolerance:
+                    solution, errors = self._tightened(solution, errors)
                     check, gaps = self.degree_check(solution)
                     if check is None:
                         break
@@ -196,8 +197,32 @@ class PhasedStudy:
                     stopped = (f"refinement stopped after {settings.max_refinements} "
                                "refinements (transcription.max_refinements)")
             if check is None and largest(errors) <= settings.tolerance:
+                solution, errors = self._tightened(solution, errors)
                 check, _ = self.degree_check(solution)
             return self.judge(solution, errors, stopped, check)
+
+    def _tightened(self, solution: PhasedSolution, errors: list[np.ndarray]
+                   ) -> tuple[PhasedSolution, list[np.ndarray]]:
+        """(solution, its estimates) with the gap IPOPT leaves in J at the active
+        inequalities of every phase brought to a tenth of the tolerance where it passed
+        half of it, as Refinement._tightened does in one phase (Bryson-Denham's arc across
+        a join: 3.4e-7 to 2e-12); the solution as it was where the tightened one does not
+        converge or its estimate no longer meets the tolerance."""
+        scale = self.settings.tolerance * max(1.0, abs(solution.J))
+        meshes = solution.warm.get("meshes") if solution.warm else None
+        if meshes is None or deadline.expired() or \
+                not self.touches_an_inequality(solution):
+            return solution, errors
+        nlp = self.nlp_on(meshes)
+        if nlp.barrier_gap(solution) <= 0.5 * scale:
+            return solution, errors
+        tightened = nlp.tighten(solution, 0.1 * scale)
+        if tightened is solution:
+            return solution, errors
+        after = self._estimates(tightened)
+        if largest(after) > max(self.settings.tolerance, largest(errors)):
+            return solution, errors
+        return tightened, after
 
     def degree_check(self, solution: PhasedSolution) -> tuple[str | None, list]:
         """(None, []) where no phase touches an inequality or J holds when every phase is
@@ -210,6 +235,8 @@ class PhasedStudy:
                        for study, s in zip(self.studies, solution.phases))
         nlp = self.nlp_on(meshes)
         other = nlp.solve(solution.alpha, start=nlp.start_from(solution))
+        if other.converged:
+            other, _ = self._tightened(other, self._estimates(other))
         gaps = [study.transcription.control_gaps(s, o) for study, s, o in
                 zip(self.studies, solution.phases, other.phases)] if other.converged else \
             [np.zeros(s.mesh.segments) for s in solution.phases]
@@ -256,9 +283,7 @@ class PhasedStudy:
         solved_on = solution.warm.get("meshes") if solution.warm else None
         gap = self.nlp_on(solved_on).barrier_gap(solution) if solved_on else 0.0
         if touches and gap > tolerance * max(1.0, abs(solution.J)):
-            # the single phase tightens this gap away (Refinement._tightened); on the
-            # joined NLP that tightening does not converge (Bryson-Denham's arc across
-            # a join: 2.7e-7 at 1e-8 is left), so it is said, not hidden
+            # left where the tightening (_tightened) did not converge: said, not hidden
             problems.append(f"IPOPT's barrier leaves J up to {gap:.2g} from the NLP's "
                             f"optimum at its active bounds, more than the tolerance")
         replayed = float(self.replay(solution, self.p0[:, None], clipped=True)[0][0])
