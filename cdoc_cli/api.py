@@ -705,6 +705,24 @@ class PhasedProblem:
         return montecarlo_tables(self.study, solutions if solutions is not None else
                                  self.sweep(), draws)
 
+    def closed_loop(self, solutions=None, samples: int | None = None,
+                    seed: int | None = None):
+        """(closedloop.csv, closedloop_summary.csv, gains.csv) as frames: the draws of
+        `samples` and `seed` (default: the file's) tracked by the file's `feedback` law
+        through every phase, the Riccati solution carried back through each join."""
+        from ._studies.montecarlo import draw_parameters
+        from ._studies.phased_runs import closed_loop_frames
+
+        if self.spec.phases[-1].feedback is None:
+            raise InputError(self.source, "feedback", "required key is missing: a closed "
+                             "loop needs its law, feedback: {law: tvlqr, Q: ..., R: ...}")
+        settings = self.spec.first.montecarlo
+        draws = draw_parameters(self.spec.first, settings.samples if samples is None
+                                else samples, settings.seed if seed is None else seed)
+        table, summary, gains, _ = closed_loop_frames(
+            self.study, solutions if solutions is not None else self.sweep(), draws)
+        return table, summary, gains
+
     def run(self, out: str | Path | None = None, *, montecarlo: bool = False,
             command: str | None = None, progress: Reporter | None = None, force: bool = False,
             plots: bool = True, allow_other_files: bool = False, **ignored):

@@ -231,6 +231,8 @@ def _run_phased(loaded, out, command: str, montecarlo: bool, force: bool, plots:
         _print_summary(outcome.summary, ["alpha", "samples", "draws_ok", "J_nominal",
                                          "J_mean", "J_std", "J_std_linear", "J_min", "J_max"],
                        "Monte-Carlo", reporter.tables)
+    if outcome.closed_summary is not None:
+        _print_closed_loop(outcome.closed_summary, reporter.tables)
     reporter.note(f"wrote {len(outcome.written)} files to {outcome.folder.folder}/")
     failed = [s for s in outcome.solutions if not s.solved]
     for s in failed:
@@ -238,6 +240,7 @@ def _run_phased(loaded, out, command: str, montecarlo: bool, force: bool, plots:
     if failed:
         listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
         _fail(f"{len(failed)} of {len(outcome.solutions)} alpha not solved ({listing})", 1)
+    _finish_draws([(loaded.name, outcome)])
     if outcome.failed_draws:
         listing = "; ".join(f"alpha={a:g}: {kinds['failed']} failed"
                             for a, kinds in outcome.failed_draws.items())
@@ -288,14 +291,15 @@ def _finish(run, reporter) -> None:
     if failed:
         listing = ", ".join(f"alpha={s.alpha:g}: {s.status}" for s in failed)
         _fail(f"{len(failed)} of {len(run.solutions)} alpha not solved ({listing})", 1)
-    _finish_draws([run])
+    _finish_draws([(run.problem.name, run)])
 
 
 def _finish_draws(runs) -> None:
-    """Exit 1 when a Monte-Carlo draw did not replay (the others are written and counted)."""
-    listing = [f"{run.problem.name} alpha={alpha:g}{loop}: "
+    """Exit 1 when a Monte-Carlo draw did not replay (the others are written and counted):
+    `runs` are (problem name, outcome) pairs."""
+    listing = [f"{name} alpha={alpha:g}{loop}: "
                + ", ".join(f"{count} {kind}" for kind, count in kinds.items())
-               for run in runs for loop, failed in (("", run.failed_draws), (
+               for name, run in runs for loop, failed in (("", run.failed_draws), (
                    " closed loop", getattr(run, "closed_failed_draws", {})))
                for alpha, kinds in failed.items()]
     if listing:
@@ -586,7 +590,7 @@ def batch(config: Path = typer.Argument(..., help="Run configuration (YAML), see
                   f"problem under {root}/")
     if baseline is not None and _report_moved(root, baseline, rtol, atol):
         _fail(f"tables moved from the baseline {baseline} (listed above)", 1)
-    _finish_draws(runs)
+    _finish_draws([(run.problem.name, run) for run in runs])
     failed = [(run.problem.name, s) for run in runs for s in run.failed]
     if failed:
         listing = ", ".join(f"{name} alpha={s.alpha:g}: {s.status}" for name, s in failed)

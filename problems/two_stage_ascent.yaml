@@ -33,6 +33,14 @@ desensitize:
   alpha: [0, 1]
 transcription: {tolerance: 1.0e-8}
 montecarlo: {samples: 200, seed: 0}
+# The tracking law of `cdoc montecarlo problems/two_stage_ascent.yaml --closed-loop`: a
+# TV-LQR law per phase, the Riccati solution carried back through the drop
+# (docs/phases.md); h and v tracked, the mass left as it burns.
+feedback:
+  law: tvlqr
+  Q: {h: 1.0, v: 1.0}
+  R: {u: 1.0}
+  Qf: {h: 10.0, v: 1.0}
 phases:
   - name: boost
     time: {final: 1.0}

@@ -29,6 +29,7 @@ from .spec import (
     CostSpec,
     DesensitizeSpec,
     Expression,
+    FeedbackSpec,
     FinalTime,
     Guess,
     LimitSpec,
@@ -139,6 +140,8 @@ class PhasedFileSpec(_Strict):
                                              description="Every phase's mesh and refinement, "
                                              "unless a phase changes it.")
     solver: SolverSpec = Field(default_factory=SolverSpec, description="IPOPT's settings.")
+    feedback: FeedbackSpec | None = Field(default=None, description="The tracking law of "
+                                          "closed-loop replays, phase by phase.")
     phases: list[PhaseSpec] = Field(min_length=1, max_length=MAX_PHASES, description="The "
                                     "phases in time order (docs/phases.md).")
     links: list[LinkSpec | None] = Field(default_factory=list, description="One per join: "
@@ -266,6 +269,10 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
         limits = spec.constraints.path_limits() + spec.constraints.terminal_limits()
         if any(limit.margin for limit in limits):
             _fail(source, "constraints", "margins are not supported across phases yet")
+        if specs[-1].feedback is not None and list(spec.controls) != list(specs[-1].controls):
+            _fail(source, "feedback", f"one law tracks every phase, so every phase needs the "
+                  f"last one's controls ({', '.join(specs[-1].controls)}); phase "
+                  f"{names[k]} has {', '.join(spec.controls)}")
         if list(spec.states) != list(specs[0].states) or \
                 list(spec.parameters) != list(specs[0].parameters):
             _fail(source, f"phases[{k}]", "every phase has the file's states and parameters")
@@ -299,6 +306,11 @@ def _phase_dict(base: dict, phase: dict, k: int, count: int, start, ends, finals
     if k < count - 1:  # the terminal cost and constraints belong to the last phase
         cost["terminal"] = 0
         constraints.pop("terminal", None)
+        # and so does the feedback block (checked there, the same law in every phase): a
+        # free join is held where it was solved, so its phase's gains end there
+        merged.pop("feedback", None)
+        if isinstance(merged.get("montecarlo"), dict):
+            merged["montecarlo"] = {**merged["montecarlo"], "loop": "open"}
     merged["cost"] = cost
     if constraints:
         merged["constraints"] = constraints
@@ -354,7 +366,7 @@ def with_overrides(data: dict, changes: dict) -> dict:
     transcription's apply to every phase, the rest to the shared keys."""
     data = copy.deepcopy(data)
     sections = {"alpha": ("desensitize", "alpha"), "samples": ("montecarlo", "samples"),
-                "seed": ("montecarlo", "seed")}
+                "seed": ("montecarlo", "seed"), "loop": ("montecarlo", "loop")}
     transcription = {"segments": "segments", "degree": "degree", "tolerance": "tolerance",
                      "refine": "refine", "max_seconds": "max_seconds",
                      "max_nodes": "max_nodes", "scaling": "scaling"}
@@ -371,7 +383,7 @@ def with_overrides(data: dict, changes: dict) -> dict:
                     holder["transcription"] = {**(block if isinstance(block, dict) else {}),
                                                transcription[key]: value}
         else:
-            flag = "--closed-loop" if key == "loop" else f"--{key.replace('_', '-')}"
+            flag = f"--{key.replace('_', '-')}"
             raise InputError("command line", flag, "not available for a multi-phase "
                              "problem yet")
     return data

@@ -222,8 +222,11 @@ def _legend(ax):
 
 def _mark_joins(ax, joins) -> None:
     """The phase joins as dotted vertical lines on a plot against t."""
-    if ax.get_xlabel() != "t":
-        return
+    if ax.get_xlabel() == "t":
+        _draw_joins(ax, joins)
+
+
+def _draw_joins(ax, joins) -> None:
     for index, join in enumerate(joins or ()):
         ax.axvline(join, color="0.45", linestyle=":", linewidth=1.0,
                    label="phase join" if index == 0 else None)
@@ -450,10 +453,11 @@ def plot_limits(path: Path, title: str, panels: dict) -> Path:
 
 
 def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, closed_summary,
-                     gains: pd.DataFrame) -> list[Path]:
+                     gains: pd.DataFrame, joins=None) -> list[Path]:
     """closedloop.png (the spread of J per alpha, open and closed loop on the same draws),
     effort.png (the feedback's mean effort and tracking cost against alpha) and gains.png
-    (every gain K_<control>_<state> over time, per alpha)."""
+    (every gain K_<control>_<state> over time, per alpha; `joins`, the phase joins,
+    marked)."""
     closed = closed_summary[closed_summary["J_std"].notna()].sort_values("alpha")
     alphas = closed["alpha"].to_list()
     colours = _colours(alphas)
@@ -496,6 +500,7 @@ def plot_closed_loop(where: Callable[[str], Path], title: str, open_summary, clo
                         label=_alpha_label(float(alpha)))
             ax.set_ylabel(name)
             ax.grid(alpha=0.3)
+            _draw_joins(ax, joins)
         axes[0, 0].set_title("TV-LQR gains K(t) = R⁻¹ B(t)ᵀ P(t) per α")
         axes[0, 0].legend(fontsize="small")
         axes[-1, 0].set_xlabel("t")

@@ -95,12 +95,17 @@ class Smooth:
 class TVLQR(ControlLaw):
     """u = clip(u*(t) - K(t) (x - x_ref(t))): time-varying LQR tracking of a solved control.
 
-    Designed on construction (the nominal reference and the Riccati solution); applied in
-    numbers only (a column per draw), segment by segment (`on_segment`)."""
+    Designed on construction (the nominal reference and the Riccati solution from
+    P(tf) = Qf); applied in numbers only (a column per draw), segment by segment
+    (`on_segment`). A phase before the last of a multi-phase problem is built with
+    `terminal=False`: its reference first, then `design(P_end)` with the P that the next
+    phase maps back through the join (phased_closedloop.py), and no Qf in its tracking
+    cost."""
 
     def __init__(self, signal: ControlSignal, problem: Problem, weights: FeedbackWeights,
-                 x0: np.ndarray):
+                 x0: np.ndarray, terminal: bool = True):
         super().__init__(signal)
+        self.terminal = terminal
         self.problem, self.weights = problem, weights
         self.x0 = np.asarray(x0, dtype=float)
         self.key = ("tvlqr", weights.Q.tobytes(), weights.R.tobytes(), weights.Qf.tobytes(),
@@ -128,8 +133,13 @@ class TVLQR(ControlLaw):
         # every closed-loop evaluation read
         self._nominal = [Smooth(a, b, lambda t, k=k: np.vstack(
             [self._reference_pieces[k](t), self.u_star(k, t)])) for k, a, b in self._pieces()]
-        self._riccati_pieces = self._riccati()
         self._shape = (m, n)
+        if terminal:
+            self.design(weights.Qf)
+
+    def design(self, P_end: np.ndarray) -> None:
+        """The Riccati solution backwards from P(tf) = P_end, and the gains from it."""
+        self._riccati_pieces = self._riccati(np.array(P_end, dtype=float))
         self._gains = [Smooth(a, b, lambda t, k=k: self._exact_gains(k, t))
                        for k, a, b in self._pieces()]
 
@@ -184,13 +194,12 @@ class TVLQR(ControlLaw):
         A, B = self._ab(x_ref, u_star, self.problem.p0, t)
         return np.asarray(A), np.asarray(B)
 
-    def _riccati(self) -> list:
-        """P on every segment, integrated backwards from P(tf) = Qf, dense."""
+    def _riccati(self, P: np.ndarray) -> list:
+        """P on every segment, integrated backwards from P(tf) = P, dense."""
         from scipy.integrate import solve_ivp
 
         n = self.problem.n
         Q, R_inv = self.weights.Q, self._R_inv
-        P = self.weights.Qf.copy()
         if not np.all(np.isfinite(R_inv)) or np.max(np.abs(R_inv)) > RICCATI_LIMIT:
             raise FloatingPointError(f"R^-1 passes {RICCATI_LIMIT:g}: feedback.R is too small "
                                      "to compute gains from")
@@ -281,12 +290,14 @@ class TVLQR(ControlLaw):
 
     # -- replays ------------------------------------------------------------------------
 
-    def replay(self, P: np.ndarray, rtol: float = RTOL, atol: float = ATOL) -> ClosedLoop:
-        """Every column of P (l, S) replayed closed loop from x0; a draw whose replay
-        fails is marked `failed` (NaN numbers), the others are kept."""
+    def replay(self, P: np.ndarray, rtol: float = RTOL, atol: float = ATOL,
+               x_start: np.ndarray | None = None) -> ClosedLoop:
+        """Every column of P (l, S) replayed closed loop from x0 (or from the columns of
+        `x_start`, (n, S)); a draw whose replay fails is marked `failed` (NaN numbers),
+        the others are kept."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
         try:
-            return self._replay(P, rtol, atol)
+            return self._replay(P, rtol, atol, x_start)
         except (FloatingPointError, ValueError, OverflowError):
             pass
         parts = []
@@ -295,7 +306,8 @@ class TVLQR(ControlLaw):
                 parts.append(self._failed(1))
                 continue
             try:
-                parts.append(self._replay(P[:, j:j + 1], rtol, atol))
+                parts.append(self._replay(P[:, j:j + 1], rtol, atol,
+                                          None if x_start is None else x_start[:, j:j + 1]))
             except (FloatingPointError, ValueError, OverflowError):
                 parts.append(self._failed(1))
         return ClosedLoop(**{name: np.concatenate([getattr(part, name) for part in parts],
@@ -310,14 +322,18 @@ class TVLQR(ControlLaw):
                           miss=np.full((n, samples), np.nan), sat_time=nan.copy(),
                           failed=np.ones(samples, dtype=bool))
 
-    def _replay(self, P: np.ndarray, rtol: float, atol: float) -> ClosedLoop:
+    def _replay(self, P: np.ndarray, rtol: float, atol: float,
+                x_start: np.ndarray | None = None) -> ClosedLoop:
         from scipy.integrate import solve_ivp
 
         problem = self.problem
         n, samples = problem.n, P.shape[1]
         Q, R = self.weights.Q, self.weights.R
-        y = np.vstack([np.repeat(self.x0[:, None], samples, axis=1),
-                       np.zeros((3, samples))])  # [x; L; effort; track], (n + 3, S)
+        x = np.repeat(self.x0[:, None], samples, axis=1) if x_start is None else \
+            np.asarray(x_start, dtype=float).reshape(n, samples)
+        if not np.all(np.isfinite(x)):
+            raise FloatingPointError("closed-loop replay started from a non-finite state")
+        y = np.vstack([x, np.zeros((3, samples))])  # [x; L; effort; track], (n + 3, S)
         shape = y.shape
         sat_time = np.zeros(samples)
         meter = Meter(self.pieces.segments, "closed-loop replay")
@@ -356,7 +372,8 @@ class TVLQR(ControlLaw):
         x_ref_final = self.x_ref(self.pieces.segments - 1, self.pieces.tf)
         e = x_final - x_ref_final[:, None]
         phi = np.asarray(self._phi(x_final, P, self.pieces.tf)).reshape(-1)
-        track = y[n + 2] + np.sum(e * (self.weights.Qf @ e), axis=0)
+        track = y[n + 2] + (np.sum(e * (self.weights.Qf @ e), axis=0) if self.terminal
+                            else 0.0)
         return ClosedLoop(J=phi + y[n], x_final=x_final, effort=y[n + 1], track=track,
                           miss=e, sat_time=sat_time, failed=np.zeros(samples, dtype=bool))
 
@@ -397,6 +414,23 @@ class TVLQR(ControlLaw):
         """dJ/dp at p0 in closed loop, (l,): S' = (A - BK) S + f_p, S(t0) = 0, and
         dJ/dp = phi_x S(tf) + phi_p + integral of (L_x S - L_u K S + L_p) dt, along the
         reference (the unsaturated law)."""
+        S_final, running = self.carried(np.zeros((self.problem.n, self.problem.l)))
+        return self.terminal_gradient(S_final) + running
+
+    def terminal_gradient(self, S_final: np.ndarray) -> np.ndarray:
+        """phi_x S(tf) + phi_p at the reference's end, (l,)."""
+        problem = self.problem
+        x, p, t = problem.x, problem.p, problem.t
+        tf = self.pieces.tf
+        phi = self._phi(x, p, t)
+        grad = cs.Function("phi_grad", [x, p, t], [cs.jacobian(phi, x), cs.jacobian(phi, p)])
+        phi_x, phi_p = (np.asarray(v) for v in grad(self.x_ref(self.pieces.segments - 1, tf),
+                                                    problem.p0, tf))
+        return (phi_x @ S_final + phi_p).ravel()
+
+    def carried(self, S_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S(tf) (n, l), the integral of L_x S - L_u K S + L_p (l,)) from S = S_start at
+        t0: the closed-loop state sensitivity carried across this law's interval."""
         from scipy.integrate import solve_ivp
 
         problem = self.problem
@@ -406,7 +440,7 @@ class TVLQR(ControlLaw):
         parts = cs.Function("sens", [x, u, p, t],
                             [cs.jacobian(problem.f, p), cs.jacobian(L, x), cs.jacobian(L, u),
                              cs.jacobian(L, p)])
-        y = np.zeros(n * l + l)
+        y = np.concatenate([np.asarray(S_start, dtype=float).ravel(), np.zeros(l)])
         p0 = problem.p0
         meter = Meter(self.pieces.segments, "the closed-loop sensitivity")
         for k, a, b in self._pieces():
@@ -429,10 +463,4 @@ class TVLQR(ControlLaw):
                 raise FloatingPointError(f"the closed-loop sensitivity failed on segment "
                                          f"{k}: {result.message}")
             y = result.y[:, -1]
-        S_final = y[:n * l].reshape(n, l)
-        tf = self.pieces.tf
-        phi = self._phi(x, p, t)
-        grad = cs.Function("phi_grad", [x, p, t], [cs.jacobian(phi, x), cs.jacobian(phi, p)])
-        phi_x, phi_p = (np.asarray(v) for v in grad(self.x_ref(self.pieces.segments - 1, tf),
-                                                    p0, tf))
-        return (phi_x @ S_final + phi_p + y[n * l:][None, :]).ravel()
+        return y[:n * l].reshape(n, l), y[n * l:].copy()

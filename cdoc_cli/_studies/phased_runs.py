@@ -39,7 +39,9 @@ class PhasedOutcome:
     solutions: list[PhasedSolution]
     written: list[Path] = field(default_factory=list)
     summary: pd.DataFrame | None = None
-    failed_draws: dict = field(default_factory=dict)  # alpha -> {"failed": count}
+    failed_draws: dict = field(default_factory=dict)  # alpha -> {status: count}
+    closed_summary: pd.DataFrame | None = None  # closedloop_summary.csv, with a closed loop
+    closed_failed_draws: dict = field(default_factory=dict)  # as failed_draws, closed loop
 
 
 def phased_key(study: PhasedStudy, command: str, with_montecarlo: bool) -> str:
@@ -77,10 +79,10 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
             write_csv(table, folder.path(name))
             outcome.written.append(folder.path(name))
         samples = None
-        if with_montecarlo:
+        settings = spec.phases[-1].montecarlo  # the last phase's has the file's loop
+        draws = draw_parameters(spec.first, settings.samples, settings.seed)
+        if with_montecarlo and settings.loop in ("open", "both"):
             clock = time.perf_counter()
-            settings = spec.first.montecarlo
-            draws = draw_parameters(spec.first, settings.samples, settings.seed)
             with reporter.progress(f"{spec.name}: Monte-Carlo, {draws.shape[1]} draws",
                                    len(solutions)) as advance:
                 samples, outcome.summary = montecarlo_tables(study, solutions, draws,
@@ -93,6 +95,10 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
                                 ("montecarlo_summary.csv", outcome.summary)):
                 write_csv(table, folder.path(name))
                 outcome.written.append(folder.path(name))
+        if with_montecarlo and settings.loop in ("closed", "both"):
+            clock = time.perf_counter()
+            closed_loop_tables(study, outcome, draws, reporter, plots)
+            timings["closedloop_s"] = time.perf_counter() - clock
         if plots:
             clock = time.perf_counter()
             first = study.problems[0]
@@ -103,6 +109,59 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
         _run_file(folder, study, command, started, timings, solutions, finished=True)
         outcome.written.append(folder.path("run.yaml"))
     return outcome
+
+
+def closed_loop_tables(study: PhasedStudy, outcome: PhasedOutcome, draws: np.ndarray,
+                       reporter: Reporter, plots: bool) -> None:
+    """Each converged alpha's controls tracked by the feedback law through every phase
+    on the open loop's draws (closed_loop_frames): the tables and their figures."""
+    spec, folder = study.spec, outcome.folder
+    with reporter.progress(f"{spec.name}: closed loop, {draws.shape[1]} draws across "
+                           f"{len(spec.phases)} phases", len(outcome.solutions)) as advance:
+        table, summary, gains, result = closed_loop_frames(study, outcome.solutions, draws,
+                                                           advance)
+    for alpha, one in result.per_alpha.items():
+        if one.message:
+            reporter.note(f"{spec.name}: alpha={alpha:g}: no closed loop: {one.message}")
+    outcome.closed_summary = summary
+    outcome.closed_failed_draws = result.failed_draws()
+    for name, frame in (("closedloop.csv", table), ("closedloop_summary.csv", summary),
+                        ("gains.csv", gains)):
+        write_csv(frame, folder.path(name))
+        outcome.written.append(folder.path(name))
+    if plots:
+        from .._outputs.plots import plot_closed_loop
+
+        outcome.written += plot_closed_loop(folder.path, spec.first.display_title,
+                                            outcome.summary, summary, gains,
+                                            joins=spec.joins)
+
+
+def closed_loop_frames(study: PhasedStudy, solutions: list[PhasedSolution],
+                       draws: np.ndarray, advance=lambda n=1: None):
+    """(closedloop.csv, closedloop_summary.csv, gains.csv, the ClosedLoopResult) in the
+    single phase's columns (tables.py), with `failed_phase` per draw (the phase a draw
+    that did not replay stopped in), `draws_failed_<phase>` per alpha and gains per
+    phase. Limits are not counted across phases yet (no violation columns)."""
+    from .phased_closedloop import gains_frame, phased_closed_loop
+    from .tables import closedloop_frame, closedloop_summary
+
+    names = study.spec.phase_names
+    loop = phased_closed_loop(study, solutions, draws, advance)
+    result = loop.result
+    last = study.studies[-1]
+    table = closedloop_frame(last, result, found=[])
+    table.insert(table.columns.get_loc("status") + 1, "failed_phase",
+                 np.concatenate([np.array([names[k] if k >= 0 else "" for k in
+                                           loop.failed_phase[a]], dtype=object)
+                                 for a in result.alphas])
+                 if result.alphas else np.zeros(0, dtype=object))
+    summary = closedloop_summary(last, solutions, result, found=[])
+    for k, name in enumerate(names):
+        summary[f"draws_failed_{name}"] = [
+            int(np.sum(loop.failed_phase[s.alpha] == k)) if s.alpha in loop.failed_phase
+            else np.nan for s in solutions]
+    return table, summary, gains_frame(study, loop), result
 
 
 def _run_file(folder: ResultsFolder, study: PhasedStudy, command: str, started: datetime,

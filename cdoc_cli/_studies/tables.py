@@ -249,18 +249,19 @@ def _violation_columns(violation: dict[str, np.ndarray], found: list) -> dict[st
     return row
 
 
-def closedloop_frame(study: Study, result: ClosedLoopResult):
+def closedloop_frame(study: Study, result: ClosedLoopResult, found: list | None = None):
     """One row per (alpha, sample), on the open loop's draws: alpha, sample, <parameters>,
     J, <state>_final, effort, track, miss_<state>, sat_time, status, violation_<limit>
-    (docs/closed-loop.md)."""
+    (docs/closed-loop.md; of `found`, default: every limit of the problem)."""
     import pandas as pd
 
     problem = study.problem
+    found = limits(problem) if found is None else found
     samples = result.draws.shape[1]
     columns = ["alpha", "sample", *problem.parameters, "J",
                *[f"{s}_final" for s in problem.states], "effort", "track",
                *[f"miss_{s}" for s in problem.states], "sat_time", "status",
-               *[f"violation_{limit.name}" for limit in limits(problem)]]
+               *[f"violation_{limit.name}" for limit in found]]
     frames = []
     for alpha in result.alphas:
         one = result.per_alpha[alpha]
@@ -278,7 +279,8 @@ def closedloop_frame(study: Study, result: ClosedLoopResult):
     return pd.concat(frames, ignore_index=True)[columns]
 
 
-def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLoopResult):
+def closedloop_summary(study: Study, solutions: list, result: ClosedLoopResult,
+                       found: list | None = None):
     """One row per alpha: the closed-loop spread of J and its first-order prediction from
     the closed-loop mu(t0) (J_std_linear, as montecarlo_summary's), the mean feedback
     effort and tracking cost, the RMS terminal miss per state, the mean time outside the
@@ -291,7 +293,7 @@ def closedloop_summary(study: Study, solutions: list[Solution], result: ClosedLo
                *[f"mu0_cl_{q}" for q in problem.parameters], "effort_mean", "track_mean",
                *[f"miss_rms_{s}" for s in problem.states], "sat_time_mean",
                "draws_saturated", "draws_ok", "draws_failed", "status", "message"]
-    found = limits(problem)
+    found = limits(problem) if found is None else found
     for limit in found:
         columns += [f"violated_{limit.name}", f"violation_max_{limit.name}",
                     f"violated_predicted_{limit.name}"]
