@@ -56,6 +56,10 @@ MAX_PHASES = 20
 class PhaseTimeSpec(_Strict):
     final: FinalTime = Field(description="Where the phase ends: a number (fixed), or "
                              "{guess, lower, upper} (free: a free join, or a free tf).")
+    stop: Expression | None = Field(default=None, description="With a free end: the phase "
+                                    "ends where this expression of the states, parameters "
+                                    "and t reaches zero (an event join, or the stop of a "
+                                    "free tf); a perturbed replay stages at its own zero.")
 
 
 class PhaseStateSpec(_Strict):
@@ -220,9 +224,10 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
             _fail(source, f"{where}.name", f"{name!r} names another phase too")
         names.append(name)
         time = phase.get("time")
-        if not isinstance(time, dict) or "final" not in time or set(time) - {"final"}:
-            _fail(source, f"{where}.time", "expected {final: ...}: the phase ends at a fixed "
-                  "or a free time; a phase starts where the one before ends")
+        if not isinstance(time, dict) or "final" not in time or set(time) - {"final", "stop"}:
+            _fail(source, f"{where}.time", "expected {final: ...} and an optional stop: the "
+                  "phase ends at a fixed or a free time; a phase starts where the one "
+                  "before ends")
     top_time = data.get("time", {"initial": 0.0})
     if not isinstance(top_time, dict) or set(top_time) - {"initial"}:
         _fail(source, "time", "a phased file gives only time.initial here; each phase gives "
@@ -263,12 +268,14 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
         if spec.desensitize.method != "costate":
             _fail(source, "desensitize.method", f"{spec.desensitize.method} does not work "
                   "across phases yet: multi-phase problems take costate (C-DOC)")
-        if spec.time.stop is not None:
-            _fail(source, f"phases[{k}].time.stop", "a phase ending at an event is not "
-                  "supported yet")
         limits = spec.constraints.path_limits() + spec.constraints.terminal_limits()
         if any(limit.margin for limit in limits):
             _fail(source, "constraints", "margins are not supported across phases yet")
+        if specs[-1].feedback is not None and k < len(specs) - 1 and \
+                spec.time.stop is not None:
+            _fail(source, "feedback", f"a closed loop across a join reached by an event "
+                  f"(phases[{k}].time.stop) is not supported yet: its gains are indexed by "
+                  "the solved join time")
         if specs[-1].feedback is not None and list(spec.controls) != list(specs[-1].controls):
             _fail(source, "feedback", f"one law tracks every phase, so every phase needs the "
                   f"last one's controls ({', '.join(specs[-1].controls)}); phase "
@@ -294,6 +301,8 @@ def _phase_dict(base: dict, phase: dict, k: int, count: int, start, ends, finals
     """Phase k as a single-phase problem file."""
     merged = copy.deepcopy(base)
     merged["time"] = {"initial": start, "final": copy.deepcopy(ends[k])}
+    if isinstance(phase.get("time"), dict) and phase["time"].get("stop") is not None:
+        merged["time"]["stop"] = phase["time"]["stop"]
     for key in ("controls", "dynamics"):
         if key in phase:
             merged[key] = copy.deepcopy(phase[key])

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 import casadi as cs
 import numpy as np
 
+from .._model.joins import stop_factor_function, stop_gradients
 from .nlp_policy import NlpPolicy, Outcome, SolverOptions
 from .scaling import NlpScaling
 from .solution import Solution
@@ -111,8 +112,14 @@ class PhasedNlp:
             mu_rows = self.augmented[j].mu_rows
             lam_b = z_start[self.augmented[j + 1].lambda_rows]
             mu_b = z_start[self.augmented[j + 1].mu_rows]
-            link_rows += [z_start[:n] - x_plus, z_end[lam_rows] - cs.mtimes(G_x.T, lam_b),
-                          z_end[mu_rows] - mu_b - cs.mtimes(G_p.T, lam_b)]
+            lam_a = cs.mtimes(G_x.T, lam_b)
+            mu_a = mu_b + cs.mtimes(G_p.T, lam_b)
+            if a.problem.stop is not None:  # an event join: its stopping-condition terms
+                c, s_x, s_p = self._stop_terms(j, a, b, pieces, x_minus, z_start[:n], lam_b,
+                                               P, jumps[j])
+                lam_a, mu_a = lam_a - c * s_x.T, mu_a - c * s_p.T
+            link_rows += [z_start[:n] - x_plus, z_end[lam_rows] - lam_a,
+                          z_end[mu_rows] - mu_a]
             where = a.mesh.tf  # the reference join time (a free final time scales it)
             names = [*problem.states, *[a.augmented_names[r] for r in lam_rows],
                      *[a.augmented_names[r] for r in mu_rows]]
@@ -146,6 +153,27 @@ class PhasedNlp:
         self.policy = NlpPolicy({"x": w, "p": par, "f": f, "g": g}, self.lbw, self.ubw,
                                 self.lbg, self.ubg, solver, scaling)
         self.meshes = tuple(t.mesh for t in transcriptions)
+
+    @staticmethod
+    def _stop_terms(j: int, a, b, pieces: list, x_minus, x_plus, lam_b, P, jump):
+        """(c, s_x, s_p) of join j, where phase a ends at its stop (joins.py): u- the
+        control at the end of phase a (its last Radau point, tf), u+ phase b's first
+        segment's control polynomial at its start (no Radau point: what a replay holds
+        before the join), t the join time."""
+        nz = a.nz
+        nodes_a, nodes_b = a.layout.node_count, b.layout.node_count
+        m_a, m_b, C = a.problem.m, b.problem.m, a.layout.collocation_count
+        u_minus = pieces[j][nz * nodes_a + m_a * (C - 1):nz * nodes_a + m_a * C]
+        first = b.layout.points(0)
+        U_b = cs.reshape(pieces[j + 1][b.nz * nodes_b:b.nz * nodes_b + m_b * first.stop],
+                         m_b, first.stop)
+        weights = b.layout.basis(0).control_at(np.zeros(1))[0]
+        u_plus = cs.mtimes(U_b, cs.DM(weights))
+        t_join = pieces[j][-2] if a.free_start else pieces[j][-1]
+        c = stop_factor_function(a.problem, b.problem, jump)(
+            x_minus, u_minus, x_plus, u_plus, lam_b, P, t_join)
+        s_x, s_p = stop_gradients(a.problem)(x_minus, P, t_join)
+        return c, s_x, s_p
 
     def initial_guess(self) -> np.ndarray:
         return np.concatenate([t.initial_guess() for t in self.transcriptions])

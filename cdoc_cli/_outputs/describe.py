@@ -168,8 +168,12 @@ def describe_phases(study) -> str:
     for j, (jump, link) in enumerate(zip(study.jumps, spec.links)):
         a, b = spec.phase_names[j], spec.phase_names[j + 1]
         after = jump(first.x, first.p)
+        stop = study.problems[j].stop
         when = f"a free time (guess {spec.joins[j]:g}; {b} starts when {a} ends)" \
             if spec.phases[j].time.free else f"t = {spec.joins[j]:g}"
+        if stop is not None:
+            when = f"the event {_text(stop)} = 0 (guess t = {spec.joins[j]:g}; a perturbed " \
+                   "replay stages at its own)"
         lines.append(f"join {j + 1} at {when} ({a} -> {b}):")
         lines += [f"  {s}+ = " + (_text(after[i]) + " (jump)" if s in link.jump else
                                   f"{s}- (continuous)")
@@ -179,8 +183,15 @@ def describe_phases(study) -> str:
         G_x, G_p = cs.jacobian(after, first.x), cs.jacobian(after, first.p)
         minus_lam = cs.mtimes(G_x.T, plus_lam)
         minus_mu = plus_mu + cs.mtimes(G_p.T, plus_lam)
+        if stop is not None:  # the stopping-condition terms (_model/joins.py)
+            c = cs.SX.sym("c")
+            minus_lam = minus_lam - c * cs.jacobian(stop, first.x).T
+            minus_mu = minus_mu - c * cs.jacobian(stop, first.p).T
         lines += [f"  {name}- = {_text(minus_lam[i])}" for i, name in enumerate(lam)]
         lines += [f"  {name}- = {_text(minus_mu[i])}" for i, name in enumerate(mu)]
+        if stop is not None:
+            lines.append("  c = (L- + lambda+' g_x f- - L+ - lambda+' f+) / (s_x f- + s_t), "
+                         f"s = {_text(stop)}, at the join")
         lines.append(f"  (replacing the terminal conditions of {a}: the cost-to-go's "
                      "gradients carried back through the join)")
         lines.append("")

@@ -79,6 +79,76 @@ class Replayer:
         return Replay(x_final=x_final, running=running, J=phi + running,
                       t_final=np.full(P.shape[1], control.tf))
 
+    def run_from(self, control: Control, P: np.ndarray, x_start: np.ndarray,
+                 t_start: np.ndarray) -> Replay:
+        """`run` from a start time of each column's own, t_start (S,): a phase that a
+        draw enters at its own event (the one before it stopped). Every draw is first
+        brought to the breakpoint of the control's mesh at or after the latest start,
+        one segment at a time on its own time scale (t = a_j + sigma (b - a_j)), holding
+        u(t0) before t0, so the integrator never steps across a breakpoint; then all
+        are replayed from there together. A draw that would start after the control's tf
+        fails (NaN)."""
+        P = self._columns(P)
+        control = as_law(control)
+        mesh = control.pieces
+        samples = P.shape[1]
+        t_start = np.asarray(t_start, dtype=float).reshape(samples)
+        y = self._start(x_start, samples)
+        late = ~(t_start < mesh.tf) & np.isfinite(t_start)
+        t_start = np.where(late | ~np.isfinite(t_start), mesh.t0, t_start)
+        boundaries = mesh.boundaries
+        target = int(np.searchsorted(boundaries, t_start.max(), side="left"))
+        early = t_start < mesh.t0
+        if early.any():
+            y = self._stretched(y, control, None, t_start, mesh.t0, P, early)
+        for k in range(target):
+            a = np.maximum(t_start, boundaries[k])
+            active = a < boundaries[k + 1]
+            if active.any():
+                y = self._stretched(y, control, k, a, float(boundaries[k + 1]), P, active)
+        replay = self.run(control, P, y[:-1], t_start=float(boundaries[target]))
+        replay.running = replay.running + y[-1]
+        replay.J = replay.J + y[-1]
+        for array in (replay.running, replay.J):
+            array[late] = np.nan
+        replay.x_final[:, late] = np.nan
+        return replay
+
+    def _stretched(self, y, control: ControlLaw, k: int | None, a: np.ndarray, b: float,
+                   P, active) -> np.ndarray:
+        """[x; running cost] of every draw after [a_j, b] (k None: before t0, u(t0)
+        held; else on segment k's polynomial), each draw on its own time scale; the draws
+        not `active` are frozen."""
+        from scipy.integrate import solve_ivp
+
+        shape, samples = y.shape, y.shape[1]
+        n = self.problem.n
+        width = np.where(active, b - a, 0.0)
+        ode = self._mapped(self._ode_function(), samples)
+        apply = control.on_segment(0 if k is None else k)
+        if k is None:
+            held = control.reference(np.array([control.pieces.t0]))[:, :1]
+        else:
+            values, _, start, span = control.segment(k)
+
+        def rhs(sigma, flat):
+            t = a + sigma * width
+            state = flat.reshape(shape)[:n]
+            if k is None:
+                u_ref = np.repeat(held, samples, axis=1)
+            else:
+                u_ref = values @ control.pieces.basis(k, (t - start) / span).T
+            xdot, running = ode(state, apply(u_ref, state, t), P, t[None, :])
+            return (np.vstack([np.asarray(xdot), np.asarray(running)]) * width).ravel()
+
+        with np.errstate(over="ignore", invalid="ignore"):
+            result = solve_ivp(rhs, (0.0, 1.0), y.ravel(), method="DOP853", rtol=self.rtol,
+                               atol=self.atol)
+        if not result.success or not np.all(np.isfinite(result.y[:, -1])):
+            raise FloatingPointError(f"replay failed entering at its own time: "
+                                     f"{result.message}")
+        return result.y[:, -1].reshape(shape)
+
     def _reset_budget(self, control: Control) -> None:
         self._meter = Meter(control.pieces.segments)
 
@@ -203,23 +273,39 @@ class Replayer:
             return np.vstack([xdot, running]).ravel()
         return rate
 
-    def _ode_on(self, P: np.ndarray) -> _ColumnsOde:
-        """The dynamics and running cost on P's columns (`_ColumnsOde`)."""
+    def _ode_function(self) -> cs.Function:
+        """(x, u, p, t) -> (f, L), dense, built once."""
         problem = self.problem
         if self._dense_ode is None:  # dense: BufferedCall's arrays hold every entry
             self._dense_ode = cs.Function(
                 "ode", [problem.x, problem.u, problem.p, problem.t],
                 [cs.densify(problem.f), cs.densify(problem.running)])
-        return _ColumnsOde(self._mapped(self._dense_ode, P.shape[1]), P, problem.n, problem.m)
+        return self._dense_ode
 
-    def run_each(self, control: Control, P: np.ndarray,
-                 x_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
-        """Like `run`, but a draw whose replay fails does not take the others with it:
-        (replay with NaN for failed draws, a boolean mask of the draws that failed)."""
+    def _ode_on(self, P: np.ndarray) -> _ColumnsOde:
+        """The dynamics and running cost on P's columns (`_ColumnsOde`)."""
+        problem = self.problem
+        return _ColumnsOde(self._mapped(self._ode_function(), P.shape[1]), P, problem.n,
+                           problem.m)
+
+    def run_each(self, control: Control, P: np.ndarray, x_start: np.ndarray | None = None,
+                 t_start: np.ndarray | None = None) -> tuple[Replay, np.ndarray]:
+        """Like `run` (`run_from` with the start times t_start (S,)), but a draw whose
+        replay fails does not take the others with it: (replay with NaN for failed
+        draws, a boolean mask of the draws that failed)."""
         P = self._columns(P)
         control = as_law(control)
+
+        def one_run(P, x, t):
+            if t is None:
+                return self.run(control, P, x)
+            t = np.asarray(t, dtype=float)
+            if np.all(t == t.flat[0]):  # one start for all: from there (a stop included)
+                return self.run(control, P, x, t_start=float(t.flat[0]))
+            return self.run_from(control, P, x, t)
+
         try:
-            return self.run(control, P, x_start), np.zeros(P.shape[1], dtype=bool)
+            return one_run(P, x_start, t_start), np.zeros(P.shape[1], dtype=bool)
         except (FloatingPointError, ValueError, OverflowError):
             pass
         n, samples = self.problem.n, P.shape[1]
@@ -230,8 +316,8 @@ class Replayer:
             np.broadcast_to(np.asarray(x_start, dtype=float).reshape(n, -1), (n, samples))
         for j in range(samples):
             try:
-                one = self.run(control, P[:, j:j + 1],
-                               None if x_columns is None else x_columns[:, j])
+                one = one_run(P[:, j:j + 1], None if x_columns is None else x_columns[:, j],
+                              None if t_start is None else np.asarray(t_start)[j:j + 1])
             except (FloatingPointError, ValueError, OverflowError):
                 failed[j] = True
                 continue

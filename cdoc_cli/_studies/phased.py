@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import casadi as cs
 import numpy as np
 
 from .._model.expr import ExpressionError, to_casadi
+from .._model.freetime import early_stop, tangential_stop
+from .._model.joins import check_event_join
 from .._model.phases import PhasedSpec
 from .._model.problem import Problem
 from .._numerics import deadline
@@ -29,7 +31,7 @@ from .._numerics.refinement import JUNCTION_PASSES, MU0_TOLERANCE
 from .._numerics.refinement import mu0_error as mu0_errors
 from .._replay.simulate import Replayer
 from ..errors import InputError
-from .montecarlo import DRAW_DIVERGED, DRAW_NAN, DRAW_OK
+from .montecarlo import DRAW_DIVERGED, DRAW_NAN, DRAW_NO_STOP, DRAW_OK
 from .study import Study, blind_cost_notes, central_gradient, continued
 
 
@@ -53,6 +55,22 @@ def jump_function(problem: Problem, link, constants: dict, source: str,
     return cs.Function("jump", [problem.x, problem.p], [cs.vertcat(*after)])
 
 
+@dataclass
+class PhasedReplay:
+    """Draws replayed through every phase: J, x(tf) (n, S) and each draw's status (`ok`,
+    `diverged`, `nan_cost`, `no_stop`: its phase's stop not reached by the replay limit),
+    the index of the phase a failed draw stopped in (-1 where it replayed), the time each
+    draw passed each join (its own event where a phase ends at its stop) and where it
+    ended; NaN for a failed draw."""
+
+    J: np.ndarray
+    x_final: np.ndarray
+    status: np.ndarray
+    failed_phase: np.ndarray
+    joins: list[np.ndarray]
+    t_final: np.ndarray
+
+
 def largest(errors: list[np.ndarray]) -> float:
     """The largest error estimate over every phase's segments."""
     return max(float(np.max(e)) for e in errors)
@@ -64,12 +82,17 @@ class PhasedStudy:
     def __init__(self, spec: PhasedSpec):
         self.spec = spec
         self.source = spec.source
-        self.studies = [Study(phase, spec.source, free_start=start)
-                        for phase, start in zip(spec.phases, spec.starts)]
+        last = len(spec.phases) - 1
+        self.studies = [Study(phase, spec.source, free_start=start, joined=k < last)
+                        for k, (phase, start) in enumerate(zip(spec.phases, spec.starts))]
         self.problems = [study.problem for study in self.studies]
         self.jumps = [jump_function(self.problems[j], link, dict(spec.phases[j].constants),
                                     spec.source, j)
                       for j, link in enumerate(spec.links)]
+        self._join_notes = [note for j, jump in enumerate(self.jumps)
+                            if self.problems[j].stop is not None
+                            for note in check_event_join(self.problems[j], self.problems[j + 1],
+                                                         jump, spec.alphas, spec.source, j)]
         self._jumps_mapped: dict[tuple[int, int], cs.Function] = {}
         self.settings = self.studies[0].settings
         self.solver = self.studies[0].solver
@@ -89,7 +112,7 @@ class PhasedStudy:
                  for note in blind_cost_notes(problem, "costate")}
         sees = any(problem.cost_sees_parameters for problem in self.problems)
         return sorted({note for study in self.studies for note in study.notes
-                       if not (sees and note in blind)})
+                       if not (sees and note in blind)} | set(self._join_notes))
 
     @property
     def p0(self) -> np.ndarray:
@@ -286,6 +309,9 @@ class PhasedStudy:
             # left where the tightening (_tightened) did not converge: said, not hidden
             problems.append(f"IPOPT's barrier leaves J up to {gap:.2g} from the NLP's "
                             f"optimum at its active bounds, more than the tolerance")
+        for problem, phase in zip(self.problems, solution.phases):  # where a phase stops
+            problems += [why for why in (tangential_stop(problem, phase),
+                                         early_stop(problem, phase)) if why]
         replayed = float(self.replay(solution, self.p0[:, None], clipped=True)[0][0])
         if not abs(replayed - solution.J) <= tolerance * max(1.0, abs(solution.J)):
             problems.append(f"the replayed controls (held to their bounds) give J = "
@@ -322,57 +348,74 @@ class PhasedStudy:
         """(J, x(tf), failed) of the solved controls replayed phase after phase on the
         parameter columns P (l, S): each phase from the jump of the state the phase
         before ended in, with the draw's parameters."""
-        J, x, status, _ = self.replay_draws(solution, P, clipped)
-        return J, x, status != DRAW_OK
+        flights = self.replay_draws(solution, P, clipped)
+        return flights.J, flights.x_final, flights.status != DRAW_OK
 
     def replay_draws(self, solution: PhasedSolution, P: np.ndarray, clipped: bool = False
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(J, x(tf), status, phase) per draw: status `ok`, `diverged` (the integrator
-        gave up) or `nan_cost`, and the index of the phase a failed draw stopped in (-1
-        where it replayed). A failed draw has no J or x(tf) (NaN)."""
+                     ) -> PhasedReplay:
+        """Every draw replayed from x(t0) through every phase (PhasedReplay)."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
-        samples = P.shape[1]
-        J = np.zeros(samples)
-        status = np.full(samples, DRAW_OK, dtype=object)
-        phase_of = np.full(samples, -1)
-        x = np.repeat(solution.phases[0].x0[:, None], samples, axis=1)
-        for k, (phase, problem) in enumerate(zip(solution.phases, self.problems)):
-            law = Clipped(phase.control, problem.control_lower, problem.control_upper) \
-                if clipped else phase.control
-            replay, broke = self._replayers[k].run_each(law, P, x)
-            J += replay.J
-            fresh = phase_of < 0
-            status[fresh & broke] = DRAW_DIVERGED
-            status[fresh & ~broke & ~np.isfinite(replay.J)] = DRAW_NAN
-            phase_of[fresh & (status != DRAW_OK)] = k
-            x = replay.x_final
-            if k < len(self.jumps):
-                x = self._jump(k, np.where(np.isfinite(x), x, 0.0), P)
-            x[:, status != DRAW_OK] = np.nan
-        J[status != DRAW_OK] = np.nan
-        return J, x, status, phase_of
+        x = np.repeat(solution.phases[0].x0[:, None], P.shape[1], axis=1)
+        return self._flown(solution, P, x, 0, None, clipped)
 
     def cost_to_go(self, solution: PhasedSolution, t: float, x: np.ndarray,
                    P: np.ndarray) -> np.ndarray:
         """J from time t on (x (n, S) at t, the parameter columns P), the controls held
-        fixed, through the phases after t and their jumps."""
+        fixed, through the phases after t and their jumps (and their events)."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
-        J = np.zeros(P.shape[1])
         k = next(i for i, phase in enumerate(solution.phases)
                  if t < phase.tf or i == len(solution.phases) - 1)
-        for i in range(k, len(solution.phases)):
-            replay = self._replayers[i].run(solution.phases[i].control, P, x,
-                                            t_start=t if i == k else None)
+        return self._flown(solution, P, np.asarray(x, dtype=float), k,
+                           np.full(P.shape[1], float(t)), False).J
+
+    def _flown(self, solution: PhasedSolution, P: np.ndarray, x: np.ndarray, first: int,
+               t_first: np.ndarray | None, clipped: bool) -> PhasedReplay:
+        """The draws from x at t_first (default: phase `first`'s solved start) through
+        phase `first` and every one after it: each phase entered where the one before
+        ended, at its solved end or, where it ends at its stop, at each draw's own
+        event."""
+        samples = P.shape[1]
+        J = np.zeros(samples)
+        status = np.full(samples, DRAW_OK, dtype=object)
+        phase_of = np.full(samples, -1)
+        joins: list[np.ndarray] = []
+        starts = t_first
+        t_final = np.full(samples, np.nan)
+        for k in range(first, len(solution.phases)):
+            phase, problem = solution.phases[k], self.problems[k]
+            law = Clipped(phase.control, problem.control_lower, problem.control_upper) \
+                if clipped else phase.control
+            replay, broke = self._replayers[k].run_each(law, P, x, starts)
             J += replay.J
+            fresh = phase_of < 0
+            status[fresh & broke] = DRAW_DIVERGED
+            status[fresh & ~broke & replay.no_stop] = DRAW_NO_STOP
+            status[fresh & ~broke & ~replay.no_stop & ~np.isfinite(replay.J)] = DRAW_NAN
+            phase_of[fresh & (status != DRAW_OK)] = k
             x = replay.x_final
-            if i < len(self.jumps):
-                x = self._jump(i, x, P)
-        return J
+            assert replay.t_final is not None
+            t_final = replay.t_final if problem.stop is not None else np.full(samples,
+                                                                             phase.tf)
+            if k < len(self.jumps):
+                x = self._jump(k, np.where(np.isfinite(x), x, 0.0), P)
+                joins.append(t_final.copy())
+                starts = t_final.copy() if problem.stop is not None else None
+                if starts is not None:  # a censored draw enters the next phase nowhere
+                    starts[status != DRAW_OK] = phase.tf
+            x[:, status != DRAW_OK] = np.nan
+        J[status != DRAW_OK] = np.nan
+        t_final = np.where(status == DRAW_OK, t_final, np.nan)
+        for times in joins:
+            times[status != DRAW_OK] = np.nan
+        return PhasedReplay(J=J, x_final=x, status=status, failed_phase=phase_of,
+                            joins=joins, t_final=t_final)
 
     def replayed_gradient(self, solution: PhasedSolution) -> np.ndarray:
         """dJ/dp of the controls held fixed (to their bounds), by central differences of
         the replay through every phase (study.central_gradient)."""
-        return central_gradient(self.p0, lambda P: self.replay(solution, P, clipped=True)[0])
+        events = any(problem.stop is not None for problem in self.problems[:-1])
+        return central_gradient(self.p0, lambda P: self.replay(solution, P, clipped=True)[0],
+                                extrapolated=events)
 
     def montecarlo(self, solutions: list[PhasedSolution], draws: np.ndarray) -> dict:
         """alpha -> (J per draw, failed per draw) of each converged solution."""

@@ -24,7 +24,7 @@ from .._outputs.plots import plot_study
 from .._outputs.store import ResultsFolder, claim_folder, run_key, write_text
 from .._version import __version__
 from ..progress import Reporter
-from .montecarlo import ADAPTIVE, DRAW_OK, MonteCarlo, draw_parameters, failed_counts
+from .montecarlo import ADAPTIVE, MonteCarlo, draw_parameters, failed_counts
 from .phased import PhasedStudy
 from .tables import montecarlo_frame, montecarlo_summary, write_csv
 
@@ -241,14 +241,16 @@ def montecarlo_tables(study: PhasedStudy, solutions: list[PhasedSolution],
     (the table) and `draws_failed_<phase>` (the summary) say in which phase it stopped.
     Limits are not counted across phases yet (no violation columns)."""
     names = study.spec.phase_names
-    J, x_final, status, t_final, nominal, where = {}, {}, {}, {}, {}, {}
+    J, x_final, status, t_final, nominal, where, joins = {}, {}, {}, {}, {}, {}, {}
     for s in solutions:
         if s.converged:
-            J[s.alpha], x_final[s.alpha], status[s.alpha], phase_of = \
-                study.replay_draws(s, draws)
-            t_final[s.alpha] = np.where(status[s.alpha] == DRAW_OK, s.tf, np.nan)
+            flights = study.replay_draws(s, draws)
+            J[s.alpha], x_final[s.alpha], status[s.alpha] = \
+                flights.J, flights.x_final, flights.status
+            t_final[s.alpha] = flights.t_final
             nominal[s.alpha] = float(study.replay(s, study.p0[:, None])[0][0])
-            where[s.alpha] = phase_of
+            where[s.alpha] = flights.failed_phase
+            joins[s.alpha] = flights.joins
         advance(1)
     alphas = list(J)
     result = MonteCarlo(draws=draws, alphas=alphas, J=J, x_final=x_final,
@@ -260,6 +262,11 @@ def montecarlo_tables(study: PhasedStudy, solutions: list[PhasedSolution],
                    np.concatenate([np.array([names[k] if k >= 0 else "" for k in where[a]],
                                             dtype=object) for a in alphas])
                    if alphas else np.zeros(0, dtype=object))
+    events = [j for j, problem in enumerate(study.problems[:-1]) if problem.stop is not None]
+    for j in events:  # each draw stages at its own event: when
+        samples.insert(samples.columns.get_loc("status"), f"t_{names[j]}_{names[j + 1]}",
+                       np.concatenate([joins[a][j] for a in alphas]) if alphas else
+                       np.zeros(0))
     summary = montecarlo_summary(last, solutions, result, found=[])
     for k, name in enumerate(names):
         summary[f"draws_failed_{name}"] = [int(np.sum(where[s.alpha] == k))

@@ -34,19 +34,31 @@ from ..errors import InputError
 
 FD_STEP = 1e-5  # relative step of the central differences of the replayed cost
 
-def central_gradient(p0: np.ndarray, cost: Callable[[np.ndarray], np.ndarray]
-                     ) -> np.ndarray:
+def central_gradient(p0: np.ndarray, cost: Callable[[np.ndarray], np.ndarray],
+                     extrapolated: bool = False) -> np.ndarray:
     """dJ/dp at p0 by central differences (step FD_STEP max(1, |p_q|)); `cost` gives J for
-    parameter columns (l, 2 l), each p_q moved up and then down."""
+    parameter columns, each p_q moved up and then down. `extrapolated`: the steps h,
+    h/2 and h/4 combined by Richardson's extrapolation, first of an O(h) term and then of
+    an O(h^2) one, for a J whose second derivative jumps at p0 (a replay that stages at
+    its own event holds one phase's control on one side and the other's on the other, so
+    D(h) = dJ/dp + O(h) where the controls differ at the join)."""
     steps = FD_STEP * np.maximum(1.0, np.abs(p0))
+    fractions = (1.0, 0.5, 0.25) if extrapolated else (1.0,)
     columns = []
-    for q in range(p0.size):
-        for sign in (1.0, -1.0):
-            p = np.array(p0, dtype=float)
-            p[q] += sign * steps[q]
-            columns.append(p)
+    for fraction in fractions:
+        for q in range(p0.size):
+            for sign in (1.0, -1.0):
+                p = np.array(p0, dtype=float)
+                p[q] += sign * fraction * steps[q]
+                columns.append(p)
     J = cost(np.array(columns).T)
-    return (J[0::2] - J[1::2]) / (2 * steps)
+    l = p0.size
+    D = [(J[2 * l * i:2 * l * (i + 1):2] - J[2 * l * i + 1:2 * l * (i + 1):2])
+         / (2 * fraction * steps) for i, fraction in enumerate(fractions)]
+    if not extrapolated:
+        return D[0]
+    first, second = 2 * D[1] - D[0], 2 * D[2] - D[1]  # O(h) gone
+    return (4 * second - first) / 3  # and O(h^2)
 
 
 def method_settings(spec: ProblemSpec) -> dict:
@@ -76,9 +88,11 @@ class Study:
     finite at the initial guess, before anything is solved or written."""
 
     def __init__(self, spec: ProblemSpec, source: str | None = None, mesh: Mesh | None = None,
-                 free_start: tuple[float, float] | None = None):
+                 free_start: tuple[float, float] | None = None, joined: bool = False):
         """`free_start`: (lower, upper) of a free initial time (a phase after a free join;
-        spec.time.initial is its guess)."""
+        spec.time.initial is its guess). `joined`: a phase before the last, whose end
+        conditions are its join's (phased.py), so a free final time's checks do not
+        apply to it."""
         if spec.solver.ipopt:
             refused = check_ipopt_options(spec.solver.ipopt)
             if refused:
@@ -92,7 +106,8 @@ class Study:
         self.method = METHODS[spec.desensitize.method]
         self.augmented = with_margins(desensitize(self.problem, self.method.name,
                                                   method_settings(spec)))
-        self.notes = check_free_time(self.augmented, spec.alphas, source or spec.name) + \
+        self.notes = (check_free_time(self.augmented, spec.alphas, source or spec.name)
+                      if not (joined and self.problem.stop is not None) else []) + \
             nonsmooth_notes(spec) + blind_cost_notes(self.problem, self.method.name)
         self.solver = solver_options(spec)
         given = spec.transcription
