@@ -221,7 +221,7 @@ def build_problem(spec: ProblemSpec) -> Problem:
 
     path_constraints = []
     for limit in spec.constraints.path_limits():
-        left, op, right = split_relation(limit.constraint, ("<=", ">="))
+        left, op, right = split_relation(limit.constraint, ("<=", ">=", "=="))
         path_constraints.append(PathConstraint(limit.constraint, sx(left) - sx(right),
                                                *relation_bounds(op), name=str(limit.name),
                                                margin=limit.margin))

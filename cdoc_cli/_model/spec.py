@@ -978,9 +978,12 @@ def _check_expressions(spec: ProblemSpec, fail) -> None:
     for index, limit in enumerate(spec.constraints.path_limits()):
         path = f"constraints.path[{index}]"
         try:
-            left, _, right = split_relation(limit.constraint, ("<=", ">="))
+            left, op, right = split_relation(limit.constraint, ("<=", ">=", "=="))
         except ExpressionError as error:
             fail(path, str(error))
+        if op == "==" and limit.margin > 0:
+            fail(f"{path}.margin", "a margin needs an inequality (<= or >=): every perturbed "
+                 "flight misses an equality")
         parse(path, left, everything)
         parse(path, right, everything)
     _check_limit_names(spec, fail)

@@ -336,23 +336,32 @@ class RadauTranscription(NlpScheme):
         inside the segment, just before the junction, so that the junction does not sit
         on the switch and J beats the optimum. None where nothing is pinned (segments of
         degree 1 are never pinned)."""
-        mesh, m = self.mesh, self.problem.m
+        mesh, problem = self.mesh, self.problem
+        # a control fixed by its bounds (a phase's constant thrust) needs no pinning: the
+        # row would be 0 = 0, and its zero Jacobian row leaves IPOPT a rank-deficient NLP;
+        # nor does one that a path equality sets at every Radau point, the last included
+        # (a singular arc's switching-function rate): pinned too, it would be set twice
+        free = [i for i in range(problem.m)
+                if not problem.control_lower[i] == problem.control_upper[i]]
+        if any(c.lower == c.upper and cs.depends_on(c.expression, problem.u)
+               for c in problem.path_constraints):
+            free = []
         ending = [j - 1 for j in mesh.free] + ([mesh.segments - 1] if self.free_time else [])
         parts, labels = [], []
         for k in ending:
             d = int(mesh.degrees[k])
-            if d < 2:
+            if d < 2 or not free:
                 continue
             radau = self.layout.basis(k).radau
             weights = lagrange_matrix(radau[:-1], np.array([1.0]))[0]  # (d - 1,)
-            own = U[:, self.layout.points(k)]
+            own = U[free, self.layout.points(k)]
             parts.append(own[:, -1] - cs.mtimes(own[:, :-1], cs.DM(weights)))
             where = "tf" if k == mesh.segments - 1 else f"the junction at breakpoint {k + 1}"
-            labels += [(f"u({where}) on its segment's polynomial ({c})",
-                        mesh.boundaries[k + 1]) for c in self.problem.controls]
+            labels += [(f"u({where}) on its segment's polynomial ({problem.controls[i]})",
+                        mesh.boundaries[k + 1]) for i in free]
         if not parts:
             return None
-        count = m * len(parts)
+        count = len(free) * len(parts)
         return cs.vertcat(*parts), np.zeros(count), np.zeros(count), labels
 
     def _bounded_after_junctions(self, U):

@@ -52,11 +52,11 @@ class Limit:
 
 
 def limits(problem: Problem) -> list[Limit]:
-    """The problem's inequality constraints, path ones first (terminal equalities are
-    not limits: every perturbed flight misses them)."""
+    """The problem's inequality constraints, path ones first (equalities are not limits:
+    every perturbed flight misses them)."""
     found = []
     pairs: list[tuple[PathConstraint | TerminalConstraint, bool]] = [
-        *[(c, False) for c in problem.path_constraints],
+        *[(c, False) for c in problem.path_constraints if c.lower != c.upper],
         *[(c, True) for c in problem.terminal_constraints if c.lower != c.upper]]
     for constraint, terminal in pairs:
         function = cs.Function("g", [problem.x, problem.u, problem.p, problem.t],

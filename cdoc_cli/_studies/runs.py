@@ -295,7 +295,7 @@ def _plot_draws(study: Study, solutions: list[Solution], draws, trajectory,
     runs = [(s.alpha, s.control, s.x0) for s in solutions if s.converged]
     figures.draw(draw_paths, study.spec, runs, draws[:, :count],
                  folder.path("montecarlo_trajectories.png"), trajectory)
-    if study.problem.path_constraints and runs:
+    if any(c.lower != c.upper for c in study.problem.path_constraints) and runs:
         figures.draw(draw_limits, study.spec, runs, draws[:, :count],
                      folder.path("limits.png"), trajectory)
 
@@ -316,7 +316,7 @@ def draw_limits(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,
     replayer = Replayer(problem, rtol=1e-8, atol=1e-10)  # for the eye
     panels: dict[str, dict] = {c.name: {"label": c.label, "margin": c.margin,
                                         "upper": c.upper, "lower": c.lower, "alphas": {}}
-                               for c in problem.path_constraints}
+                               for c in problem.path_constraints if c.lower != c.upper}
     for alpha, control, x0 in runs:
         law = OpenLoop(control)
         check = ViolationCheck(problem, replayer, law, x0)
@@ -330,6 +330,8 @@ def draw_limits(spec: ProblemSpec, runs: list, draws: np.ndarray, path: Path,
                                     frame[list(problem.states)].to_numpy().T[:, None, :],
                                     problem.p0.reshape(-1, 1))
         for constraint in problem.path_constraints:
+            if constraint.name not in panels:  # an equality: no limit to plot
+                continue
             panels[constraint.name]["alphas"][alpha] = {
                 "t": t, "draws": draws_g[constraint.name], "t_nominal": frame["t"].to_numpy(),
                 "nominal": nominal[constraint.name][0],
