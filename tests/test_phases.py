@@ -370,3 +370,22 @@ def test_a_bound_arc_across_a_free_join_is_the_single_phase():
     table, _ = two.montecarlo([solution], samples=20, seed=0)
     draws = one.montecarlo(whole, samples=20, seed=0)
     assert table["J"].to_numpy() == pytest.approx(draws.table["J"].to_numpy(), rel=1e-7)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 1.0, 10.0])
+def test_a_desensitized_jump_reaches_its_closed_form_optimum(alpha):
+    # tests/problems/jump_lq_two_phases.yaml: d enters only the jump x+ = x - d, so
+    # mu_d = -q x(2) lives before the join only; the desensitized problem is LQ with the
+    # terminal weight Q = q + 2 alpha q^2 (the file's comment derives it)
+    q, d = 2.0, 0.3
+    Q = q + 2 * alpha * q**2
+    x_final = (1.0 - d) / (1.0 + 2 * Q)
+    problem = cdoc.load(TEST_PROBLEMS / "jump_lq_two_phases.yaml", alpha=[alpha])
+    (solution,) = problem.sweep()
+    assert solution.status == "solved", solution.message
+    assert solution.J == pytest.approx((Q**2 + q / 2) * x_final**2, rel=1e-9)
+    assert solution.mu0 == pytest.approx([-q * x_final], rel=1e-9)
+    assert solution.J_s == pytest.approx(solution.J + alpha * (q * x_final) ** 2, rel=1e-9)
+    first, second = solution.phases
+    assert first.U[0] == pytest.approx(-Q * x_final, abs=1e-9)
+    assert second.U[0] == pytest.approx(-Q * x_final, abs=1e-9)

@@ -141,6 +141,9 @@ PHASED = {
     # Betts, Practical Methods, 2nd ed., example 6.15, as ASSET's doc/examples/Delta3.rst
     # quotes it: m(tf) = 7529.712 kg (maximised)
     "delta_iii_ascent": lambda: -7529.712,
+    # stevenrhall/yapss, tests/examples/test_goddard_problem_3_phase.py: h(tf) =
+    # 18550.8718638 ft (maximised), asserted to 1e-8
+    "goddard_three_phase": lambda: -18550.8718638,
 }
 # stevenrhall/yapss, tests/examples/test_delta_iii_ascent.py asserts 7529.712287 kg to 1e-8
 # on its 5 x 5 mesh a phase. The optimum lies 1.2e-4 kg (1.6e-8) above that: cdoc's J
@@ -316,3 +319,28 @@ def test_the_delta_iii_ascent_reaches_betts_final_mass_from_no_mesh():
     assert solution.joins == pytest.approx([75.2, 150.4, 261.0], abs=1e-12)
     # m(tf) falls at a fixed rate: for the solved control held fixed it does not see CD
     assert abs(solution.mu0[0]) <= 1e-9
+
+
+def test_the_three_phase_goddard_reaches_yapss_altitude_from_no_mesh():
+    # boost to the singular surface (an event join), the singular arc held by S' = 0 (a
+    # path equality), the coast to the free tf; every phase from the default 20 x 4
+    import cdoc_cli as cdoc
+
+    path = PUBLISHED / "goddard_three_phase.yaml"
+    assert "segments" not in path.read_text()
+    problem = cdoc.load(path, tolerance=TOLERANCE)
+    solution = problem.solve(0.0)
+    assert solution.status == "solved", solution.message
+    assert solution.J == pytest.approx(PHASED["goddard_three_phase"](), rel=TOLERANCE)
+    boost, singular, coast = solution.phases
+    assert boost.U[0] == pytest.approx(193.044, abs=1e-12)  # full thrust, then
+    assert 0.01 * 193.044 < float(np.min(singular.U)) < float(np.max(singular.U)) < \
+        0.99 * 193.044  # a singular arc inside its bounds, then
+    assert coast.U[0] == pytest.approx(0.0, abs=1e-12)  # the engine off
+    t = np.linspace(singular.mesh.t0, singular.tf, 50)  # S = 0 all along the arc
+    h, v, m = singular.states_at(t)[:3]
+    drag = 5.49153484923381010e-05 * v**2 * np.exp(-h / 23800.0)
+    assert np.max(np.abs(m * 32.174 - (1 + v / 1580.9425279876559) * drag)) < 1e-6
+    # apogee: v(tf) = 0, to what J resolves of it (h falls by v^2 / 2g there: 0.1 ft/s
+    # costs 2e-4 ft, 1e-8 of h)
+    assert coast.states_at(np.array([coast.tf]))[1, 0] == pytest.approx(0.0, abs=0.1)
