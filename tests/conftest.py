@@ -91,3 +91,26 @@ def relative(a, b):
 
 
 __all__ = ["np", "study", "sweep", "riccati_cost", "relative"]
+
+
+def costate_errors(study, solution, t: float, phase: int, h: float = 1e-6):
+    """[(lambda or mu from the solve, its central difference of the phased cost-to-go
+    replayed from t)] of every state and parameter at t in `phase` (Theorem 1 there)."""
+    augmented = study.studies[0].augmented
+    n, l = len(augmented.lambda_rows), len(augmented.mu_rows)
+    z = solution.phases[phase].states_at(np.array([t]))[:, 0]
+    x, p0 = z[:n], study.p0
+    pairs = []
+    for s in range(n):
+        dx = np.zeros(n)
+        dx[s] = h
+        J = study.cost_to_go(solution, t, np.column_stack([x + dx, x - dx]),
+                             np.column_stack([p0, p0]))
+        pairs.append((z[augmented.lambda_rows[s]], (J[0] - J[1]) / (2 * h)))
+    for q in range(l):
+        dp = np.zeros(l)
+        dp[q] = h
+        J = study.cost_to_go(solution, t, np.column_stack([x, x]),
+                             np.column_stack([p0 + dp, p0 - dp]))
+        pairs.append((z[augmented.mu_rows[q]], (J[0] - J[1]) / (2 * h)))
+    return pairs

@@ -5,7 +5,7 @@ through the jump."""
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS, TEST_PROBLEMS
+from conftest import PROBLEMS, TEST_PROBLEMS, costate_errors
 
 import cdoc_cli as cdoc
 from cdoc_cli._model.phases import parse_phased
@@ -84,27 +84,9 @@ def test_the_costates_are_the_gradients_of_the_cost_to_go_in_every_phase(two_sta
     # lambda_s(t) and mu_q(t) against central differences of the replay from t, on both
     # sides of the join (Theorem 1 through the jump)
     study, solutions = two_stage
-    solution = solutions[1]
-    augmented = study.studies[0].augmented
-    h = 1e-6
     for t in (0.3, 0.999, 1.001, 1.7):
-        k = 0 if t < 1.0 else 1
-        z = solution.phases[k].states_at(np.array([t]))[:, 0]
-        x, p0 = z[:3], study.p0
-        for s in range(3):
-            dx = np.zeros(3)
-            dx[s] = h
-            J = study.cost_to_go(solution, t, np.column_stack([x + dx, x - dx]),
-                                 np.column_stack([p0, p0]))
-            assert z[augmented.lambda_rows[s]] == pytest.approx((J[0] - J[1]) / (2 * h),
-                                                                rel=2e-5, abs=1e-7)
-        for q in range(2):
-            dp = np.zeros(2)
-            dp[q] = h
-            J = study.cost_to_go(solution, t, np.column_stack([x, x]),
-                                 np.column_stack([p0 + dp, p0 - dp]))
-            assert z[augmented.mu_rows[q]] == pytest.approx((J[0] - J[1]) / (2 * h),
-                                                            rel=2e-5, abs=1e-7)
+        for solved, replayed in costate_errors(study, solutions[1], t, 0 if t < 1.0 else 1):
+            assert solved == pytest.approx(replayed, rel=2e-5, abs=1e-7)
 
 
 def test_a_draw_replays_through_the_drop_as_a_hand_written_replay_does(two_stage):

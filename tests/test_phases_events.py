@@ -9,7 +9,7 @@ hand-written scipy replay with an event, and the same problem with its join held
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import TEST_PROBLEMS
+from conftest import TEST_PROBLEMS, costate_errors
 from scipy.integrate import solve_ivp
 
 import cdoc_cli as cdoc
@@ -50,27 +50,11 @@ def test_the_costates_are_the_cost_to_go_gradients_on_both_sides_of_the_event(bu
     # lambda(t) and mu(t) against central differences of the cost-to-go replayed from t,
     # just before the burnout (where the c s_x terms enter) and just after it
     problem, solution = burnout
-    study = problem.study
-    augmented = study.studies[0].augmented
-    t_join, h = solution.joins[0], 1e-6
+    t_join = solution.joins[0]
     for t in (t_join - 0.05, t_join - 1e-3, t_join + 1e-3):
-        k = 0 if t < t_join else 1
-        z = solution.phases[k].states_at(np.array([t]))[:, 0]
-        x, p0 = z[:3], study.p0
-        for s in range(3):
-            dx = np.zeros(3)
-            dx[s] = h
-            J = study.cost_to_go(solution, t, np.column_stack([x + dx, x - dx]),
-                                 np.column_stack([p0, p0]))
-            assert z[augmented.lambda_rows[s]] == pytest.approx((J[0] - J[1]) / (2 * h),
-                                                                rel=1e-6, abs=1e-8)
-        for q in range(3):
-            dp = np.zeros(3)
-            dp[q] = h
-            J = study.cost_to_go(solution, t, np.column_stack([x, x]),
-                                 np.column_stack([p0 + dp, p0 - dp]))
-            assert z[augmented.mu_rows[q]] == pytest.approx((J[0] - J[1]) / (2 * h),
-                                                            rel=1e-6, abs=1e-8)
+        for solved, replayed in costate_errors(problem.study, solution, t,
+                                               0 if t < t_join else 1):
+            assert solved == pytest.approx(replayed, rel=1e-6, abs=1e-8)
 
 
 def test_a_draw_stages_at_its_own_burnout_as_a_hand_written_replay_does(burnout):

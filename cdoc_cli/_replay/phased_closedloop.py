@@ -82,7 +82,7 @@ class PhasedTVLQR:
                 x = np.asarray(self.jumps[k].map(samples)(np.nan_to_num(x), P))
         assert part is not None
         x_final, miss = part.x_final.copy(), part.miss.copy()
-        for array in (*totals.values(),):
+        for array in totals.values():
             array[failed] = np.nan
         x_final[:, failed] = np.nan
         miss[:, failed] = np.nan
