@@ -371,3 +371,25 @@ def test_a_desensitized_jump_reaches_its_closed_form_optimum(alpha):
     first, second = solution.phases
     assert first.U[0] == pytest.approx(-Q * x_final, abs=1e-9)
     assert second.U[0] == pytest.approx(-Q * x_final, abs=1e-9)
+
+
+def test_a_duration_bound_holds_a_phase_with_a_free_start_and_end():
+    # minimum time rest to rest over 1 (tests/problems/min_time_free_join.yaml), the
+    # braking phase at most 0.8 long: accelerate to v = 0.8 (0.8, x = 0.32), coast 0.36 at
+    # 0.8 (0.45), brake 0.8: tf = 2.05 (without the bound the join is at 1, tf = 2)
+    data = read_yaml(TEST_PROBLEMS / "min_time_free_join.yaml")
+    data["phases"][1]["time"]["duration"] = {"upper": 0.8}
+    (solution,) = cdoc.load(data, tolerance=1e-8).sweep()
+    assert solution.status == "solved", solution.message
+    assert solution.J == pytest.approx(2.05, abs=2e-8)
+    assert solution.joins[0] == pytest.approx(1.25, abs=1e-7)
+    brake = solution.phases[1]
+    assert brake.tf - brake.mesh.t0 == pytest.approx(0.8, abs=2e-8)
+
+
+def test_a_duration_of_a_phase_with_both_ends_fixed_is_refused():
+    data = read_yaml(TEST_PROBLEMS / "zermelo_two_phases.yaml")
+    data["phases"][0]["time"]["duration"] = {"upper": 0.4}
+    with pytest.raises(InputError) as raised:
+        cdoc.load(data)
+    assert raised.value.path == "phases[0].time.duration"

@@ -16,7 +16,7 @@ default continuity) may give jumps `x+ = g(x-, p)` of some states.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
 from pydantic import Field, ValidationError
@@ -53,9 +53,18 @@ PHASE_STATE_KEYS = {"lower", "upper", "guess", "scale"}
 MAX_PHASES = 20
 
 
+class DurationSpec(_Strict):
+    lower: Number = Field(default=0.0, ge=0.0, description="The shortest the phase may be.")
+    upper: Number | None = Field(default=None, gt=0.0, description="The longest (default: "
+                                 "no bound).")
+
+
 class PhaseTimeSpec(_Strict):
     final: FinalTime = Field(description="Where the phase ends: a number (fixed), or "
                              "{guess, lower, upper} (free: a free join, or a free tf).")
+    duration: DurationSpec | None = Field(default=None, description="Bounds on the "
+                                          "phase's length, its end minus its start (with "
+                                          "a free start or end).")
     stop: Expression | None = Field(default=None, description="With a free end: the phase "
                                     "ends where this expression of the states, parameters "
                                     "and t reaches zero (an event join, or the stop of a "
@@ -171,6 +180,8 @@ class PhasedSpec:
     source: str
     # per phase, the bounds of its start where it follows a free join (else None)
     starts: list[tuple[float, float] | None]
+    # per phase, (lower, upper) of its duration where the file bounds it (else None)
+    durations: list[tuple[float, float] | None] = field(default_factory=list)
 
     @property
     def first(self) -> ProblemSpec:
@@ -224,8 +235,10 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
             _fail(source, f"{where}.name", f"{name!r} names another phase too")
         names.append(name)
         time = phase.get("time")
-        if not isinstance(time, dict) or "final" not in time or set(time) - {"final", "stop"}:
-            _fail(source, f"{where}.time", "expected {final: ...} and an optional stop: the "
+        if not isinstance(time, dict) or "final" not in time or \
+                set(time) - {"final", "stop", "duration"}:
+            _fail(source, f"{where}.time", "expected {final: ...}, an optional stop and "
+                  "duration: the "
                   "phase ends at a fixed or a free time; a phase starts where the one "
                   "before ends")
     top_time = data.get("time", {"initial": 0.0})
@@ -286,8 +299,30 @@ def parse_phased(data: dict, source: str) -> PhasedSpec:
     starts: list[tuple[float, float] | None] = [None]
     starts += [(spec.time.final_lower, spec.time.final_upper) if spec.time.free else None
                for spec in specs[:-1]]
+    durations = [_duration(source, k, phase, specs, starts) for k, phase in enumerate(phases)]
     return PhasedSpec(name=specs[0].name, phases=specs, phase_names=names,
-                      links=parsed_links, source=source, starts=starts)
+                      links=parsed_links, source=source, starts=starts, durations=durations)
+
+
+def _duration(source: str, k: int, phase: dict, specs: list, starts: list
+              ) -> tuple[float, float] | None:
+    """(lower, upper) of phase k's duration bounds, checked against what its times allow."""
+    given = phase["time"].get("duration")
+    if given is None:
+        return None
+    path = f"phases[{k}].time.duration"
+    if not isinstance(given, dict):
+        _fail(source, path, "expected {lower: ..., upper: ...}")
+    lower = float(given.get("lower", 0.0))
+    upper = float(given["upper"]) if given.get("upper") is not None else float("inf")
+    if lower > upper:
+        _fail(source, f"{path}.lower", f"lower bound {lower:g} exceeds upper bound {upper:g}")
+    spec = specs[k]
+    if not spec.time.free and starts[k] is None:
+        _fail(source, path, "both ends of this phase are fixed: its duration is "
+              f"{spec.time.final_guess - spec.time.initial:g} already; bound a phase with "
+              "a free start or end")
+    return lower, upper
 
 
 def _phase_path(path: str, phase: dict, k: int) -> str:

@@ -70,7 +70,7 @@ class PhasedNlp:
     phase's mesh) with `jumps[j]` (x-, p) -> x+ at join j."""
 
     def __init__(self, transcriptions: list, jumps: list[cs.Function],
-                 solver: SolverOptions):
+                 solver: SolverOptions, durations: list | None = None):
         self.transcriptions = transcriptions
         first = transcriptions[0]
         self.augmented = [t.augmented for t in transcriptions]
@@ -134,12 +134,26 @@ class PhasedNlp:
                                   else np.ones(1))
                 self.labels.append((f"join {j + 1}: the join time", where))
         links = cs.vertcat(*link_rows)
+        count = int(links.numel())
+        spans, span_lower, span_upper = [], [], []
+        for k, bounds in enumerate(durations or []):
+            if bounds is None:
+                continue
+            t = transcriptions[k]
+            end = (pieces[k][-2] if t.free_start else pieces[k][-1]) if t.free_time \
+                else t.mesh.tf
+            start = pieces[k][-1] if t.free_start else t.mesh.t0
+            spans.append(end - start)
+            span_lower.append(bounds[0])
+            span_upper.append(bounds[1])
+            link_scale.append(np.ones(1))
+            self.labels.append((f"phase {k + 1}: its duration", t.mesh.tf))
+        links = cs.vertcat(links, *spans)
         w = cs.vertcat(*pieces)
         g = cs.vertcat(*constraints, links)
         f = sum(objectives[1:], objectives[0])
-        count = int(links.numel())
-        self.lbg = np.concatenate([*lbg, np.zeros(count)])
-        self.ubg = np.concatenate([*ubg, np.zeros(count)])
+        self.lbg = np.concatenate([*lbg, np.zeros(count), np.array(span_lower, dtype=float)])
+        self.ubg = np.concatenate([*ubg, np.zeros(count), np.array(span_upper, dtype=float)])
         self.lbw = np.concatenate([t.lbw for t in transcriptions])
         self.ubw = np.concatenate([t.ubw for t in transcriptions])
         self.variable_count, self.constraint_count = int(w.numel()), int(g.numel())

@@ -125,7 +125,8 @@ class PhasedStudy:
                 self._nlps.pop(next(iter(self._nlps)))
             self._nlps[meshes] = PhasedNlp(
                 [study.transcription_on(study.reference(mesh))
-                 for study, mesh in zip(self.studies, meshes)], self.jumps, self.solver)
+                 for study, mesh in zip(self.studies, meshes)], self.jumps, self.solver,
+                self.spec.durations)
         return self._nlps[meshes]
 
     @property
