@@ -287,7 +287,7 @@ class Batch:
     out: Path
     jobs: int
     plots: bool
-    problems: list[Problem]
+    problems: list  # Problem, or PhasedProblem for a multi-phase file
 
 
 @dataclass
@@ -740,11 +740,13 @@ class PhasedProblem:
 def load_batch(config: str | Path, **overrides) -> Batch:
     """A run configuration and every problem it names, resolved (nothing is run), with
     optional overrides for every problem (those of `load`) over the configuration's."""
+    from ._model.phases import PhasedSpec
     from ._studies.batch import load_batch as read
 
     settings, specs = read(config, Overrides(**overrides))
     return Batch(Path(config), Path(settings.out), settings.jobs, settings.plots,
-                 [Problem(spec, source) for spec, source in specs])
+                 [PhasedProblem(spec, source) if isinstance(spec, PhasedSpec) else
+                  Problem(spec, source) for spec, source in specs])
 
 
 def run_batch(batch: Batch, out: str | Path | None = None, *,

@@ -195,7 +195,7 @@ def _load(problem: Path, phases: bool = False, **overrides):
     loaded = load(problem, **overrides)
     if isinstance(loaded, PhasedProblem) and not phases:
         raise InputError(str(problem), "phases", "this command does not take multi-phase "
-                         "problems yet (cdoc show, solve, sweep and montecarlo do)")
+                         "problems yet (cdoc show, solve, sweep, montecarlo and batch do)")
     return loaded
 
 
@@ -208,25 +208,10 @@ def _phased(loaded) -> bool:
 def _run_phased(loaded, out, command: str, montecarlo: bool, force: bool, plots: bool,
                 allow_other_files: bool) -> None:
     """solve / sweep / montecarlo of a multi-phase problem: run, print, finish."""
-    from rich.table import Table
-
     reporter = _RichReporter()
     outcome = loaded.run(out, montecarlo=montecarlo, command=command, progress=reporter,
                          force=force, plots=plots, allow_other_files=allow_other_files)
-    names = loaded.phase_names
-    table = Table(title=f"{loaded.name}: sweep ({len(names)} phases)", title_justify="left")
-    columns = ["alpha", "status", "J", "J_s", *[f"mu0_{q}" for q in loaded.parameters],
-               *[f"t_{a}_{b}" for a, b in zip(names[:-1], names[1:])], "tf",
-               "error_estimate", "nodes", "iterations", "solve_s"]
-    for column in columns:
-        table.add_column(column, justify="right")
-    for s in outcome.solutions:
-        table.add_row(f"{s.alpha:g}", s.status, f"{s.J:.8g}", f"{s.J_s:.8g}",
-                      *[f"{v:.6g}" for v in s.mu0], *[f"{t:.6g}" for t in s.joins],
-                      f"{s.tf:.6g}", f"{s.error_estimate:.1e}",
-                      str(sum(p.layout.control_count for p in s.phases)), str(s.iterations),
-                      f"{s.solve_s:.3f}")
-    reporter.tables.print(table)
+    _print_phased_sweep(loaded, outcome.solutions, reporter.tables)
     if outcome.summary is not None:
         _print_summary(outcome.summary, ["alpha", "samples", "draws_ok", "J_nominal",
                                          "J_mean", "J_std", "J_std_linear", "J_min", "J_max"],
@@ -316,9 +301,32 @@ def _print_run(run, console) -> None:
         _print_closed_loop(run.closed_summary, console)
 
 
+def _print_phased_sweep(loaded, solutions, console) -> None:
+    """A multi-phase problem's sweep: per alpha, its joins and nodes over all phases."""
+    from rich.table import Table
+
+    names = loaded.phase_names
+    table = Table(title=f"{loaded.name}: sweep ({len(names)} phases)", title_justify="left")
+    columns = ["alpha", "status", "J", "J_s", *[f"mu0_{q}" for q in loaded.parameters],
+               *[f"t_{a}_{b}" for a, b in zip(names[:-1], names[1:])], "tf",
+               "error_estimate", "nodes", "iterations", "solve_s"]
+    for column in columns:
+        table.add_column(column, justify="right")
+    for s in solutions:
+        table.add_row(f"{s.alpha:g}", s.status, f"{s.J:.8g}", f"{s.J_s:.8g}",
+                      *[f"{v:.6g}" for v in s.mu0], *[f"{t:.6g}" for t in s.joins],
+                      f"{s.tf:.6g}", f"{s.error_estimate:.1e}",
+                      str(sum(p.layout.control_count for p in s.phases)), str(s.iterations),
+                      f"{s.solve_s:.3f}")
+    console.print(table)
+
+
 def _print_sweep(run, console) -> None:
     from rich.table import Table
 
+    if _phased(run.problem):
+        _print_phased_sweep(run.problem, run.solutions, console)
+        return
     problem = run.problem
     table = Table(title=f"{problem.name}: sweep", title_justify="left")
     parameters = problem.parameters

@@ -393,3 +393,22 @@ def test_a_duration_of_a_phase_with_both_ends_fixed_is_refused():
     with pytest.raises(InputError) as raised:
         cdoc.load(data)
     assert raised.value.path == "phases[0].time.duration"
+
+
+def test_a_batch_runs_a_phased_problem_beside_a_single_phase_one(cli, tmp_path):
+    import pandas as pd
+
+    config = tmp_path / "mixed.yaml"
+    config.write_text(f"out: {tmp_path / 'out'}\nplots: false\noverrides: {{samples: 20}}\n"
+                      f"problems:\n  - file: {PROBLEMS / 'two_stage_ascent.yaml'}\n"
+                      f"  - {{file: {PROBLEMS / 'zermelo.yaml'}, alpha: [0], segments: 10}}\n")
+    code, out, err = cli("batch", config)
+    assert code == 0, err
+    summary = pd.read_csv(tmp_path / "out" / "batch_summary.csv")
+    assert list(summary["problem"]) == ["two_stage_ascent"] * 2 + ["zermelo"]
+    phased = pd.read_csv(tmp_path / "out" / "two_stage_ascent" / "montecarlo_summary.csv")
+    assert summary["J_std"].iloc[:2].to_numpy() == pytest.approx(phased["J_std"].to_numpy(),
+                                                                 rel=1e-12)
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## two\\_stage\\_ascent" in report and "t_boost_sustain" in report.replace("\\", "")
+    assert "two_stage_ascent: sweep (2 phases)" in out

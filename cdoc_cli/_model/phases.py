@@ -192,6 +192,14 @@ class PhasedSpec:
         return self.first.alphas
 
     @property
+    def display_title(self) -> str:
+        return self.first.display_title
+
+    @property
+    def parameters(self) -> dict:
+        return self.first.parameters
+
+    @property
     def joins(self) -> list[float]:
         return [float(spec.time.final_guess) for spec in self.phases[:-1]]
 

@@ -656,7 +656,7 @@ def load_spec(path: str | Path) -> ProblemSpec:
     data = read_yaml(path)
     if isinstance(data, dict) and "phases" in data:
         raise InputError(str(path), "phases", "a multi-phase problem: cdoc show, solve, "
-                         "sweep and montecarlo take it (batch runs and the other commands "
+                         "sweep, montecarlo and batch take it (check, compare and frontier "
                          "take single-phase problems yet)")
     return parse_spec(data, str(path))
 

@@ -69,10 +69,13 @@ def batch_report(outcomes, root: Path, title: str) -> str:
     for outcome in outcomes:
         spec = outcome.study.spec
         lines += ["", f"## {text(spec.name)}: {text(spec.display_title)}", ""]
-        if outcome.sweep is not None:
-            sweep = outcome.sweep.to_frame()
+        if outcome.sweep is not None:  # a Table, or a multi-phase run's DataFrame
+            sweep = outcome.sweep.to_frame() if hasattr(outcome.sweep, "to_frame") else \
+                outcome.sweep
             mu0 = tuple(f"mu0_{q}" for q in spec.parameters)  # dJ/dp, per q
-            lines += ["Sweep:", ""] + markdown_table(sweep, SWEEP_COLUMNS[:6] + mu0 +
+            joins = tuple(c for c in sweep.columns if c.startswith("t_"))  # phases' joins
+            lines += ["Sweep:", ""] + markdown_table(sweep, SWEEP_COLUMNS[:5] + joins +
+                                                     SWEEP_COLUMNS[5:6] + mu0 +
                                                      SWEEP_COLUMNS[6:])
         if outcome.summary is not None:
             lines += ["", "Monte-Carlo:", ""] + markdown_table(outcome.summary,

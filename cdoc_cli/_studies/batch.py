@@ -18,6 +18,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
+from .._model.phases import PhasedSpec, is_phased, parse_phased, with_overrides
 from .._model.spec import (
     Number,
     Overrides,
@@ -73,8 +74,9 @@ class BatchConfig(BaseModel):
 
 
 def load_batch(path: str | Path, extra: Overrides | None = None
-               ) -> tuple[BatchConfig, list[tuple[ProblemSpec, str]]]:
-    """Read a run configuration and every problem it names, resolved; nothing is run."""
+               ) -> tuple[BatchConfig, list[tuple[ProblemSpec | PhasedSpec, str]]]:
+    """Read a run configuration and every problem it names, resolved (a multi-phase file
+    as a PhasedSpec); nothing is run."""
     path = Path(path)
     data = read_yaml(path, kind="run configuration")
     try:
@@ -83,7 +85,7 @@ def load_batch(path: str | Path, extra: Overrides | None = None
         first = first_error(error)
         raise InputError(str(path), yaml_path(first["loc"]), error_message(first, BatchConfig)) \
             from None
-    specs: list[tuple[ProblemSpec, str]] = []
+    specs: list[tuple[ProblemSpec | PhasedSpec, str]] = []
     names: dict[str, int] = {}
     from_command_line = set(extra.changes()) if extra is not None else set()
     for index, entry in enumerate(config.problems):
@@ -102,7 +104,11 @@ def load_batch(path: str | Path, extra: Overrides | None = None
                 return str(path), f"problems[{index}].{key}"
             return str(path), f"overrides.{key}"
 
-        spec = resolve(load_spec(file), overrides, str(file), blame)
+        data = read_yaml(file)
+        if is_phased(data):  # a multi-phase problem: its overrides as phases.py takes them
+            spec: Any = parse_phased(with_overrides(data, overrides.changes()), str(file))
+        else:
+            spec = resolve(load_spec(file), overrides, str(file), blame)
         if spec.name == ARCHIVE:
             raise InputError(str(path), f"problems[{index}].file", f"problem name "
                              f"'{spec.name}' is the batch folder's own {ARCHIVE}/ (where an "

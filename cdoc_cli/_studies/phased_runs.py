@@ -42,6 +42,14 @@ class PhasedOutcome:
     failed_draws: dict = field(default_factory=dict)  # alpha -> {status: count}
     closed_summary: pd.DataFrame | None = None  # closedloop_summary.csv, with a closed loop
     closed_failed_draws: dict = field(default_factory=dict)  # as failed_draws, closed loop
+    study: PhasedStudy | None = None
+    sweep: pd.DataFrame | None = None  # sweep.csv
+    replay: dict = field(default_factory=dict)  # alpha -> how its draws were replayed
+
+    @property
+    def failed(self) -> list[PhasedSolution]:
+        """The alphas not solved (any status but `solved`)."""
+        return [s for s in self.solutions if not s.solved]
 
 
 def phased_key(study: PhasedStudy, command: str, with_montecarlo: bool) -> str:
@@ -72,8 +80,8 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
             study.on_refinement = reporter.note
             solutions = study.sweep(alphas, on_solution=lambda done: advance(1))
         timings["solve_s"] = time.perf_counter() - clock
-        outcome = PhasedOutcome(folder=folder, solutions=solutions)
         sweep = sweep_table(study, solutions)
+        outcome = PhasedOutcome(folder=folder, solutions=solutions, study=study, sweep=sweep)
         trajectory = trajectory_table(study, solutions)
         for name, table in (("sweep.csv", sweep), ("trajectory.csv", trajectory)):
             write_csv(table, folder.path(name))

@@ -504,12 +504,15 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
     import pandas as pd
 
     from .._outputs.report import batch_report
+    from .phased import PhasedStudy
+    from .phased_runs import phased_key, run_phased
     from .tables import write_csv
 
     reporter = reporter or Reporter()
     specs = [study.spec for study in studies]
     root = Path(options.out if options.out is not None else options.results_root)
-    key = run_key({"batch": [folder_key(spec) for spec in specs]})
+    key = run_key({"batch": [phased_key(study, "batch", True) if isinstance(study, PhasedStudy)
+                             else folder_key(study.spec) for study in studies]})
     started = datetime.now(timezone.utc)
     outcomes = []
     with _claim(root, key, options, reporter) as folder:
@@ -519,9 +522,15 @@ def run_batch(studies: list[Study], options: RunOptions, reporter: Reporter | No
                                              force=options.force, plots=options.plots,
                                              scheduler=options.scheduler,
                                              allow_other_files=options.allow_other_files)
-                outcome = run_sweep(spec, problem_options, reporter, command="batch",
-                                    with_montecarlo=True, source=study.source, study=study,
-                                    finish_later=finishing)
+                if isinstance(study, PhasedStudy):  # docs/phases.md: its own run
+                    outcome = run_phased(study, root / spec.name, options.results_root,
+                                         "batch", True, reporter, force=options.force,
+                                         allow_other_files=options.allow_other_files,
+                                         plots=options.plots)
+                else:
+                    outcome = run_sweep(spec, problem_options, reporter, command="batch",
+                                        with_montecarlo=True, source=study.source,
+                                        study=study, finish_later=finishing)
                 if on_problem is not None:
                     on_problem(outcome)
                 outcomes.append(outcome)
