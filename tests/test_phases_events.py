@@ -117,6 +117,8 @@ def test_a_desensitized_event_join_whose_terms_read_the_controls_is_refused(cli)
     code, out, _ = cli("show", BURNOUT)
     assert code == 0 and "join 1 at the event m - 0.95 = 0" in out
     assert "lambda_m- = lambda_m+ - c" in out and "alpha > 0 is refused" in out
+    # the boost's own free-tf stop terms are the join's, not printed as its own
+    assert "terminal co-states with the stop" not in out
 
 
 def test_the_last_phase_may_end_at_its_own_stop():

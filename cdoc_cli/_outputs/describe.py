@@ -153,7 +153,8 @@ def describe_phases(study) -> str:
                         phase.spec.transcription.method).splitlines()[1:]
         if k < len(spec.phases) - 1:  # its end conditions are the join's
             start = next((i for i, line in enumerate(text)
-                          if line.startswith("transversality conditions")), None)
+                          if line.startswith(("transversality conditions",
+                                              "terminal co-states"))), None)
             if start is not None:
                 end = next((i for i in range(start, len(text)) if not text[i].strip()),
                            len(text))
