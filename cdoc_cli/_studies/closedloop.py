@@ -56,6 +56,18 @@ class ClosedLoopAlpha:
     # limit name -> (S,) each draw's largest excess over it (_replay/violations.py)
     violation: dict[str, np.ndarray] = field(default_factory=dict)
 
+    @classmethod
+    def design_failed(cls, problem, samples: int, message: str) -> ClosedLoopAlpha:
+        """Every draw `design_failed` (NaN numbers): the law could not be made."""
+        n = problem.n
+        nan = np.full(samples, np.nan)
+        return cls(J=nan, x_final=np.full((n, samples), np.nan), effort=nan, track=nan,
+                   miss=np.full((n, samples), np.nan), sat_time=nan,
+                   status=np.full(samples, DESIGN_FAILED, dtype=object),
+                   J_nominal=float("nan"), mu0=np.full(problem.l, np.nan),
+                   gain_times=np.zeros(0), gains=np.zeros((0, problem.m, n)),
+                   message=message)
+
 
 @dataclass
 class ClosedLoopResult:
@@ -85,20 +97,14 @@ def _closed_loop_alpha(spec: ProblemSpec, signal: ControlSignal, draws: np.ndarr
 
     problem = _problem(spec)
     assert problem.feedback is not None, "a closed loop needs the feedback block"
-    n, l, samples = problem.n, problem.l, draws.shape[1]
+    samples = draws.shape[1]
     try:
         law = TVLQR(signal, problem, problem.feedback, x0)
         nominal = law.replay(problem.p0.reshape(-1, 1))
         mu0 = law.cost_gradient()
         times, gains = law.gain_table()
     except (FloatingPointError, ValueError, OverflowError, np.linalg.LinAlgError) as error:
-        nan = np.full(samples, np.nan)
-        return ClosedLoopAlpha(
-            J=nan, x_final=np.full((n, samples), np.nan), effort=nan, track=nan,
-            miss=np.full((n, samples), np.nan), sat_time=nan,
-            status=np.full(samples, DESIGN_FAILED, dtype=object), J_nominal=float("nan"),
-            mu0=np.full(l, np.nan), gain_times=np.zeros(0),
-            gains=np.zeros((0, problem.m, n)), message=str(error))
+        return ClosedLoopAlpha.design_failed(problem, samples, str(error))
     parts = [law.replay(draws[:, start:start + CHUNK])
              for start in range(0, samples, CHUNK)]
 

@@ -13,7 +13,7 @@ import pandas as pd
 from .._numerics import deadline
 from .._numerics.phased_nlp import PhasedSolution
 from .._replay.phased_closedloop import PhasedTVLQR
-from .closedloop import DESIGN_FAILED, ClosedLoopAlpha, ClosedLoopResult
+from .closedloop import ClosedLoopAlpha, ClosedLoopResult
 from .montecarlo import CHUNK, DRAW_OK, draw_status
 from .phased import PhasedStudy
 
@@ -46,7 +46,7 @@ def phased_closed_loop(study: PhasedStudy, solutions: list[PhasedSolution],
 
 def _alpha(study: PhasedStudy, solution: PhasedSolution, draws: np.ndarray):
     problems = study.problems
-    n, l, samples = problems[0].n, problems[0].l, draws.shape[1]
+    n, samples = problems[0].n, draws.shape[1]
     try:
         law = PhasedTVLQR([phase.control for phase in solution.phases], problems,
                           study.jumps, solution.phases[0].x0)
@@ -54,14 +54,8 @@ def _alpha(study: PhasedStudy, solution: PhasedSolution, draws: np.ndarray):
         mu0 = law.cost_gradient()
         gains = law.gain_tables()
     except (FloatingPointError, ValueError, OverflowError, np.linalg.LinAlgError) as error:
-        nan = np.full(samples, np.nan)
-        one = ClosedLoopAlpha(
-            J=nan, x_final=np.full((n, samples), np.nan), effort=nan, track=nan,
-            miss=np.full((n, samples), np.nan), sat_time=nan,
-            status=np.full(samples, DESIGN_FAILED, dtype=object), J_nominal=float("nan"),
-            mu0=np.full(l, np.nan), gain_times=np.zeros(0),
-            gains=np.zeros((0, problems[0].m, n)), message=str(error))
-        return one, np.full(samples, -1), []
+        return (ClosedLoopAlpha.design_failed(problems[0], samples, str(error)),
+                np.full(samples, -1), [])
     parts = [law.replay(draws[:, start:start + CHUNK]) for start in range(0, samples, CHUNK)]
     where = np.concatenate([w for _, w in parts])
 

@@ -88,7 +88,8 @@ def run_phased(study: PhasedStudy, out: Path | None, results_root: Path, command
             outcome.written.append(folder.path(name))
         samples = None
         settings = spec.phases[-1].montecarlo  # the last phase's has the file's loop
-        draws = draw_parameters(spec.first, settings.samples, settings.seed)
+        if with_montecarlo:
+            draws = draw_parameters(spec.first, settings.samples, settings.seed)
         if with_montecarlo and settings.loop in ("open", "both"):
             clock = time.perf_counter()
             with reporter.progress(f"{spec.name}: Monte-Carlo, {draws.shape[1]} draws",
@@ -159,17 +160,24 @@ def closed_loop_frames(study: PhasedStudy, solutions: list[PhasedSolution],
     result = loop.result
     last = study.studies[-1]
     table = closedloop_frame(last, result, found=[])
-    table.insert(table.columns.get_loc("status") + 1, "failed_phase",
-                 np.concatenate([np.array([names[k] if k >= 0 else "" for k in
-                                           loop.failed_phase[a]], dtype=object)
-                                 for a in result.alphas])
-                 if result.alphas else np.zeros(0, dtype=object))
     summary = closedloop_summary(last, solutions, result, found=[])
-    for k, name in enumerate(names):
-        summary[f"draws_failed_{name}"] = [
-            int(np.sum(loop.failed_phase[s.alpha] == k)) if s.alpha in loop.failed_phase
-            else np.nan for s in solutions]
+    _name_failed_phases(table, summary, names, loop.failed_phase, solutions)
     return table, summary, gains_frame(study, loop), result
+
+
+def _name_failed_phases(table: pd.DataFrame, summary: pd.DataFrame, names: list[str],
+                        where: dict[float, np.ndarray], solutions: list) -> None:
+    """The table's `failed_phase` after its status (the phase each draw that did not
+    replay stopped in, `where[alpha]` its index, -1 where it replayed) and the summary's
+    `draws_failed_<phase>`; its rows in the order of `where`'s alphas."""
+    alphas = list(where)
+    table.insert(table.columns.get_loc("status") + 1, "failed_phase",
+                 np.concatenate([np.array([names[k] if k >= 0 else "" for k in where[a]],
+                                          dtype=object) for a in alphas])
+                 if alphas else np.zeros(0, dtype=object))
+    for k, name in enumerate(names):
+        summary[f"draws_failed_{name}"] = [int(np.sum(where[s.alpha] == k))
+                                           if s.alpha in where else np.nan for s in solutions]
 
 
 def _run_file(folder: ResultsFolder, study: PhasedStudy, command: str, started: datetime,
@@ -266,17 +274,11 @@ def montecarlo_tables(study: PhasedStudy, solutions: list[PhasedSolution],
                         status=status, t_final=t_final, law={a: "open" for a in alphas})
     last = study.studies[-1]
     samples = montecarlo_frame(last, result, found=[])
-    samples.insert(samples.columns.get_loc("status") + 1, "failed_phase",
-                   np.concatenate([np.array([names[k] if k >= 0 else "" for k in where[a]],
-                                            dtype=object) for a in alphas])
-                   if alphas else np.zeros(0, dtype=object))
+    summary = montecarlo_summary(last, solutions, result, found=[])
+    _name_failed_phases(samples, summary, names, where, solutions)
     events = [j for j, problem in enumerate(study.problems[:-1]) if problem.stop is not None]
     for j in events:  # each draw stages at its own event: when
         samples.insert(samples.columns.get_loc("status"), f"t_{names[j]}_{names[j + 1]}",
                        np.concatenate([joins[a][j] for a in alphas]) if alphas else
                        np.zeros(0))
-    summary = montecarlo_summary(last, solutions, result, found=[])
-    for k, name in enumerate(names):
-        summary[f"draws_failed_{name}"] = [int(np.sum(where[s.alpha] == k))
-                                           if s.alpha in where else np.nan for s in solutions]
     return samples, summary
