@@ -201,9 +201,8 @@ class PhasedNlp:
               warm: PhasedSolution | None = None) -> PhasedSolution:
         """Solve at alpha: warm-started from `warm` (on the same meshes), from the primal
         point `start`, or from the file's guesses."""
-        p0 = self.transcriptions[0].problem.p0
-        par = np.concatenate([[alpha], p0])
-        if warm is not None and warm.warm and warm.warm.get("meshes") == self.meshes:
+        par = self._parameters(alpha)
+        if warm is not None and self._holds(warm):
             outcome = self.policy.solve(par, warm=warm.warm)
         else:
             outcome = self.policy.solve(par, start=self.initial_guess() if start is None
@@ -214,24 +213,31 @@ class PhasedNlp:
         """NlpPolicy.barrier_gap over every phase of a solution of this NLP (how far
         IPOPT's interior point leaves J from the NLP's optimum); 0 for one of other
         meshes."""
-        if not solution.warm or solution.warm.get("meshes") != self.meshes:
+        if not self._holds(solution):
             return 0.0
-        par = np.concatenate([[solution.alpha], self.transcriptions[0].problem.p0])
-        return self.policy.barrier_gap(solution.warm, par)
+        return self.policy.barrier_gap(solution.warm, self._parameters(solution.alpha))
 
     def tighten(self, solution: PhasedSolution, gap: float) -> PhasedSolution:
         """The solution again with IPOPT's duality gap over every phase driven to about
         `gap` (NlpPolicy.tighten, as one phase's is); `solution` itself where it is of
         other meshes or the tightening does not converge."""
-        if not solution.warm or solution.warm.get("meshes") != self.meshes:
+        if not self._holds(solution):
             return solution
-        par = np.concatenate([[solution.alpha], self.transcriptions[0].problem.p0])
+        par = self._parameters(solution.alpha)
         tightened = self._solution(solution.alpha, par,
                                    self.policy.tighten(solution.warm, par, None, gap))
         if tightened.status != "solved":
             return solution
         return replace(tightened, solve_s=tightened.solve_s + solution.solve_s,
                        iterations=tightened.iterations + solution.iterations)
+
+    def _parameters(self, alpha: float) -> np.ndarray:
+        """The NLP's parameters at alpha: [alpha, p0]."""
+        return np.concatenate([[alpha], self.transcriptions[0].problem.p0])
+
+    def _holds(self, solution: PhasedSolution) -> bool:
+        """Whether the solution is a point of this NLP (solved on its meshes)."""
+        return bool(solution.warm) and solution.warm.get("meshes") == self.meshes
 
     def _message(self, outcome: Outcome, par: np.ndarray, phases: list[Solution]) -> str:
         """For a solve that did not end `solved`: what IPOPT said (once, as the first

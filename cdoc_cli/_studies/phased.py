@@ -386,6 +386,9 @@ class PhasedStudy:
             phase, problem = solution.phases[k], self.problems[k]
             law = Clipped(phase.control, problem.control_lower, problem.control_upper) \
                 if clipped else phase.control
+            # a censored draw goes on from the phase's solved start, its numbers unused:
+            # a NaN column would send every draw of the phase to one-by-one replays
+            x = np.where((status == DRAW_OK)[None, :], x, phase.x0[:, None])
             replay, broke = self._replayers[k].run_each(law, P, x, starts)
             J += replay.J
             fresh = phase_of < 0
@@ -403,7 +406,7 @@ class PhasedStudy:
                 starts = t_final.copy() if problem.stop is not None else None
                 if starts is not None:  # a censored draw enters the next phase nowhere
                     starts[status != DRAW_OK] = phase.tf
-            x[:, status != DRAW_OK] = np.nan
+        x[:, status != DRAW_OK] = np.nan
         J[status != DRAW_OK] = np.nan
         t_final = np.where(status == DRAW_OK, t_final, np.nan)
         for times in joins:

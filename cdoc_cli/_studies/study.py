@@ -51,10 +51,9 @@ def central_gradient(p0: np.ndarray, cost: Callable[[np.ndarray], np.ndarray],
                 p = np.array(p0, dtype=float)
                 p[q] += sign * fraction * steps[q]
                 columns.append(p)
-    J = cost(np.array(columns).T)
-    l = p0.size
-    D = [(J[2 * l * i:2 * l * (i + 1):2] - J[2 * l * i + 1:2 * l * (i + 1):2])
-         / (2 * fraction * steps) for i, fraction in enumerate(fractions)]
+    J = cost(np.array(columns).T).reshape(len(fractions), p0.size, 2)  # [step, q, up/down]
+    D = [(J[i, :, 0] - J[i, :, 1]) / (2 * fraction * steps)
+         for i, fraction in enumerate(fractions)]
     if not extrapolated:
         return D[0]
     first, second = 2 * D[1] - D[0], 2 * D[2] - D[1]  # O(h) gone
