@@ -92,6 +92,7 @@ class Replayer:
         control = as_law(control)
         mesh = control.pieces
         samples = P.shape[1]
+        self._reset_budget(control)  # the pieces before the common start (run: the rest)
         t_start = np.asarray(t_start, dtype=float).reshape(samples)
         y = self._start(x_start, samples)
         late = ~(t_start < mesh.tf) & np.isfinite(t_start)
@@ -125,6 +126,7 @@ class Replayer:
         n = self.problem.n
         width = np.where(active, b - a, 0.0)
         ode = self._mapped(self._ode_function(), samples)
+        tick = self._meter.segment(1.0)  # in sigma: the evaluations, stalls, the deadline
         apply = control.on_segment(0 if k is None else k)
         if k is None:
             held = control.reference(np.array([control.pieces.t0]))[:, :1]
@@ -132,6 +134,7 @@ class Replayer:
             values, _, start, span = control.segment(k)
 
         def rhs(sigma, flat):
+            tick(sigma)
             t = a + sigma * width
             state = flat.reshape(shape)[:n]
             if k is None:
